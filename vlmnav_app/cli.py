@@ -1,0 +1,62 @@
+"""`vlmnav-app`: the command line. Each part registers its own subcommands; with no subcommand
+the console starts (`vlmnav-app serve`)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .errors import UserError
+
+# Modules with `register(subparsers)`; each keeps heavy imports inside its handlers so that
+# `--help` stays fast.
+COMMAND_MODULES = (
+    "vlmnav_app.console.cli",  # serve, report
+    "vlmnav_app.scenes.cli",  # scenes list|validate|generate
+    "vlmnav_app.runner.cli",  # episode
+    "vlmnav_app.evaluation.cli",  # eval, episodes, sweep
+    "vlmnav_app.sim.cli",  # perf
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="vlmnav-app",
+        description="VLMnav Console: a vision-language model drives a simulated robot. "
+        "With no subcommand, starts the console (same as `vlmnav-app serve`).",
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as error:
+            if error.name and name.startswith(error.name):  # that part is not built yet
+                continue
+            raise
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    known = set(parser._subparsers._group_actions[0].choices) if parser._subparsers else set()
+    if (not argv or argv[0].startswith("-")) and "serve" in known and argv[:1] not in (["-h"], ["--help"]):
+        argv = ["serve", *argv]
+    args = parser.parse_args(argv)
+    if not getattr(args, "handler", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args.handler(args) or 0)
+    except UserError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,70 @@
+"""The one protocol every VLM backend and offline policy speaks: images + text in, text + usage out.
+
+Offline policies (oracle, random) answer in the same text format a VLM uses, so their answers go
+through the same parser as a real model's. The oracle is privileged: it reads `CallContext`
+(ground truth the agent attaches to each call), which real VLM backends ignore.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal, Protocol, Sequence, runtime_checkable
+
+import numpy as np
+
+CallKind = Literal["action", "stop", "pivot"]
+
+
+@dataclass(frozen=True)
+class Usage:
+    input_tokens: int = 0
+    output_tokens: int = 0
+    cost_usd: float = 0.0
+
+
+@dataclass(frozen=True)
+class VLMResponse:
+    """What a backend returns. `error` is set (and `text` may be empty) when the call failed:
+    timeout, HTTP error after retries, blocked/refused candidate, empty answer. A backend never
+    raises for these; the agent records them as invalid steps."""
+
+    text: str
+    usage: Usage = field(default_factory=Usage)
+    latency_s: float = 0.0
+    model: str = ""  # the model version the server reports, when it reports one
+    error: str | None = None  # short kind + message, never containing an API key
+    attempts: int = 1
+
+
+@dataclass(frozen=True)
+class CallContext:
+    """Privileged facts about one call, for offline policies only (never sent to a VLM).
+
+    kind: which question is asked. valid_actions: the numbers the prompt allows.
+    endpoints: action number -> world (x, y) where that action would end (None for turn-around).
+    For "pivot" calls, labels are the sample numbers and `pick` how many labels to return.
+    """
+
+    kind: CallKind
+    valid_actions: tuple[int, ...] = ()
+    endpoints: dict[int, tuple[float, float] | None] = field(default_factory=dict)
+    pose: tuple[float, float, float] | None = None
+    pick: int = 1
+
+
+@runtime_checkable
+class VLMBackend(Protocol):
+    name: str  # "gemini", "openai", "oracle", "random"
+    model: str  # configured model id ("" for offline policies)
+    privileged: bool  # True for policies that read ground truth (the oracle)
+
+    def generate(
+        self,
+        images: Sequence[np.ndarray],
+        prompt: str,
+        *,
+        system: str = "",
+        context: CallContext | None = None,
+    ) -> VLMResponse:
+        """Ask one question about `images` (RGB uint8 arrays). Never raises on model faults."""
+        ...
