@@ -1,0 +1,289 @@
+"""The pybullet adapter: one static body per part owner, camera rendering and ray casts.
+
+Every world has its own pybullet client (p.DIRECT), so several worlds can live in one process;
+every pybullet call passes `physicsClientId`. The agent is not a body: its collisions are
+checked against the parts' footprints (`motion.py`), and a camera inside a body would see it.
+So rays and renders can never hit the agent.
+
+Rendering uses ER_TINY_RENDERER (CPU) with shadows off (the shadow flag is sticky inside
+pybullet: it is passed on every call). The instance mask holds body ids, one body per owner:
+floors ("floor:<room>"), walls ("wall:<n>") and each scene object.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import numpy as np
+import pybullet as pb
+
+from vlmnav_app.scenes.parts import Part
+from vlmnav_app.types import Observation, Pose2D
+
+from .camera import CameraConfig, camera_axes
+from .textures import TextureCache
+
+MAX_RAYS_PER_BATCH = 16383  # pybullet's limit for rayTestBatch
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """TinyRenderer's single directional light plus ambient. A light from above and slightly
+    to one side shades the faces of boxes differently, so furniture reads as solid."""
+
+    direction: tuple[float, float, float] = (0.45, 0.8, 1.0)  # towards the light, world frame
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    ambient: float = 0.55
+    diffuse: float = 0.5
+    specular: float = 0.02
+
+
+@dataclass(frozen=True)
+class RayHits:
+    """Result of a batch of ray casts. `body` is -1 and `fraction` 1.0 where nothing was hit."""
+
+    body: np.ndarray  # (N,) int
+    fraction: np.ndarray  # (N,) float, along from -> to
+    position: np.ndarray  # (N, 3) hit points (the ray's end where nothing was hit)
+    normal: np.ndarray  # (N, 3)
+
+    @property
+    def hit(self) -> np.ndarray:
+        return self.body >= 0
+
+
+@dataclass(frozen=True)
+class Instance:
+    body: int
+    owner: str
+    category: str
+
+
+class PybulletWorld:
+    """Static scene geometry in its own pybullet client.
+
+    parts:     `vlmnav_app.scenes.parts.scene_parts(scene)`.
+    camera:    the default camera for `render`.
+    textures:  draw the materials' procedural textures (checker, stripes, wood, tiles).
+    renderer:  "tiny" (CPU, exact pixel centres) or "egl" (pybullet's EGL plugin, if present).
+    """
+
+    def __init__(
+        self,
+        parts: Sequence[Part],
+        camera: CameraConfig | None = None,
+        lighting: Lighting | None = None,
+        textures: bool = True,
+        renderer: str = "tiny",
+    ):
+        self.parts = tuple(parts)
+        self.camera = camera or CameraConfig()
+        self.lighting = lighting or Lighting()
+        self.client = pb.connect(pb.DIRECT)
+        self._renderer_flag = pb.ER_TINY_RENDERER
+        self.renderer = "tiny"
+        if renderer == "egl":
+            self._enable_egl()
+        elif renderer != "tiny":
+            raise ValueError(f"unknown renderer {renderer!r} (tiny or egl)")
+        # EGL does not draw raw-vertex meshes, which textured boxes are (see textures.py)
+        self._textures = TextureCache(self.client) if textures and self.renderer == "tiny" else None
+        self.instances: dict[int, Instance] = {}
+        for owner, owner_parts in _group_by_owner(self.parts).items():
+            body = self._add_body(owner_parts)
+            self.instances[body] = Instance(body, owner, owner_parts[0].category)
+        self.instance_categories = {b: i.category for b, i in self.instances.items()}
+        self.instance_names = {b: i.owner for b, i in self.instances.items()}
+        self.body_of_owner = {i.owner: b for b, i in self.instances.items()}
+
+    # ------------------------------------------------------------------ bodies
+    def _add_body(self, parts: list[Part]) -> int:
+        """One multi-link body: an empty base at the origin and one fixed link per part, so
+        that each part keeps its own colour and the whole owner is one instance id."""
+        collision, visual, positions, orientations = [], [], [], []
+        for part in parts:
+            collision.append(self._collision_shape(part))
+            visual.append(self._visual_shape(part))
+            positions.append(part.position)
+            orientations.append(pb.getQuaternionFromEuler((0.0, 0.0, part.yaw)))
+        n = len(parts)
+        body = pb.createMultiBody(
+            baseMass=0.0,
+            baseCollisionShapeIndex=-1,
+            baseVisualShapeIndex=-1,
+            basePosition=(0.0, 0.0, 0.0),
+            linkMasses=[0.0] * n,
+            linkCollisionShapeIndices=collision,
+            linkVisualShapeIndices=visual,
+            linkPositions=positions,
+            linkOrientations=orientations,
+            linkInertialFramePositions=[(0.0, 0.0, 0.0)] * n,
+            linkInertialFrameOrientations=[(0.0, 0.0, 0.0, 1.0)] * n,
+            linkParentIndices=[0] * n,
+            linkJointTypes=[pb.JOINT_FIXED] * n,
+            linkJointAxis=[(0.0, 0.0, 1.0)] * n,
+            physicsClientId=self.client,
+        )
+        if self._textures is not None:
+            for link, part in enumerate(parts):
+                texture = self._textures.get(part)
+                if texture is not None:
+                    pb.changeVisualShape(
+                        body, link, textureUniqueId=texture, physicsClientId=self.client
+                    )
+        return body
+
+    def _collision_shape(self, part: Part) -> int:
+        sx, sy, sz = part.size
+        if part.shape == "box":
+            kw = dict(shapeType=pb.GEOM_BOX, halfExtents=(sx / 2, sy / 2, sz / 2))
+        elif part.shape == "cylinder":
+            kw = dict(shapeType=pb.GEOM_CYLINDER, radius=sx / 2, height=sz)
+        elif part.shape == "sphere":
+            kw = dict(shapeType=pb.GEOM_SPHERE, radius=sx / 2)
+        else:
+            raise ValueError(f"unknown part shape {part.shape!r}")
+        return pb.createCollisionShape(**kw, physicsClientId=self.client)
+
+    def _visual_shape(self, part: Part) -> int:
+        sx, sy, sz = part.size
+        rgba = (*part.color, 1.0)
+        common = dict(rgbaColor=rgba, specularColor=(0.0, 0.0, 0.0), physicsClientId=self.client)
+        if part.shape == "box":
+            if self._textures is not None and self._textures.supports(part):
+                return self._textures.textured_box(part, common)
+            return pb.createVisualShape(pb.GEOM_BOX, halfExtents=(sx / 2, sy / 2, sz / 2), **common)
+        if part.shape == "cylinder":
+            return pb.createVisualShape(pb.GEOM_CYLINDER, radius=sx / 2, length=sz, **common)
+        if part.shape == "sphere":
+            return pb.createVisualShape(pb.GEOM_SPHERE, radius=sx / 2, **common)
+        raise ValueError(f"unknown part shape {part.shape!r}")
+
+    def _enable_egl(self) -> None:
+        import pkgutil
+
+        egl = pkgutil.get_loader("eglRenderer")
+        plugin = -1
+        if egl is not None:
+            plugin = pb.loadPlugin(egl.get_filename(), "_eglRendererPlugin", physicsClientId=self.client)
+        if plugin < 0:
+            plugin = pb.loadPlugin("eglRendererPlugin", physicsClientId=self.client)
+        if plugin < 0:
+            raise RuntimeError("pybullet's EGL renderer plugin could not be loaded")
+        self._renderer_flag = pb.ER_BULLET_HARDWARE_OPENGL
+        self.renderer = "egl"
+
+    # --------------------------------------------------------------- rendering
+    def render(self, pose: Pose2D, camera: CameraConfig | None = None) -> Observation:
+        """RGB, metric depth (inf where nothing is hit) and instance mask from the agent's camera."""
+        camera = camera or self.camera
+        view, projection = self._matrices(pose, camera)
+        light = self.lighting
+        _, _, rgba, depth_buffer, seg = pb.getCameraImage(
+            camera.width,
+            camera.height,
+            viewMatrix=view,
+            projectionMatrix=projection,
+            shadow=0,
+            lightDirection=light.direction,
+            lightColor=light.color,
+            lightAmbientCoeff=light.ambient,
+            lightDiffuseCoeff=light.diffuse,
+            lightSpecularCoeff=light.specular,
+            renderer=self._renderer_flag,
+            physicsClientId=self.client,
+        )
+        shape = (camera.height, camera.width)
+        rgb = np.ascontiguousarray(np.reshape(rgba, (*shape, 4))[:, :, :3], dtype=np.uint8)
+        mask = np.reshape(seg, shape).astype(np.int32)
+        depth = _metric_depth(np.reshape(depth_buffer, shape), camera.near, camera.far)
+        depth[mask < 0] = np.inf
+        return Observation(
+            rgb=rgb,
+            depth=depth,
+            instance_mask=mask,
+            instance_categories=self.instance_categories,
+            instance_names=self.instance_names,
+            pose=pose,
+            intrinsics=self.intrinsics(camera),
+            cam_to_world=camera.cam_to_world(pose),
+        )
+
+    def intrinsics(self, camera: CameraConfig | None = None):
+        camera = camera or self.camera
+        intrinsics = camera.intrinsics()
+        if self.renderer == "egl":  # OpenGL rasterises at the usual +0.5 pixel centres
+            from dataclasses import replace
+
+            intrinsics = replace(intrinsics, cx=camera.width / 2 - 0.5, cy=camera.height / 2 - 0.5)
+        return intrinsics
+
+    @staticmethod
+    def _matrices(pose: Pose2D, camera: CameraConfig):
+        axes = camera_axes(pose.yaw, camera.pitch_rad)
+        eye = np.array([pose.x, pose.y, camera.height_m])
+        view = pb.computeViewMatrix(
+            cameraEyePosition=eye.tolist(),
+            cameraTargetPosition=(eye + axes.forward).tolist(),
+            cameraUpVector=(-axes.down).tolist(),
+        )
+        projection = pb.computeProjectionMatrixFOV(
+            fov=camera.vfov_deg, aspect=camera.width / camera.height, nearVal=camera.near, farVal=camera.far
+        )
+        return view, projection
+
+    # -------------------------------------------------------------------- rays
+    def cast_rays(self, starts: np.ndarray, ends: np.ndarray) -> RayHits:
+        """Cast rays from `starts` to `ends` ((N, 3) each), in batches of pybullet's limit.
+        A ray that starts inside a solid does not hit that solid (pybullet's behaviour)."""
+        starts = np.asarray(starts, dtype=float).reshape(-1, 3)
+        ends = np.asarray(ends, dtype=float).reshape(-1, 3)
+        n = len(starts)
+        body = np.full(n, -1, dtype=np.int64)
+        fraction = np.ones(n)
+        position = ends.copy()
+        normal = np.zeros((n, 3))
+        for lo in range(0, n, MAX_RAYS_PER_BATCH):
+            hi = min(n, lo + MAX_RAYS_PER_BATCH)
+            results = pb.rayTestBatch(
+                starts[lo:hi].tolist(), ends[lo:hi].tolist(), physicsClientId=self.client
+            )
+            for i, (uid, _link, frac, pos, nrm) in enumerate(results, start=lo):
+                if uid >= 0:
+                    body[i], fraction[i], position[i], normal[i] = uid, frac, pos, nrm
+        return RayHits(body=body, fraction=fraction, position=position, normal=normal)
+
+    def close(self) -> None:
+        if self.client is not None and pb.isConnected(physicsClientId=self.client):
+            pb.disconnect(physicsClientId=self.client)
+        if self._textures is not None:
+            self._textures.close()
+        self.client = None
+
+    def __enter__(self) -> "PybulletWorld":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+def _group_by_owner(parts: Iterable[Part]) -> dict[str, list[Part]]:
+    groups: dict[str, list[Part]] = defaultdict(list)
+    for part in parts:
+        groups[part.owner].append(part)
+    return dict(groups)
+
+
+def _metric_depth(buffer: np.ndarray, near: float, far: float) -> np.ndarray:
+    """OpenGL depth buffer (0..1) -> distance along the optical axis."""
+    d = buffer.astype(np.float64)
+    return (far * near / (far - (far - near) * d)).astype(np.float32)
