@@ -7,7 +7,7 @@ through the same parser as a real model's. The oracle is privileged: it reads `C
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Literal, Protocol, Sequence, runtime_checkable
 
 import numpy as np
@@ -23,6 +23,16 @@ class Usage:
 
 
 @dataclass(frozen=True)
+class SentImage:
+    """What a record keeps about one image sent to a model: the exact JPEG's hash and size."""
+
+    sha256: str
+    nbytes: int
+    width: int
+    height: int
+
+
+@dataclass(frozen=True)
 class VLMResponse:
     """What a backend returns. `error` is set (and `text` may be empty) when the call failed:
     timeout, HTTP error after retries, blocked/refused candidate, empty answer. A backend never
@@ -34,6 +44,24 @@ class VLMResponse:
     model: str = ""  # the model version the server reports, when it reports one
     error: str | None = None  # short kind + message, never containing an API key
     attempts: int = 1
+    images: tuple[SentImage, ...] = ()  # the images as sent (empty for offline policies)
+    finish_reason: str = ""  # as the server reports it (STOP, MAX_TOKENS, SAFETY, stop, ...)
+    retry_delays_s: tuple[float, ...] = ()  # waits slept between attempts
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+    @property
+    def image_bytes(self) -> int:
+        return sum(image.nbytes for image in self.images)
+
+    def to_json(self) -> dict:
+        """A JSON-serialisable dict (for step records)."""
+        data = asdict(self)
+        data["images"] = [asdict(image) for image in self.images]
+        data["retry_delays_s"] = list(self.retry_delays_s)
+        return data
 
 
 @dataclass(frozen=True)

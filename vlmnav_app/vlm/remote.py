@@ -1,0 +1,167 @@
+"""What the remote backends (Gemini, OpenAI-compatible) share: encode, retry, account, never raise.
+
+A subclass implements `_request` (one HTTP call through its SDK, returning an `Answer`) and
+`_classify` (its SDK's exceptions -> `Failure`). Everything else - JPEG encoding, the retry
+policy, latency, cost, turning blocked or empty answers into errors, scrubbing the key from
+messages - happens here, once.
+"""
+
+from __future__ import annotations
+
+import random
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from .images import EncodedImage, JpegSettings, encode_jpeg
+from .pricing import DEFAULT_PRICES, Price, estimate_cost, price_for
+from .protocol import CallContext, SentImage, Usage, VLMResponse
+from .redact import redact
+from .retry import Failure, RetryPolicy, call_with_retries
+
+
+@dataclass(frozen=True)
+class GenerationSettings:
+    """Sampling settings; the defaults are the VLMnav code's Gemini settings."""
+
+    temperature: float = 1.0
+    top_p: float = 0.8
+    top_k: int | None = 40  # None: not sent (OpenAI's API has no top_k)
+    max_output_tokens: int = 500
+
+
+@dataclass(frozen=True)
+class RemoteSettings:
+    """Settings every remote backend has. The API key is deliberately not one of them."""
+
+    model: str
+    base_url: str | None = None  # None: the provider's public endpoint
+    timeout_s: float = 60.0  # per attempt
+    retry: RetryPolicy = field(default_factory=RetryPolicy)
+    jpeg: JpegSettings = field(default_factory=JpegSettings)
+    generation: GenerationSettings = field(default_factory=GenerationSettings)
+    prices: tuple[tuple[str, Price], ...] = DEFAULT_PRICES
+
+
+@dataclass(frozen=True)
+class Answer:
+    """One successful HTTP exchange, before it is judged usable."""
+
+    text: str
+    input_tokens: int = 0
+    output_tokens: int = 0
+    model_version: str = ""
+    finish_reason: str = ""
+    blocked: str | None = None  # why the server withheld or refused the answer, if it did
+
+
+class RemoteBackend:
+    """Base class; see the module docstring."""
+
+    name = "remote"
+    privileged = False
+
+    def __init__(self, settings: RemoteSettings, api_key: str | None):
+        self.settings = settings
+        self.model = settings.model
+        self._secret = api_key
+        # One generator for all calls (seeded by the policy) so a run's jitter is reproducible;
+        # the lock keeps the concurrent action + stop calls from sharing it unsafely.
+        self._rng = random.Random(settings.retry.seed)
+        self._rng_lock = threading.Lock()
+
+    def __repr__(self) -> str:  # never the key
+        base = self.settings.base_url or "default endpoint"
+        return f"{type(self).__name__}(model={self.model!r}, base_url={base!r})"
+
+    # -- subclass hooks ---------------------------------------------------------------------
+    def _request(self, images: list[EncodedImage], prompt: str, system: str) -> Answer:
+        raise NotImplementedError
+
+    def _classify(self, error: BaseException) -> Failure:
+        raise NotImplementedError
+
+    # -- the protocol -----------------------------------------------------------------------
+    def generate(
+        self,
+        images: Sequence[np.ndarray],
+        prompt: str,
+        *,
+        system: str = "",
+        context: CallContext | None = None,  # ignored: real models see only images and text
+    ) -> VLMResponse:
+        started = time.monotonic()
+        encoded = [encode_jpeg(image, self.settings.jpeg) for image in images]
+        sent = tuple(SentImage(e.sha256, e.nbytes, e.width, e.height) for e in encoded)
+        with self._rng_lock:
+            rng = random.Random(self._rng.getrandbits(64))
+        outcome = call_with_retries(
+            lambda: self._request(encoded, prompt, system),
+            self._safe_classify,
+            self.settings.retry,
+            rng=rng,
+        )
+        common = dict(
+            latency_s=time.monotonic() - started,
+            attempts=outcome.attempts,
+            images=sent,
+            retry_delays_s=tuple(outcome.delays_s),
+        )
+        if outcome.value is None:
+            return VLMResponse(text="", error=self._scrub(outcome.error or "unknown failure"), **common)
+        return self._judge(outcome.value, common)
+
+    def _judge(self, answer: Answer, common: dict) -> VLMResponse:
+        """Usable text, or the same fields with `error` saying why it is not."""
+        model = answer.model_version or self.model
+        # Price by the version the server reports; fall back to the configured id (an alias).
+        priced = model if price_for(model, self.settings.prices) else self.model
+        usage = Usage(
+            answer.input_tokens,
+            answer.output_tokens,
+            estimate_cost(priced, answer.input_tokens, answer.output_tokens, self.settings.prices),
+        )
+        error = None
+        if answer.blocked:
+            error = f"blocked: {answer.blocked}"
+        elif not answer.text.strip():
+            reason = f" (finish reason {answer.finish_reason})" if answer.finish_reason else ""
+            error = f"empty answer{reason}"
+        return VLMResponse(
+            text=self._scrub(answer.text),
+            usage=usage,
+            model=model,
+            error=self._scrub(error) if error else None,
+            finish_reason=answer.finish_reason,
+            **common,
+        )
+
+    def _safe_classify(self, error: BaseException) -> Failure:
+        failure = self._classify(error)
+        return Failure(self._scrub(failure.message), failure.retryable, failure.retry_after_s)
+
+    def _scrub(self, text: str) -> str:
+        return redact(text, [self._secret])
+
+
+def short(text: str, limit: int = 300) -> str:
+    """One line, bounded: error bodies from servers can be pages of HTML."""
+    line = " ".join(str(text).split())
+    return line if len(line) <= limit else line[: limit - 3] + "..."
+
+
+def classify_transport_error(error: BaseException) -> Failure:
+    """Timeouts and connection failures (httpx / httpx2, used by both SDKs) are transient."""
+    kind = type(error).__name__
+    module = type(error).__module__.split(".")[0]
+    if module in ("httpx", "httpx2"):
+        timeout = "Timeout" in kind
+        label = "timeout" if timeout else "connection error"
+        return Failure(f"{label}: {kind}: {short(error)}", retryable=True)
+    if isinstance(error, (TimeoutError, ConnectionError)):
+        return Failure(f"connection error: {kind}: {short(error)}", retryable=True)
+    # A response the SDK could not read, or anything else unexpected: report, do not retry.
+    return Failure(f"unexpected {kind}: {short(error)}", retryable=False)
