@@ -1,0 +1,144 @@
+"""Gemini through the maintained `google-genai` SDK (`from google import genai`).
+
+Not `google-generativeai`: that package reached end of support on 2025-11-30, warns on import
+and re-encodes in-memory images as lossless WebP. Here images go as inline JPEG bytes.
+
+The model id is a setting; the default is the alias `gemini-flash-latest`, which follows the
+newest Flash model, and every response's reported `modelVersion` is kept in `VLMResponse.model`
+so results stay attributable after the alias moves.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+from typing import Any
+
+from .images import EncodedImage
+from .remote import Answer, RemoteBackend, RemoteSettings, classify_transport_error, short
+from .retry import RETRYABLE_STATUS, Failure, parse_retry_after
+
+DEFAULT_GEMINI_MODEL = "gemini-flash-latest"
+GEMINI_KEY_VARS = ("GEMINI_API_KEY", "GOOGLE_API_KEY")
+
+# Finish reasons after which the text (if any) is not the model's own complete answer.
+_BLOCKING_FINISH = {
+    "SAFETY", "RECITATION", "BLOCKLIST", "PROHIBITED_CONTENT", "SPII", "LANGUAGE", "OTHER",
+    "IMAGE_SAFETY", "IMAGE_PROHIBITED_CONTENT", "IMAGE_OTHER", "IMAGE_RECITATION",
+    "MALFORMED_FUNCTION_CALL", "UNEXPECTED_TOOL_CALL",
+}
+
+
+@dataclass(frozen=True)
+class GeminiSettings(RemoteSettings):
+    model: str = DEFAULT_GEMINI_MODEL
+    api_version: str | None = None  # None: the SDK's default (v1beta)
+    # Thinking models count thoughts against max_output_tokens; set one of these to bound them
+    # (thinking_budget for 2.5-era models, thinking_level for 3-era ones). None: model default.
+    thinking_budget: int | None = None
+    thinking_level: str | None = None
+    extra_headers: dict[str, str] = field(default_factory=dict)  # e.g. for a gateway
+
+
+class GeminiBackend(RemoteBackend):
+    name = "gemini"
+
+    def __init__(self, settings: GeminiSettings = GeminiSettings(), *, api_key: str):
+        if not api_key:
+            raise ValueError("GeminiBackend needs an api_key")  # registry gives the user message
+        super().__init__(settings, api_key)
+        self._genai = importlib.import_module("google.genai")
+        self._types = importlib.import_module("google.genai.types")
+        types = self._types
+        http_options = types.HttpOptions(
+            base_url=settings.base_url,
+            api_version=settings.api_version,
+            timeout=max(1, int(settings.timeout_s * 1000)),  # milliseconds
+            headers=dict(settings.extra_headers) or None,
+            # One attempt per SDK call: our RetryPolicy is the one in force.
+            retry_options=types.HttpRetryOptions(attempts=1),
+        )
+        # api_key always explicit: without one the auth library may probe a metadata server.
+        self._client = self._genai.Client(api_key=api_key, http_options=http_options)
+        self._config = self._generation_config(settings)
+
+    def _generation_config(self, settings: GeminiSettings) -> Any:
+        types = self._types
+        generation = settings.generation
+        thinking = None
+        if settings.thinking_budget is not None or settings.thinking_level is not None:
+            thinking = types.ThinkingConfig(
+                thinking_budget=settings.thinking_budget, thinking_level=settings.thinking_level
+            )
+        return dict(
+            temperature=generation.temperature,
+            top_p=generation.top_p,
+            top_k=generation.top_k,
+            max_output_tokens=generation.max_output_tokens,
+            thinking_config=thinking,
+        )
+
+    def _request(self, images: list[EncodedImage], prompt: str, system: str) -> Answer:
+        types = self._types
+        parts = [types.Part.from_bytes(data=image.data, mime_type="image/jpeg") for image in images]
+        parts.append(types.Part.from_text(text=prompt))
+        config = types.GenerateContentConfig(system_instruction=system or None, **self._config)
+        response = self._client.models.generate_content(
+            model=self.model, contents=[types.Content(role="user", parts=parts)], config=config
+        )
+        return _answer_from(response)
+
+    def _classify(self, error: BaseException) -> Failure:
+        errors = importlib.import_module("google.genai.errors")
+        if isinstance(error, errors.APIError):
+            code = int(getattr(error, "code", 0) or 0)
+            message = f"HTTP {code} {error.status or ''}: {short(error.message or '')}".strip()
+            return Failure(message, code in RETRYABLE_STATUS, _retry_after(error))
+        return classify_transport_error(error)
+
+
+def _answer_from(response: Any) -> Answer:
+    usage = response.usage_metadata
+    input_tokens = int(getattr(usage, "prompt_token_count", 0) or 0) if usage else 0
+    # Thinking tokens are billed as output.
+    output_tokens = 0
+    if usage:
+        output_tokens = int(usage.candidates_token_count or 0) + int(usage.thoughts_token_count or 0)
+    common = dict(
+        input_tokens=input_tokens,
+        output_tokens=output_tokens,
+        model_version=response.model_version or "",
+    )
+    feedback = response.prompt_feedback
+    if feedback is not None and feedback.block_reason:
+        return Answer("", blocked=f"prompt blocked ({_enum_name(feedback.block_reason)})", **common)
+    if not response.candidates:
+        return Answer("", finish_reason="no candidates", **common)
+    candidate = response.candidates[0]
+    finish = _enum_name(candidate.finish_reason) if candidate.finish_reason else ""
+    parts = candidate.content.parts if candidate.content and candidate.content.parts else []
+    # Thought summaries are not the answer; only the visible text is parsed.
+    text = "".join(part.text for part in parts if part.text and not part.thought)
+    blocked = f"finish reason {finish}" if finish in _BLOCKING_FINISH else None
+    return Answer(text, finish_reason=finish, blocked=blocked, **common)
+
+
+def _enum_name(value: Any) -> str:
+    return str(getattr(value, "value", value))
+
+
+def _retry_after(error: Any) -> float | None:
+    """Retry-After header, else the RetryInfo `retryDelay` ("30s") Google puts in 429 bodies."""
+    response = getattr(error, "response", None)
+    headers = getattr(response, "headers", None)
+    if headers is not None:
+        seconds = parse_retry_after(headers.get("retry-after"))
+        if seconds is not None:
+            return seconds
+    details = error.details if isinstance(getattr(error, "details", None), dict) else {}
+    body = details.get("error", details)
+    for item in body.get("details", []) if isinstance(body, dict) else []:
+        delay = item.get("retryDelay") if isinstance(item, dict) else None
+        if isinstance(delay, str) and delay.endswith("s"):
+            return parse_retry_after(delay[:-1])
+    return None
