@@ -1,0 +1,63 @@
+"""The run directory's bookkeeping: partial lines, orphan steps, and a changed configuration."""
+
+import json
+
+import pytest
+
+from vlmnav_app.errors import UserError
+from vlmnav_app.evaluation.settings import EvalSettings, fingerprint
+from vlmnav_app.evaluation.store import RunDirectory, read_lines
+
+
+def config_for(settings: EvalSettings) -> dict:
+    return {"fingerprint": fingerprint(settings, "digest"), "result_settings": settings.result_settings()}
+
+
+def test_unfinished_episode_steps_and_a_cut_line_are_dropped_on_reopen(tmp_path):
+    config = config_for(EvalSettings())
+    run = RunDirectory.open(tmp_path, config)
+    run.append_steps([{"episode_id": "a", "step": 0}, {"episode_id": "a", "step": 1}])
+    run.append_episode({"episode_id": "a", "success": 1.0})
+    run.append_steps([{"episode_id": "b", "step": 0}])  # b never finished
+    with run.episodes_path.open("a") as handle:
+        handle.write('{"episode_id": "b", "succ')  # killed mid-write
+
+    again = RunDirectory.open(tmp_path, config)
+    assert list(again.finished()) == ["a"]
+    assert [s["episode_id"] for s in read_lines(again.steps_path)] == ["a", "a"]
+    assert again.episodes_path.read_text().endswith("\n")
+    again.append_episode({"episode_id": "b", "success": 0.0})
+    assert list(RunDirectory.open(tmp_path, config).finished()) == ["a", "b"]
+
+
+def test_a_different_configuration_is_refused_in_one_line(tmp_path):
+    RunDirectory.open(tmp_path, config_for(EvalSettings(method="vlmnav")))
+    with pytest.raises(UserError) as error:
+        RunDirectory.open(tmp_path, config_for(EvalSettings(method="wo_nav")))
+    message = str(error.value)
+    assert "different settings" in message and "method: 'vlmnav' before, 'wo_nav' now" in message
+    assert "\n" not in message
+
+
+def test_selection_and_workers_do_not_change_the_fingerprint():
+    base = EvalSettings()
+    assert fingerprint(base, "d") == fingerprint(base.with_(episodes=3, scenes=("x",)), "d")
+    assert fingerprint(base, "d") != fingerprint(base.with_(allow_slide=False), "d")
+    assert fingerprint(base, "d") != fingerprint(base, "other episode file")
+    assert fingerprint(base, "d") == fingerprint(base.with_(max_steps=40), "d")  # the default, spelled out
+
+
+def test_bad_settings_are_one_line_user_errors():
+    for kwargs, text in [
+        ({"method": "magic"}, "--method"),
+        ({"task": "pointnav"}, "--task"),
+        ({"navigability": "sonar"}, "--navigability"),
+        ({"success_distance_m": 0.0}, "--success-distance"),
+    ]:
+        with pytest.raises(UserError, match=text):
+            EvalSettings(**kwargs)
+
+
+def test_settings_round_trip_through_json():
+    settings = EvalSettings(task="goat", allow_slide=False, scenes=("a", "b"), method_overrides={"explore_bias": False})
+    assert EvalSettings.from_json(json.loads(json.dumps(settings.to_json()))) == settings

@@ -1,0 +1,132 @@
+"""Evaluation settings: every number an evaluation depends on, with its default in one place.
+
+The settings that change results form the run's fingerprint (stored in DIR/config.json): a
+resumed run must have the same fingerprint. Which episodes are selected (`episodes`, `scenes`)
+and how many worker processes run them do not change any single episode's result, so they are
+not part of it: a resumed run may extend the selection.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from ..errors import UserError
+
+METHODS = ("vlmnav", "wo_nav", "prompt_only", "pivot")
+NAVIGABILITY = ("ray", "footprint", "floor-seg")
+DEFAULT_MAX_STEPS = {"objectnav": 40, "goat": 30}  # per subtask, as the paper's public code
+DEFAULT_SUCCESS_DISTANCE_M = 1.0  # Habitat/GOAT; the paper evaluates ObjectNav at 1.2
+
+
+@dataclass(frozen=True)
+class EvalSettings:
+    task: str = "objectnav"  # "objectnav" | "goat"
+    method: str = "vlmnav"
+    vlm: str = "oracle"  # backend name for vlm.registry.make_backend
+    model: str = ""  # model id for remote backends ("" = the backend's default)
+    episode_file: str = ""  # "" = the bundled set for the task
+    success_distance_m: float = DEFAULT_SUCCESS_DISTANCE_M
+    max_steps: int | None = None  # per subtask; None = DEFAULT_MAX_STEPS[task]
+    allow_slide: bool = True
+    hfov_deg: float | None = None  # None = the camera default (131)
+    width: int | None = None  # image size; None = the simulator's default
+    height: int | None = None
+    history: int | None = None  # None = the method default (0)
+    navigability: str | None = None  # None = the method default (ray)
+    depth_noise: float | None = None  # None = noiseless depth
+    seed: int = 0
+    # Extra MethodSettings fields by name, for sweeps over settings without a flag.
+    method_overrides: dict[str, Any] = field(default_factory=dict)
+    # Which episodes (not part of the fingerprint).
+    episodes: int | None = None
+    scenes: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.task not in DEFAULT_MAX_STEPS:
+            raise UserError(f"--task: expected objectnav or goat, got {self.task!r}")
+        if self.method not in METHODS:
+            raise UserError(f"--method: expected one of {', '.join(METHODS)}, got {self.method!r}")
+        if self.navigability is not None and self.navigability not in NAVIGABILITY:
+            raise UserError(
+                f"--navigability: expected one of {', '.join(NAVIGABILITY)}, got {self.navigability!r}"
+            )
+        if not self.success_distance_m > 0:
+            raise UserError(f"--success-distance: must be positive, got {self.success_distance_m}")
+        if self.max_steps is not None and self.max_steps < 1:
+            raise UserError(f"--max-steps: must be at least 1, got {self.max_steps}")
+        if self.history is not None and self.history < 0:
+            raise UserError(f"--history: must be 0 or more, got {self.history}")
+        if self.depth_noise is not None and self.depth_noise < 0:
+            raise UserError(f"--depth-noise: must be 0 or more, got {self.depth_noise}")
+        if self.episodes is not None and self.episodes < 1:
+            raise UserError(f"--episodes: must be at least 1, got {self.episodes}")
+        # hfov and resolution are checked by the simulator's CameraConfig when the run starts.
+
+    @property
+    def steps_per_subtask(self) -> int:
+        return self.max_steps if self.max_steps is not None else DEFAULT_MAX_STEPS[self.task]
+
+    def with_(self, **changes: Any) -> "EvalSettings":
+        return replace(self, **changes)
+
+    def to_json(self) -> dict[str, Any]:
+        data = asdict(self)
+        data["scenes"] = list(self.scenes)
+        return data
+
+    @staticmethod
+    def from_json(data: dict[str, Any]) -> "EvalSettings":
+        known = {f.name for f in fields(EvalSettings)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise UserError(f"unknown evaluation setting {unknown[0]!r}")
+        data = dict(data)
+        if "scenes" in data:
+            data["scenes"] = tuple(data["scenes"])
+        return EvalSettings(**data)
+
+    def result_settings(self) -> dict[str, Any]:
+        """The settings that change results (the fingerprint's input)."""
+        data = self.to_json()
+        for name in ("episodes", "scenes", "episode_file"):  # the file is fingerprinted by content
+            data.pop(name)
+        data["max_steps"] = self.steps_per_subtask
+        return data
+
+    def label(self) -> str:
+        """A short row label for tables: the method plus whatever differs from the defaults."""
+        parts = [self.method]
+        if self.vlm != "oracle":
+            parts.append(self.vlm if not self.model else f"{self.vlm}:{self.model}")
+        if not self.allow_slide:
+            parts.append("no slide")
+        if self.navigability:
+            parts.append(self.navigability)
+        if self.hfov_deg is not None:
+            parts.append(f"fov {self.hfov_deg:g}")
+        if self.history:
+            parts.append(f"history {self.history}")
+        if self.depth_noise:
+            parts.append(f"depth noise {self.depth_noise:g}")
+        for key, value in sorted(self.method_overrides.items()):
+            parts.append(f"{key}={value}")
+        return parts[0] + (f" ({', '.join(parts[1:])})" if len(parts) > 1 else "")
+
+
+def file_digest(path: Path, extra_files: list[Path] = ()) -> str:
+    """sha256 over a file and the files it references (an episode set's JPEGs)."""
+    digest = hashlib.sha256(path.read_bytes())
+    for extra in sorted(extra_files):
+        digest.update(str(extra.name).encode())
+        digest.update(extra.read_bytes())
+    return digest.hexdigest()
+
+
+def fingerprint(settings: EvalSettings, episode_set_digest: str) -> str:
+    payload = {"settings": settings.result_settings(), "episode_set": episode_set_digest}
+    text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -1,0 +1,177 @@
+"""The run directory: config.json, episodes.jsonl (the source of truth), steps.jsonl, summary.json.
+
+Durability rules, so that an interrupt (Ctrl-C, kill -9, a crash) never loses or mixes results:
+- Every line is written with one `write` call on an O_APPEND descriptor, then flushed and fsynced.
+- An episode counts as done only when its line is in episodes.jsonl. Its step lines are written
+  before it, so after a crash steps.jsonl may hold steps of an unfinished episode: `open` drops
+  them (and any partly written last line) before the run goes on.
+- config.json holds the settings' fingerprint; opening a directory with a different fingerprint
+  is refused.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable
+
+from ..errors import UserError
+
+CONFIG = "config.json"
+EPISODES = "episodes.jsonl"
+STEPS = "steps.jsonl"
+SUMMARY = "summary.json"
+
+
+def json_safe(value: Any) -> Any:
+    """Replace non-finite floats by None (JSON has no inf/nan) recursively."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    return value
+
+
+def dumps_line(record: dict[str, Any]) -> str:
+    return json.dumps(json_safe(record), separators=(",", ":"), allow_nan=False) + "\n"
+
+
+def append_lines(path: Path, lines: Iterable[str]) -> None:
+    """Append whole lines durably (one write per line, then fsync)."""
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        for line in lines:
+            os.write(fd, line.encode("utf-8"))
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def read_lines(path: Path) -> list[dict[str, Any]]:
+    """Complete JSON lines of a file; a partly written (or garbled) line is skipped."""
+    if not path.exists():
+        return []
+    records = []
+    with path.open("rb") as handle:
+        for raw in handle:
+            if not raw.endswith(b"\n"):
+                break  # the last line was cut by an interrupt
+            try:
+                record = json.loads(raw)
+            except (json.JSONDecodeError, UnicodeDecodeError):
+                continue
+            if isinstance(record, dict):
+                records.append(record)
+    return records
+
+
+def _rewrite(path: Path, records: list[dict[str, Any]]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", encoding="utf-8") as handle:
+        handle.writelines(dumps_line(r) for r in records)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+
+
+@dataclass
+class RunDirectory:
+    path: Path
+
+    @property
+    def episodes_path(self) -> Path:
+        return self.path / EPISODES
+
+    @property
+    def steps_path(self) -> Path:
+        return self.path / STEPS
+
+    @staticmethod
+    def open(path: str | os.PathLike, config: dict[str, Any]) -> "RunDirectory":
+        """Create or reopen a run directory for `config` (which holds a "fingerprint")."""
+        run = RunDirectory(Path(path))
+        if run.path.exists() and not run.path.is_dir():
+            raise UserError(f"--out {run.path}: exists and is not a directory")
+        run.path.mkdir(parents=True, exist_ok=True)
+        config_path = run.path / CONFIG
+        if config_path.exists():
+            run._check_same_config(config_path, config)
+        elif run.episodes_path.exists() and read_lines(run.episodes_path):
+            raise UserError(f"{run.path}: holds episodes.jsonl but no config.json; use another --out")
+        else:
+            tmp = config_path.with_name(CONFIG + ".tmp")
+            tmp.write_text(json.dumps(json_safe(config), indent=1, sort_keys=True) + "\n", encoding="utf-8")
+            os.replace(tmp, config_path)
+        run._drop_unfinished()
+        return run
+
+    def _check_same_config(self, config_path: Path, config: dict[str, Any]) -> None:
+        try:
+            stored = json.loads(config_path.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError):
+            raise UserError(f"{config_path}: unreadable; use another --out") from None
+        if stored.get("fingerprint") == config.get("fingerprint"):
+            return
+        difference = _first_difference(stored.get("result_settings", {}), config.get("result_settings", {}))
+        if difference is None and stored.get("episode_set_digest") != config.get("episode_set_digest"):
+            difference = "the episode file's content"
+        raise UserError(
+            f"{self.path} holds a run with different settings ({difference or 'fingerprint'}); "
+            "use another --out, or the same settings to resume"
+        )
+
+    def _drop_unfinished(self) -> None:
+        """Make both files consistent after an interrupt: cut a partial last line, drop orphan steps."""
+        episodes = read_lines(self.episodes_path)
+        if self.episodes_path.exists() and _has_partial_tail(self.episodes_path):
+            _rewrite(self.episodes_path, episodes)
+        done = {e.get("episode_id") for e in episodes}
+        if self.steps_path.exists():
+            steps = read_lines(self.steps_path)
+            kept = [s for s in steps if s.get("episode_id") in done]
+            if len(kept) != len(steps) or _has_partial_tail(self.steps_path):
+                _rewrite(self.steps_path, kept)
+
+    def finished(self) -> dict[str, dict[str, Any]]:
+        """episode_id -> its record (the last one, should an id appear twice)."""
+        return {r["episode_id"]: r for r in read_lines(self.episodes_path) if "episode_id" in r}
+
+    def drop_episodes(self, episode_ids: set[str]) -> None:
+        """Forget these episodes (to rerun failed ones): their records and steps."""
+        _rewrite(self.episodes_path, [r for r in read_lines(self.episodes_path) if r.get("episode_id") not in episode_ids])
+        _rewrite(self.steps_path, [r for r in read_lines(self.steps_path) if r.get("episode_id") not in episode_ids])
+
+    def append_steps(self, steps: list[dict[str, Any]]) -> None:
+        if steps:
+            append_lines(self.steps_path, [dumps_line(s) for s in steps])
+
+    def append_episode(self, record: dict[str, Any]) -> None:
+        append_lines(self.episodes_path, [dumps_line(record)])
+
+    def write_json(self, name: str, data: dict[str, Any]) -> Path:
+        path = self.path / name
+        tmp = path.with_name(name + ".tmp")
+        tmp.write_text(json.dumps(json_safe(data), indent=1) + "\n", encoding="utf-8")
+        os.replace(tmp, path)
+        return path
+
+
+def _has_partial_tail(path: Path) -> bool:
+    size = path.stat().st_size
+    if size == 0:
+        return False
+    with path.open("rb") as handle:
+        handle.seek(size - 1)
+        return handle.read(1) != b"\n"
+
+
+def _first_difference(old: dict[str, Any], new: dict[str, Any]) -> str | None:
+    for key in sorted(set(old) | set(new)):
+        if old.get(key) != new.get(key):
+            return f"{key}: {old.get(key)!r} before, {new.get(key)!r} now"
+    return None
