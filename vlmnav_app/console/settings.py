@@ -1,0 +1,51 @@
+"""Every number and default of the console, in one place."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+Mode = Literal["auto", "suggest", "manual"]
+MODES: tuple[Mode, ...] = ("auto", "suggest", "manual")
+METHODS = ("vlmnav", "wo_nav", "prompt_only", "pivot")
+
+
+@dataclass(frozen=True)
+class ConsoleSettings:
+    """What `vlmnav-app serve` starts with. Anything left None is chosen at start-up
+    (first bundled scene, best available backend)."""
+
+    host: str = "127.0.0.1"  # never 0.0.0.0 by default: viser has no authentication
+    port: int = 8080
+    scene: str | None = None
+    method: str = "vlmnav"
+    vlm: str | None = None  # backend name; None = Gemini when a key is set, else the oracle
+    model: str | None = None
+    base_url: str | None = None
+    record_dir: Path | None = None
+    mode: Mode = "auto"
+    seed: int = 0
+    max_steps: int = 40  # ObjectNav budget of the VLMnav code
+    run_rate_hz: float = 1.0  # continuous run: at most this many steps per second
+    jpeg_quality: int = 80  # images sent to the browser
+    sidebar_image_width: int = 480  # sidebar images are downscaled to this width before sending
+
+
+@dataclass(frozen=True)
+class TeleopSettings:
+    """Free teleoperation (not a VLM candidate): small turns and short moves."""
+
+    turn_deg: float = 15.0
+    forward_m: float = 0.25
+
+
+@dataclass(frozen=True)
+class UploadLimits:
+    """Goal images uploaded from a browser: checked before and while decoding."""
+
+    max_bytes: int = 10 * 1024 * 1024
+    max_pixels: int = 25_000_000  # decompression-bomb guard (Pillow's MAX_IMAGE_PIXELS)
+    max_side: int = 8192
+    min_side: int = 16
+    stored_max_side: int = 1024  # the goal image is downscaled to this before use
