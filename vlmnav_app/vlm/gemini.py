@@ -19,7 +19,6 @@ from .remote import Answer, RemoteBackend, RemoteSettings, classify_transport_er
 from .retry import RETRYABLE_STATUS, Failure, parse_retry_after
 
 DEFAULT_GEMINI_MODEL = "gemini-flash-latest"
-GEMINI_KEY_VARS = ("GEMINI_API_KEY", "GOOGLE_API_KEY")
 
 # Finish reasons after which the text (if any) is not the model's own complete answer.
 _BLOCKING_FINISH = {

@@ -25,7 +25,6 @@ from .remote import (
 )
 from .retry import RETRYABLE_STATUS, Failure, parse_retry_after
 
-OPENAI_KEY_VAR = "OPENAI_API_KEY"
 LOCAL_SERVER_KEY = "not-needed"  # local servers ignore the key, but the SDK insists on one
 
 

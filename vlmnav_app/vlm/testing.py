@@ -42,6 +42,7 @@ class Reply:
     block_reason:  Gemini promptFeedback.blockReason: no candidates are sent.
     refusal:       OpenAI message.refusal (content is then null).
     no_candidates: send an answer with no candidates / choices at all.
+    body:          send this JSON body as it is (overrides everything above but status/headers).
     """
 
     text: str = "{'action': 1}"
@@ -55,6 +56,7 @@ class Reply:
     input_tokens: int = 1200
     output_tokens: int = 80
     model_version: str = FAKE_MODEL_VERSION
+    body: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -137,7 +139,8 @@ class FakeVLMServer:
         self._lock = threading.Lock()
         self._httpd = ThreadingHTTPServer(("127.0.0.1", 0), _make_handler(self))
         self._httpd.daemon_threads = True
-        self._thread = threading.Thread(target=self._httpd.serve_forever, daemon=True)
+        # A short poll interval keeps close() fast (shutdown waits for the next poll).
+        self._thread = threading.Thread(target=self._httpd.serve_forever, kwargs={"poll_interval": 0.02}, daemon=True)
 
     @property
     def port(self) -> int:
@@ -197,7 +200,9 @@ def _make_handler(server: FakeVLMServer) -> type[BaseHTTPRequestHandler]:
             reply = server._next_reply(request)
             if reply.delay_s:
                 time.sleep(reply.delay_s)
-            if request.protocol == "gemini":
+            if reply.body is not None:
+                payload = reply.body
+            elif request.protocol == "gemini":
                 payload = _gemini_body(reply)
             elif self.path.rstrip("/").endswith("/chat/completions"):
                 payload = _openai_body(reply, request.model)

@@ -1,0 +1,100 @@
+"""Build a backend by name: `make_backend("gemini" | "openai" | "oracle" | "random", ...)`.
+
+Keys come from the environment only (never from flags, which end up in shell history and
+process lists): GEMINI_API_KEY or GOOGLE_API_KEY for Gemini, OPENAI_API_KEY for OpenAI
+(optional with --base-url: local servers need none).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import replace
+from typing import Mapping
+
+from ..errors import UserError
+from .images import JpegSettings
+from .protocol import VLMBackend
+from .retry import RetryPolicy
+
+BACKEND_NAMES = ("gemini", "openai", "oracle", "random")
+GEMINI_KEY_VARS = ("GEMINI_API_KEY", "GOOGLE_API_KEY")
+OPENAI_KEY_VAR = "OPENAI_API_KEY"
+
+
+def gemini_key(env: Mapping[str, str] | None = None) -> str | None:
+    env = os.environ if env is None else env
+    for name in GEMINI_KEY_VARS:
+        if env.get(name, "").strip():
+            return env[name].strip()
+    return None
+
+
+def default_backend_name(env: Mapping[str, str] | None = None) -> str:
+    """"gemini" when a Gemini key is set, else the offline "oracle"."""
+    return "gemini" if gemini_key(env) else "oracle"
+
+
+def make_backend(
+    name: str,
+    model: str | None = None,
+    base_url: str | None = None,
+    timeout_s: float | None = None,
+    *,
+    retry: RetryPolicy | None = None,
+    jpeg: JpegSettings | None = None,
+    seed: int = 0,
+    stop_probability: float = 0.0,
+    env: Mapping[str, str] | None = None,
+) -> VLMBackend:
+    """A ready backend. Raises UserError (one line) for an unknown name or a missing key."""
+    env = os.environ if env is None else env
+    name = (name or "").strip().lower()
+    if name == "oracle":
+        from .oracle import OracleBackend
+
+        return OracleBackend()
+    if name == "random":
+        from .random_policy import RandomBackend, RandomSettings
+
+        return RandomBackend(RandomSettings(seed=seed, stop_probability=stop_probability))
+    if name == "gemini":
+        return _gemini(model, base_url, timeout_s, retry, jpeg, env)
+    if name == "openai":
+        return _openai(model, base_url, timeout_s, retry, jpeg, env)
+    raise UserError(f"unknown VLM backend {name!r}; choose one of: {', '.join(BACKEND_NAMES)}")
+
+
+def _remote_overrides(settings, model, base_url, timeout_s, retry, jpeg):
+    changes = {"model": model, "base_url": base_url, "timeout_s": timeout_s, "retry": retry, "jpeg": jpeg}
+    return replace(settings, **{k: v for k, v in changes.items() if v is not None})
+
+
+def _gemini(model, base_url, timeout_s, retry, jpeg, env) -> VLMBackend:
+    from .gemini import GeminiBackend, GeminiSettings
+
+    key = gemini_key(env)
+    if not key:
+        raise UserError(
+            "the gemini backend needs an API key: set GEMINI_API_KEY (or GOOGLE_API_KEY), "
+            "or choose --vlm oracle to run offline"
+        )
+    return GeminiBackend(_remote_overrides(GeminiSettings(), model, base_url, timeout_s, retry, jpeg), api_key=key)
+
+
+def _openai(model, base_url, timeout_s, retry, jpeg, env) -> VLMBackend:
+    from .openai_compat import OpenAIBackend, OpenAISettings, require_openai
+
+    require_openai()
+    if not model:
+        raise UserError(
+            "the openai backend needs --model (e.g. llava for Ollama, Qwen/Qwen2.5-VL-7B-Instruct "
+            "for vLLM, gpt-4o-mini for OpenAI)"
+        )
+    key = env.get(OPENAI_KEY_VAR, "").strip() or None
+    if key is None and base_url is None:
+        raise UserError(
+            "the openai backend talks to api.openai.com unless --base-url is given: set "
+            "OPENAI_API_KEY, or pass --base-url http://localhost:11434/v1 for a local server"
+        )
+    settings = _remote_overrides(OpenAISettings(), model, base_url, timeout_s, retry, jpeg)
+    return OpenAIBackend(settings, api_key=key)
