@@ -39,6 +39,9 @@ class EvalSettings:
     navigability: str | None = None  # None = the method default (ray)
     depth_noise: float | None = None  # None = noiseless depth
     seed: int = 0
+    # The random policy's chance of answering "yes, stop" (its backend default 0 never stops, so
+    # it could never succeed: as a floor it should be able to succeed by luck).
+    random_stop_probability: float = 0.1
     # Extra MethodSettings fields by name, for sweeps over settings without a flag.
     method_overrides: dict[str, Any] = field(default_factory=dict)
     # Which episodes (not part of the fingerprint).
@@ -62,6 +65,8 @@ class EvalSettings:
             raise UserError(f"--history: must be 0 or more, got {self.history}")
         if self.depth_noise is not None and self.depth_noise < 0:
             raise UserError(f"--depth-noise: must be 0 or more, got {self.depth_noise}")
+        if not 0.0 <= self.random_stop_probability <= 1.0:
+            raise UserError(f"--random-stop-probability: expected 0-1, got {self.random_stop_probability}")
         if self.episodes is not None and self.episodes < 1:
             raise UserError(f"--episodes: must be at least 1, got {self.episodes}")
         # hfov and resolution are checked by the simulator's CameraConfig when the run starts.
@@ -95,6 +100,8 @@ class EvalSettings:
         for name in ("episodes", "scenes", "episode_file"):  # the file is fingerprinted by content
             data.pop(name)
         data["max_steps"] = self.steps_per_subtask
+        if self.vlm != "random":
+            data.pop("random_stop_probability")
         return data
 
     def label(self) -> str:
@@ -112,8 +119,11 @@ class EvalSettings:
             parts.append(f"history {self.history}")
         if self.depth_noise:
             parts.append(f"depth noise {self.depth_noise:g}")
-        for key, value in sorted(self.method_overrides.items()):
-            parts.append(f"{key}={value}")
+        if self.vlm == "random" and self.random_stop_probability != 0.1:
+            parts.append(f"stop p {self.random_stop_probability:g}")
+        for section, values in sorted(self.method_overrides.items()):
+            items = values.items() if isinstance(values, dict) else [("", values)]
+            parts += [f"{section}.{key}={value}" if key else f"{section}={value}" for key, value in sorted(items)]
         return parts[0] + (f" ({', '.join(parts[1:])})" if len(parts) > 1 else "")
 
 

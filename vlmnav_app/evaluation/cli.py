@@ -1,0 +1,180 @@
+"""`vlmnav-app eval`, `vlmnav-app episodes generate|validate`, `vlmnav-app sweep`."""
+
+from __future__ import annotations
+
+import argparse
+
+EVAL_EPILOG = """\
+examples:
+  vlmnav-app eval --task objectnav --method vlmnav --vlm oracle --workers 2 --out runs/on-vlmnav
+  vlmnav-app eval --task objectnav --method vlmnav --vlm oracle --no-slide --navigability footprint --out runs/x
+  vlmnav-app eval --task goat --method pivot --vlm random --episodes 2 --out runs/goat-random
+
+The run directory is resumable: after Ctrl-C, a kill or a crash, run the same command again and
+it continues where it stopped (episodes.jsonl is the source of truth). Different settings in the
+same --out are refused. See docs/EVALUATION.md.
+"""
+
+
+def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
+    from .settings import METHODS, NAVIGABILITY
+
+    parser.add_argument("--task", choices=("objectnav", "goat"), default="objectnav")
+    parser.add_argument("--method", choices=METHODS, required=True, help="the agent (paper: vlmnav and three baselines)")
+    parser.add_argument("--vlm", required=True, help="backend: gemini, openai, oracle (privileged, offline) or random")
+    parser.add_argument("--model", default="", help="model id for gemini/openai (default: the backend's)")
+    parser.add_argument("--episodes", type=int, default=None, metavar="N", help="run the first N episodes of the set")
+    parser.add_argument("--scenes", nargs="+", default=(), metavar="NAME_OR_PATH", help="only these scenes' episodes")
+    parser.add_argument("--episode-file", default="", metavar="FILE", help="an episode set (default: the bundled one)")
+    parser.add_argument("--no-slide", dest="allow_slide", action="store_false", help="stop at contact instead of sliding")
+    parser.add_argument("--hfov", type=float, default=None, metavar="DEG", help="camera horizontal FOV (default 131)")
+    parser.add_argument("--width", type=int, default=None, help="image width (default: the simulator's)")
+    parser.add_argument("--height", type=int, default=None, help="image height (default: the simulator's)")
+    parser.add_argument("--history", type=int, default=None, metavar="K", help="frames of history in the prompt")
+    parser.add_argument("--navigability", choices=NAVIGABILITY, default=None, help="default: the method's (footprint)")
+    parser.add_argument("--depth-noise", type=float, default=None, metavar="S", help="Gaussian depth noise std (m)")
+    parser.add_argument("--success-distance", type=float, default=1.0, metavar="M",
+                        help="success region: metres from the object's footprint (paper ObjectNav: 1.2)")
+    parser.add_argument("--max-steps", type=int, default=None, help="steps per subtask (default 40 ObjectNav, 30 GOAT)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--random-stop-probability", type=float, default=0.1,
+                        help="--vlm random only: chance of a 'stop' answer (default 0.1)")
+
+
+def _settings_from_args(args: argparse.Namespace):
+    from .settings import EvalSettings
+
+    return EvalSettings(
+        task=args.task,
+        method=args.method,
+        vlm=args.vlm,
+        model=args.model,
+        episode_file=args.episode_file,
+        success_distance_m=args.success_distance,
+        max_steps=args.max_steps,
+        allow_slide=args.allow_slide,
+        hfov_deg=args.hfov,
+        width=args.width,
+        height=args.height,
+        history=args.history,
+        navigability=args.navigability,
+        depth_noise=args.depth_noise,
+        seed=args.seed,
+        random_stop_probability=args.random_stop_probability,
+        episodes=args.episodes,
+        scenes=tuple(args.scenes),
+    )
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from .runner import evaluate
+
+    result = evaluate(
+        _settings_from_args(args), args.out, workers=args.workers, progress=not args.quiet,
+        retry_failed=args.retry_failed,
+    )
+    print(f"\nsummary: {result.run_dir / 'summary.json'}")
+    return 0
+
+
+def _generate(args: argparse.Namespace) -> int:
+    from .generate import GenerateSettings, generate_to_file
+
+    settings = GenerateSettings(
+        task=args.task,
+        per_scene=args.per_scene,
+        seed=args.seed,
+        min_geodesic_m=args.min_geodesic,
+        scenes=tuple(args.scenes),
+        name=args.name or "",
+    )
+    episode_set = generate_to_file(settings, args.out)
+    scenes = sorted({e.scene for e in episode_set.episodes})
+    print(f"wrote {len(episode_set.episodes)} {settings.task} episodes over {len(scenes)} scenes to {args.out}")
+    return 0
+
+
+def _validate(args: argparse.Namespace) -> int:
+    from .episode_io import load_episode_set
+    from .generate import check_against_scenes
+
+    for path in args.files:
+        episode_set = load_episode_set(path)
+        notes = check_against_scenes(episode_set, deep=args.deep)
+        print(f"{path}: ok ({len(episode_set.episodes)} {episode_set.task} episodes)")
+        for note in notes:
+            print(f"  note: {note}")
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from .sweep import load_sweep, run_sweep
+
+    config = load_sweep(args.config)
+    if args.workers is not None:
+        from dataclasses import replace
+
+        config = replace(config, workers=args.workers)
+    combined = run_sweep(config, args.out, progress=not args.quiet, retry_failed=args.retry_failed)
+    print(combined["markdown"])
+    print(f"summary: {args.out}/summary.json")
+    return 0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "eval",
+        help="evaluate a method on ObjectNav or GOAT episodes (resumable)",
+        description="Evaluate a method + VLM backend on an episode set; writes DIR/episodes.jsonl, "
+        "DIR/steps.jsonl, DIR/summary.json and prints the paper-shaped table.",
+        epilog=EVAL_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _add_eval_arguments(parser)
+    parser.add_argument("--workers", type=int, default=1, metavar="N", help="parallel worker processes")
+    parser.add_argument("--retry-failed", action="store_true", help="rerun episodes recorded as failed (errors)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--out", required=True, metavar="DIR", help="run directory (created, or resumed)")
+    parser.set_defaults(handler=_eval)
+
+    episodes = subparsers.add_parser(
+        "episodes", help="generate or validate episode sets",
+        description="Episode sets (format: docs/EVALUATION.md).",
+    )
+    commands = episodes.add_subparsers(dest="episodes_command", metavar="COMMAND")
+    generate = commands.add_parser(
+        "generate", help="generate an episode set from scenes, deterministically",
+        description="Generate ObjectNav or GOAT episodes from the bundled scenes (or given scene files). "
+        "The same arguments always give the same file.",
+    )
+    generate.add_argument("--task", choices=("objectnav", "goat"), required=True)
+    generate.add_argument("--per-scene", type=int, default=None, metavar="N",
+                          help="episodes per scene (default 8 ObjectNav, 1 GOAT)")
+    generate.add_argument("--seed", type=int, default=0)
+    generate.add_argument("--min-geodesic", type=float, default=2.0, metavar="M",
+                          help="minimum geodesic distance from the start to the (first) goal")
+    generate.add_argument("--scenes", nargs="+", default=(), metavar="NAME_OR_PATH", help="default: all bundled")
+    generate.add_argument("--name", default="", help="the set's name (default: the file's stem)")
+    generate.add_argument("--out", required=True, metavar="FILE")
+    generate.set_defaults(handler=_generate)
+    validate = commands.add_parser(
+        "validate", help="check episode files (format, scenes, instances)",
+        description="Load episode files and check them against the scenes they name.",
+    )
+    validate.add_argument("files", nargs="+", metavar="FILE")
+    validate.add_argument("--deep", action="store_true",
+                          help="also rebuild the simulator: start poses navigable, goals reachable")
+    validate.set_defaults(handler=_validate)
+    episodes.set_defaults(handler=lambda args: episodes.print_help() or 0)
+
+    sweep = subparsers.add_parser(
+        "sweep", help="run many evaluations from a config file, one combined table",
+        description="Run methods x backends x settings from a TOML or JSON file (format: docs/EVALUATION.md); "
+        "writes DIR/results.md, DIR/summary.json and a PNG for sweeps over a number. Resumable.",
+    )
+    sweep.add_argument("config", metavar="CONFIG")
+    sweep.add_argument("--out", required=True, metavar="DIR")
+    sweep.add_argument("--workers", type=int, default=None, help="override the file's workers")
+    sweep.add_argument("--retry-failed", action="store_true")
+    sweep.add_argument("--quiet", action="store_true")
+    sweep.set_defaults(handler=_sweep)

@@ -1,0 +1,285 @@
+"""The resumable evaluation runner behind `vlmnav-app eval`.
+
+episodes.jsonl in the run directory is the source of truth: on start, every episode with a line
+there is done and is not run again; the rest run (in `workers` spawned processes, or in this
+process for one worker). Each finished episode's line is appended and fsynced at once, and
+summary.json is rewritten, so an interrupt at any moment loses at most the episodes in flight.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..errors import UserError
+from .episode_io import load_episode_set
+from .episode_set import EpisodeSet
+from .settings import EvalSettings, file_digest, fingerprint
+from .store import RunDirectory, append_lines, dumps_line
+from .summary import summarize
+from .tables import details_table, results_table
+
+BUNDLED_SETS = {"objectnav": "objectnav_v1.json", "goat": "goat_v1.json"}
+CRASH_RETRIES = 1  # an episode whose worker process dies is retried once, then recorded as failed
+
+
+def bundled_episodes_dir() -> Path:
+    package = Path(__file__).resolve().parent.parent
+    for candidate in (package / "_bundled" / "episodes", package.parent / "episodes"):
+        if candidate.is_dir():
+            return candidate
+    return package.parent / "episodes"
+
+
+def episode_file_for(settings: EvalSettings) -> Path:
+    if settings.episode_file:
+        return Path(settings.episode_file)
+    return bundled_episodes_dir() / BUNDLED_SETS[settings.task]
+
+
+def episode_set_digest(path: Path, episode_set: EpisodeSet) -> str:
+    images = sorted({path.parent / g.image for e in episode_set.episodes for g in e.goals if g.image})
+    return file_digest(path, images)
+
+
+def load_selection(settings: EvalSettings) -> tuple[EpisodeSet, EpisodeSet, Path, str]:
+    """(the whole set, the selected episodes, its path, its digest) for these settings."""
+    path = episode_file_for(settings)
+    episode_set = load_episode_set(path)
+    if episode_set.task != settings.task:
+        raise UserError(f"{path}: holds {episode_set.task} episodes, but --task is {settings.task}")
+    scenes = list(settings.scenes)
+    known = {e.scene for e in episode_set.episodes}
+    for name in scenes:
+        if name not in known:
+            raise UserError(f"--scenes: {name!r} has no episodes in {path} (it has: {', '.join(sorted(known))})")
+    return episode_set, episode_set.select(scenes, settings.episodes), path, episode_set_digest(path, episode_set)
+
+
+def run_fingerprint(settings: EvalSettings) -> str:
+    _, _, path, digest = load_selection(settings)
+    return fingerprint(settings, digest)
+
+
+def run_config(settings: EvalSettings, path: Path, digest: str) -> dict[str, Any]:
+    from .. import __version__
+
+    return {
+        "fingerprint": fingerprint(settings, digest),
+        "result_settings": settings.result_settings(),
+        "settings": settings.to_json(),
+        "episode_file": str(path),
+        "episode_set_digest": digest,
+        "app_version": __version__,
+    }
+
+
+@dataclass
+class EvalResult:
+    run_dir: Path
+    summary: dict[str, Any]
+    table: str
+    interrupted: bool = False
+
+
+# ------------------------------------------------------------------------------- one process
+
+
+class _EpisodeWorker:
+    """Runs episodes of one set in one process and streams their steps to steps.jsonl."""
+
+    def __init__(self, settings: EvalSettings, episode_file: Path, steps_path: Path):
+        from .resources import WorkerResources
+
+        self.settings = settings
+        self.episode_set = load_episode_set(episode_file)
+        self.by_id = {e.id: (i, e) for i, e in enumerate(self.episode_set.episodes)}
+        self.resources = WorkerResources(settings, episode_file.parent)
+        self.steps_path = steps_path
+        self.parent = os.getppid()
+
+    def _write_steps(self, steps: list[dict[str, Any]], in_subprocess: bool) -> None:
+        if in_subprocess and os.getppid() != self.parent:
+            os._exit(0)  # the runner died (kill -9): stop before writing into a resumed run
+        append_lines(self.steps_path, [dumps_line(s) for s in steps])
+
+    def run(self, episode_id: str, in_subprocess: bool = False) -> dict[str, Any]:
+        from .episode_loop import run_episode
+
+        index, episode = self.by_id[episode_id]
+        return run_episode(
+            episode, index, self.settings, self.resources, lambda steps: self._write_steps(steps, in_subprocess)
+        )
+
+
+_WORKER: _EpisodeWorker | None = None
+
+
+def _init_worker(settings_json: dict[str, Any], episode_file: str, steps_path: str) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and ends us
+    global _WORKER
+    _WORKER = _EpisodeWorker(EvalSettings.from_json(settings_json), Path(episode_file), Path(steps_path))
+
+
+def _run_in_worker(episode_id: str) -> dict[str, Any]:
+    assert _WORKER is not None
+    return _WORKER.run(episode_id, in_subprocess=True)
+
+
+# ------------------------------------------------------------------------------- the runner
+
+
+def _crash_record(episode_set: EpisodeSet, episode_id: str, message: str) -> dict[str, Any]:
+    index, episode = next((i, e) for i, e in enumerate(episode_set.episodes) if e.id == episode_id)
+    subtasks = [
+        {"goal_kind": g.kind, "category": g.category, "instance_id": g.instance_id, "success": 0.0, "spl": 0.0,
+         "stopped": False, "steps": 0, "error": True}
+        for g in episode.goals
+    ]
+    return {"episode_id": episode_id, "index": index, "scene": episode.scene, "status": "error", "error": message,
+            "success": 0.0, "spl": 0.0, "subtasks": subtasks, "steps": 0, "wall_time_s": 0.0}
+
+
+class _Progress:
+    def __init__(self, total: int, done: int, enabled: bool, label: str):
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=done, desc=label, unit="ep", dynamic_ncols=True, file=sys.stderr)
+
+    def update(self, summary: dict[str, Any]) -> None:
+        if self.bar is not None:
+            sr, spl = summary.get("sr"), summary.get("spl")
+            self.bar.set_postfix_str(
+                f"SR {100 * (sr or 0):.1f}% SPL {(spl or 0):.3f} failed {summary['episodes_failed']}", refresh=False
+            )
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def evaluate(
+    settings: EvalSettings,
+    out_dir: str | os.PathLike,
+    *,
+    workers: int = 1,
+    progress: bool = True,
+    print_table: bool = True,
+    retry_failed: bool = False,
+) -> EvalResult:
+    """Run (or resume) an evaluation into `out_dir`; returns the summary and the table."""
+    if workers < 1:
+        raise UserError(f"--workers: must be at least 1, got {workers}")
+    from .resources import camera_config
+
+    camera_config(settings)  # a bad --hfov / resolution fails here, before anything is written
+    episode_set, selection, path, digest = load_selection(settings)
+    run = RunDirectory.open(out_dir, run_config(settings, path, digest))
+    records = run.finished()
+    if retry_failed:
+        failed = {i for i, r in records.items() if r.get("status") != "ok"}
+        if failed:
+            run.drop_episodes(failed)
+            records = run.finished()
+    selected_ids = [e.id for e in selection.episodes]
+    todo = [i for i in selected_ids if i not in records]
+
+    def selected_records() -> list[dict[str, Any]]:
+        return [records[i] for i in selected_ids if i in records]
+
+    def finish(record: dict[str, Any]) -> None:
+        run.append_episode(record)
+        records[record["episode_id"]] = record
+        summary = summarize(selected_records(), selected=len(selected_ids))
+        run.write_json("summary.json", {**summary, "label": settings.label(), "task": settings.task})
+        bar.update(summary)
+
+    bar = _Progress(len(selected_ids), len(selected_ids) - len(todo), progress, settings.label())
+    interrupted = False
+    try:
+        if todo and workers == 1:
+            worker = _EpisodeWorker(settings, path, run.steps_path)
+            try:
+                for episode_id in todo:
+                    finish(worker.run(episode_id))
+            finally:
+                worker.resources.close()
+        elif todo:
+            _run_in_pool(settings, path, run, episode_set, todo, min(workers, len(todo)), finish)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar.close()
+    summary = summarize(selected_records(), selected=len(selected_ids))
+    summary.update({"label": settings.label(), "task": settings.task})
+    run.write_json("summary.json", summary)
+    table = results_table(settings.task, [(settings.label(), summary)])
+    if print_table:
+        print(table)
+        print()
+        print(details_table([(settings.label(), summary)]))
+        if interrupted:
+            print(f"interrupted: {summary['episodes_run']} of {len(selected_ids)} episodes done; "
+                  "run the same command again to resume", file=sys.stderr)
+    if interrupted:
+        raise KeyboardInterrupt
+    return EvalResult(run_dir=run.path, summary=summary, table=table, interrupted=interrupted)
+
+
+def _run_in_pool(settings, path, run, episode_set, todo, workers, finish) -> None:
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")
+    pending = list(todo)
+    crashes: dict[str, int] = {}
+    while pending:
+        pool = ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=context,
+            initializer=_init_worker,
+            initargs=(settings.to_json(), str(path), str(run.steps_path)),
+        )
+        broken = False
+        try:
+            futures = {pool.submit(_run_in_worker, episode_id): episode_id for episode_id in pending}
+            for future in as_completed(futures):
+                episode_id = futures[future]
+                try:
+                    record = future.result()
+                except BrokenProcessPool:
+                    broken = True
+                    continue
+                pending.remove(episode_id)
+                finish(record)
+        except BaseException:
+            _terminate(pool)
+            raise
+        pool.shutdown(wait=True, cancel_futures=True)
+        if broken:
+            # The pool hands out work in submission order: the first `workers` pending episodes
+            # were the ones running when a process died.
+            for episode_id in list(pending[:workers]):
+                crashes[episode_id] = crashes.get(episode_id, 0) + 1
+                if crashes[episode_id] > CRASH_RETRIES:
+                    pending.remove(episode_id)
+                    finish(_crash_record(episode_set, episode_id, "worker process died (crash or out of memory)"))
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """End our own worker processes (only these, by pid) after Ctrl-C or an error."""
+    processes = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=5)
