@@ -1,0 +1,114 @@
+"""The category vocabulary: every kind of object a scene may hold.
+
+For each category: the noun used in descriptions and prompts, a default size, the room types
+where it belongs, how it is usually placed, and what its `color` paints (a sofa's upholstery,
+a plant's pot). The six ObjectNav categories come first.
+
+Sizes are (width along the object's local x, depth along local y, height) in metres. An object's
+front (the seat of a sofa, the screen of a TV, the door of a fridge) faces its local +y; its back
+is at local -y, which is the side that goes against a wall.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from .schema import OBJECTNAV_CATEGORIES, ROOM_TYPES, RGB
+
+Placement = Literal["wall", "center", "corner"]
+
+ROOM_LABELS = {
+    "living_room": "living room",
+    "bedroom": "bedroom",
+    "bathroom": "bathroom",
+    "kitchen": "kitchen",
+    "dining_room": "dining room",
+    "hallway": "hallway",
+    "office": "office",
+}
+
+ALL_ROOMS = ROOM_TYPES
+
+
+@dataclass(frozen=True)
+class Category:
+    name: str
+    noun: str  # as said in a description: "TV", "coffee table"
+    size: tuple[float, float, float]  # default (width, depth, height), metres
+    rooms: tuple[str, ...]  # room types where it belongs
+    color: RGB  # default main colour
+    color_role: str  # which parts `color` paints, for people editing scenes
+    phrase: str = "{color} {noun}"  # how a description names one instance
+    placement: Placement = "wall"  # where a generator puts it: back to a wall, free, in a corner
+
+    @property
+    def objectnav(self) -> bool:
+        return self.name in OBJECTNAV_CATEGORIES
+
+    def named(self, color_word: str) -> str:
+        """"grey sofa", "plant in a blue pot"."""
+        return self.phrase.format(color=color_word, noun=self.noun)
+
+
+_LIVING = ("living_room",)
+_SEATING_ROOMS = ("living_room", "dining_room", "kitchen", "office", "bedroom")
+
+CATEGORIES: dict[str, Category] = {
+    c.name: c
+    for c in (
+        # --- the six ObjectNav categories ---
+        Category("sofa", "sofa", (2.0, 0.9, 0.85), _LIVING + ("office",), (128, 128, 128), "upholstery"),
+        Category("toilet", "toilet", (0.4, 0.68, 0.8), ("bathroom",), (245, 245, 245), "bowl and tank"),
+        Category("tv", "TV", (1.1, 0.4, 1.3), ("living_room", "bedroom", "office"), (30, 30, 30), "frame and stand"),
+        Category("plant", "plant", (0.5, 0.5, 1.2), ALL_ROOMS, (190, 100, 60), "pot",
+                 phrase="plant in a {color} pot", placement="corner"),
+        Category("chair", "chair", (0.45, 0.5, 0.9), _SEATING_ROOMS, (120, 80, 45), "seat and back",
+                 placement="center"),
+        Category("bed", "bed", (1.6, 2.05, 1.0), ("bedroom",), (40, 80, 190), "blanket"),
+        # --- the rest of the furniture ---
+        Category("table", "table", (1.6, 0.9, 0.75), ("dining_room", "kitchen", "living_room"), (120, 80, 45),
+                 "top and legs", placement="center"),
+        Category("coffee_table", "coffee table", (1.0, 0.55, 0.42), _LIVING, (120, 80, 45), "top and legs",
+                 placement="center"),
+        Category("counter", "kitchen counter", (2.4, 0.6, 0.9), ("kitchen",), (245, 245, 245), "cabinet doors"),
+        Category("fridge", "fridge", (0.7, 0.7, 1.85), ("kitchen",), (245, 245, 245), "body"),
+        Category("sink", "sink", (0.6, 0.48, 0.9), ("bathroom", "kitchen"), (245, 245, 245), "cabinet"),
+        Category("oven", "oven", (0.6, 0.6, 0.9), ("kitchen",), (190, 190, 190), "body"),
+        Category("bookshelf", "bookshelf", (0.9, 0.35, 1.9), ("living_room", "office", "bedroom", "hallway"),
+                 (120, 80, 45), "frame"),
+        Category("lamp", "floor lamp", (0.4, 0.4, 1.6), ("living_room", "bedroom", "office"), (240, 230, 200),
+                 "shade", placement="corner"),
+        Category("bathtub", "bathtub", (0.75, 1.7, 0.58), ("bathroom",), (245, 245, 245), "tub"),
+        Category("shower", "shower", (0.9, 0.9, 2.1), ("bathroom",), (190, 190, 190), "frame",
+                 placement="corner"),
+        Category("desk", "desk", (1.2, 0.6, 0.75), ("office", "bedroom", "living_room"), (120, 80, 45),
+                 "top and legs"),
+        Category("wardrobe", "wardrobe", (1.2, 0.6, 2.0), ("bedroom", "hallway"), (215, 195, 160), "doors"),
+        Category("nightstand", "nightstand", (0.45, 0.4, 0.55), ("bedroom",), (120, 80, 45), "body"),
+        Category("armchair", "armchair", (0.85, 0.85, 0.9), ("living_room", "bedroom", "office"), (190, 40, 40),
+                 "upholstery"),
+        Category("dresser", "dresser", (1.0, 0.5, 0.85), ("bedroom", "hallway"), (245, 245, 245), "drawers"),
+        Category("washing_machine", "washing machine", (0.6, 0.6, 0.85), ("bathroom", "kitchen"),
+                 (245, 245, 245), "body"),
+    )
+}
+
+
+class UnknownCategory(KeyError):
+    pass
+
+
+def category(name: str) -> Category:
+    try:
+        return CATEGORIES[name]
+    except KeyError:
+        raise UnknownCategory(name) from None
+
+
+def categories_for_room(room_type: str) -> list[Category]:
+    return [c for c in CATEGORIES.values() if room_type in c.rooms]
+
+
+def room_label(room_type: str) -> str:
+    return ROOM_LABELS.get(room_type, room_type.replace("_", " "))
