@@ -143,3 +143,12 @@ def test_key_never_appears_in_errors_reprs_records_or_logs(server, image, caplog
 def test_gemini_needs_a_key():
     with pytest.raises(ValueError):
         GeminiBackend(GeminiSettings(), api_key="")
+
+
+def test_answer_goes_through_the_methods_parser(server, image):
+    from vlmnav_app.method.parsing import parse_action
+
+    server.script(Reply(text="I see a corridor on the left.\n```json\n{\"action\": 4}\n```"))
+    response = backend_for(server).generate([image], "q")
+    parsed = parse_action(response.text, valid=(0, 1, 2, 3, 4))
+    assert parsed.valid and parsed.value == 4

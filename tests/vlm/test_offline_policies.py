@@ -6,11 +6,11 @@ the simulator's real GeodesicField.
 """
 
 import math
-import re
 
 import numpy as np
 import pytest
 
+from vlmnav_app.method.parsing import parse_action, parse_labels, parse_stop
 from vlmnav_app.vlm.oracle import ORACLE_LABEL, OracleBackend, OracleSettings
 from vlmnav_app.vlm.protocol import CallContext
 from vlmnav_app.vlm.random_policy import RandomBackend, RandomSettings
@@ -32,8 +32,16 @@ class PointGoal:
 
 
 def answer_dict(text):
-    """The last {...} of an answer, the way the method's parser reads it."""
-    return eval(re.findall(r"\{[^{}]*\}", text)[-1])  # noqa: S307 - test-only, our own text
+    """What the method's parser reads from an offline policy's answer (one code path with VLMs)."""
+    if "'points'" in text:
+        result, key = parse_labels(text, range(100)), "points"
+    elif "'done'" in text:
+        result, key = parse_stop(text), "done"
+    else:
+        result, key = parse_action(text), "action"
+    assert result.valid, result.reason
+    value = list(result.value) if isinstance(result.value, tuple) else result.value
+    return {key: int(value) if isinstance(value, bool) else value}
 
 
 def oracle_with(field, **settings):
