@@ -3,6 +3,23 @@ moves with sliding, occupancy and geodesics, success regions and a Gymnasium env
 See docs/SIMULATOR.md."""
 
 from .camera import CameraConfig
+from .env import NavEnv
+from .motion import AgentBody, AgentConfig, MoveResult
+from .occupancy import GeodesicField, OccupancyGrid
+from .regions import RegionConfig, SuccessRegions
 from .world import Lighting, PybulletWorld, RayHits
 
-__all__ = ["CameraConfig", "Lighting", "PybulletWorld", "RayHits"]
+__all__ = [
+    "AgentBody",
+    "AgentConfig",
+    "CameraConfig",
+    "GeodesicField",
+    "Lighting",
+    "MoveResult",
+    "NavEnv",
+    "OccupancyGrid",
+    "PybulletWorld",
+    "RayHits",
+    "RegionConfig",
+    "SuccessRegions",
+]

@@ -1,0 +1,256 @@
+"""`NavEnv`: the simulator as a Gymnasium environment.
+
+    env = NavEnv(scene, camera=CameraConfig(), allow_slide=True, success_distance=1.0)
+    obs, info = env.reset(seed=0, goal=Goal(kind="object", category="sofa"))
+    obs, reward, terminated, truncated, info = env.step(PolarAction(theta, r))
+
+Observations are `vlmnav_app.types.Observation` objects (their arrays are what
+`observation_space` describes). Actions are `PolarAction`s, or array-likes (theta, r[, stop])
+as `action_space` describes. `reward` is the geodesic progress towards the goal in metres
+(0 without a goal). An episode terminates when the agent stops; it is truncated after
+`max_steps` steps, if set. The success rule: the agent called stop while inside the goal's
+success region (see regions.py). Same scene, seed and actions give the same poses and images.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from vlmnav_app.errors import UserError
+from vlmnav_app.scenes.parts import scene_parts
+from vlmnav_app.scenes.schema import Scene
+from vlmnav_app.types import Goal, Observation, PolarAction, Pose2D
+
+from .camera import CameraConfig
+from .motion import AgentBody, AgentConfig, MoveResult
+from .occupancy import DEFAULT_CELL_M, GeodesicField, OccupancyGrid
+from .regions import RegionConfig, SuccessRegions
+from .world import PybulletWorld
+
+MAX_START_TRIES = 500
+MIN_START_DISTANCE_M = 1.0  # sampled starts are at least this far (geodesic) from the goal
+
+
+class NavEnv(gym.Env):
+    """One scene, one agent, one camera."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        scene: Scene,
+        camera: CameraConfig | None = None,
+        allow_slide: bool = True,
+        success_distance: float = 1.0,
+        agent: AgentConfig | None = None,
+        max_steps: int | None = None,
+        cell_m: float = DEFAULT_CELL_M,
+        textures: bool = True,
+        renderer: str = "tiny",
+        render_mode: str | None = None,
+    ):
+        if not success_distance > 0:
+            raise UserError(f"success_distance must be positive, got {success_distance}")
+        if max_steps is not None and max_steps < 1:
+            raise UserError(f"max_steps must be at least 1, got {max_steps}")
+        self.scene = scene
+        self.camera = camera or CameraConfig()
+        self.allow_slide = allow_slide
+        self.success_distance = float(success_distance)
+        self.agent = agent or AgentConfig()
+        self.max_steps = max_steps
+        self.render_mode = render_mode
+        self.parts = scene_parts(scene)
+        self.world = PybulletWorld(self.parts, camera=self.camera, textures=textures, renderer=renderer)
+        self.body = AgentBody(self.parts, self.agent)
+        self._cell_m = cell_m
+        self._occupancy: OccupancyGrid | None = None
+        self._regions: SuccessRegions | None = None
+        self._fields: dict[tuple, GeodesicField] = {}
+        self.observation_space = _observation_space(self.camera)
+        self.action_space = spaces.Box(
+            low=np.array([-math.pi, 0.0], np.float32), high=np.array([math.pi, 10.0], np.float32)
+        )
+        self.pose: Pose2D | None = None
+        self.goal: Goal | None = None
+        self.last_observation: Observation | None = None
+        self._path_length = 0.0
+        self._steps = 0
+        self._stopped = False
+
+    # ------------------------------------------------------------ cached maps
+    @property
+    def occupancy(self) -> OccupancyGrid:
+        """Navigable cells for the agent's cylinder (obstacles inflated by its radius)."""
+        if self._occupancy is None:
+            self._occupancy = OccupancyGrid(self.parts, self.agent, cell_m=self._cell_m)
+        return self._occupancy
+
+    @property
+    def regions(self) -> SuccessRegions:
+        if self._regions is None:
+            config = RegionConfig(success_distance_m=self.success_distance, eye_height_m=self.camera.height_m)
+            self._regions = SuccessRegions(self.world, self.occupancy, config)
+        return self._regions
+
+    def goal_instances(self, goal: Goal) -> list[str]:
+        """The object instances that satisfy a goal: every instance of the category for an
+        object goal, the one named instance for description and image goals."""
+        if goal.kind == "object":
+            category = goal.category or goal.text
+            instances = self.regions.instance_ids(category)
+            if not instances:
+                raise UserError(f"scene {self.scene.name!r} has no {category!r} to navigate to")
+            return instances
+        if not goal.instance_id:
+            raise UserError(f"a {goal.kind} goal needs the instance_id of its object")
+        if goal.instance_id not in self.regions.instance_ids():
+            raise UserError(f"scene {self.scene.name!r} has no object {goal.instance_id!r}")
+        return [goal.instance_id]
+
+    def goal_field(self, goal: Goal) -> GeodesicField:
+        """Geodesic distance to the goal's success region (cached per goal)."""
+        instances = tuple(sorted(self.goal_instances(goal)))
+        if instances not in self._fields:
+            region = self.regions.union(instances)
+            self._fields[instances] = GeodesicField.to_region(self.occupancy, region)
+        return self._fields[instances]
+
+    # ---------------------------------------------------------------- episode
+    def reset(
+        self,
+        *,
+        seed: int | None = None,
+        options: dict[str, Any] | None = None,
+        start: Pose2D | None = None,
+        goal: Goal | None = None,
+    ) -> tuple[Observation, dict[str, Any]]:
+        """Start an episode. `start` / `goal` may also come in `options` (Gymnasium style).
+        Without a start, one is drawn from the seeded generator: navigable and, with a goal,
+        reachable from and at least MIN_START_DISTANCE_M away from its success region."""
+        super().reset(seed=seed)
+        options = options or {}
+        start = start or options.get("start")
+        goal = goal or options.get("goal")
+        self.goal = goal
+        field = self.goal_field(goal) if goal is not None else None
+        if start is None:
+            start = self._sample_start(field)
+        elif not self.body.is_free(start.x, start.y):
+            raise UserError(f"start pose ({start.x:.2f}, {start.y:.2f}) is inside an obstacle or off the floor")
+        self.pose = start
+        self._path_length, self._steps, self._stopped = 0.0, 0, False
+        obs = self._observe()
+        return obs, self._info(MoveResult(start, False, 0.0))
+
+    def set_goal(self, goal: Goal | None) -> dict[str, Any]:
+        """Switch to a new goal without moving (GOAT's subtasks); clears the stop."""
+        self._require_reset()
+        self.goal = goal
+        if goal is not None:
+            self.goal_field(goal)
+        self._stopped = False
+        self._steps = 0
+        self._path_length = 0.0
+        return self._info(MoveResult(self.pose, False, 0.0))
+
+    def step(self, action) -> tuple[Observation, float, bool, bool, dict[str, Any]]:
+        self._require_reset()
+        action = as_polar_action(action)
+        if not (math.isfinite(action.theta) and math.isfinite(action.r) and action.r >= 0):
+            raise UserError(f"an action needs a finite theta and r >= 0, got theta={action.theta} r={action.r}")
+        before = self._distance_to_goal()
+        if action.stop:
+            result = MoveResult(self.pose, False, 0.0)
+            self._stopped = True
+        else:
+            result = self.body.move(self.pose, action.theta, action.r, allow_slide=self.allow_slide)
+            self.pose = result.pose
+            self._path_length += result.distance_travelled
+        self._steps += 1
+        obs = self._observe()
+        after = self._distance_to_goal()
+        reward = 0.0
+        if before is not None and after is not None and math.isfinite(before) and math.isfinite(after):
+            reward = before - after
+        truncated = self.max_steps is not None and self._steps >= self.max_steps and not self._stopped
+        return obs, float(reward), self._stopped, bool(truncated), self._info(result)
+
+    def render(self):
+        if self.render_mode == "rgb_array" and self.last_observation is not None:
+            return self.last_observation.rgb
+        return None
+
+    def close(self) -> None:
+        self.world.close()
+
+    # -------------------------------------------------------------- internals
+    def _require_reset(self) -> None:
+        if self.pose is None:
+            raise RuntimeError("call reset() before step()")
+
+    def _observe(self) -> Observation:
+        self.last_observation = self.world.render(self.pose, self.camera)
+        return self.last_observation
+
+    def _distance_to_goal(self) -> float | None:
+        if self.goal is None:
+            return None
+        return self.goal_field(self.goal).distance(self.pose.x, self.pose.y)
+
+    def _info(self, result: MoveResult) -> dict[str, Any]:
+        distance = self._distance_to_goal()
+        in_region = None if self.goal is None else self.goal_field(self.goal).in_region(self.pose.x, self.pose.y)
+        return {
+            "pose": self.pose,
+            "collided": result.collided,
+            "distance_travelled": result.distance_travelled,
+            "path_length": self._path_length,
+            "distance_to_goal": distance,
+            "in_success_region": in_region,
+            "stopped": self._stopped,
+            "success": bool(self._stopped and in_region),
+            "steps": self._steps,
+        }
+
+    def _sample_start(self, field: GeodesicField | None) -> Pose2D:
+        grid = self.occupancy
+        if field is None:
+            return grid.sample_pose(self.np_random, mask=self._largest_component())
+        allowed = np.isfinite(field.field) & (field.field >= MIN_START_DISTANCE_M)
+        if not allowed.any():
+            allowed = np.isfinite(field.field) & ~field.region
+        if not allowed.any():
+            raise UserError(f"no navigable start can reach the goal in scene {self.scene.name!r}")
+        return grid.sample_pose(self.np_random, mask=allowed)
+
+    def _largest_component(self) -> np.ndarray:
+        labels = self.occupancy.components
+        counts = np.bincount(labels[labels >= 0])
+        return labels == int(np.argmax(counts))
+
+
+def as_polar_action(action) -> PolarAction:
+    """A PolarAction, or an array-like (theta, r[, stop])."""
+    if isinstance(action, PolarAction):
+        return action
+    values = np.asarray(action, dtype=float).ravel()
+    if len(values) not in (2, 3) or not np.isfinite(values).all():
+        raise UserError(f"an action is (theta, r) or (theta, r, stop), got {action!r}")
+    return PolarAction(theta=float(values[0]), r=float(values[1]), stop=len(values) == 3 and values[2] > 0.5)
+
+
+def _observation_space(camera: CameraConfig) -> spaces.Dict:
+    shape = (camera.height, camera.width)
+    return spaces.Dict(
+        {
+            "rgb": spaces.Box(0, 255, (*shape, 3), np.uint8),
+            "depth": spaces.Box(0.0, np.inf, shape, np.float32),
+            "instance_mask": spaces.Box(-1, np.iinfo(np.int32).max, shape, np.int32),
+        }
+    )
