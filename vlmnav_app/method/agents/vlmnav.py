@@ -1,0 +1,70 @@
+"""VLMnav (the paper's method): navigability -> explored map -> proposer -> projection ->
+prompt; a concurrent stop call; stop after two consecutive yes answers."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from vlmnav_app.types import Observation
+
+from ..navigability import Navigability, compute_navigability
+from ..proposer import InitialAction, ProposedMove, propose_moves
+from ..termination import confirmation_directions, confirmation_length
+from .arrows import ArrowAgent
+from .base import Proposal
+
+
+class VLMnavAgent(ArrowAgent):
+    name = "vlmnav"
+
+    def _build(self, obs: Observation) -> Proposal:
+        timings: dict[str, float] = {}
+        started = time.perf_counter()
+        nav = compute_navigability(obs, self.settings.navigability, step=self.step_index)
+        timings["navigability"] = (time.perf_counter() - started) * 1000.0
+
+        started = time.perf_counter()
+        usable = nav.usable
+        patch = self.map.paint(obs.pose, nav.thetas[usable], nav.r[usable])
+        initial = [
+            InitialAction(float(t), float(r), self.map.is_unexplored(obs.pose, float(t), float(r), patch))
+            for t, r in zip(nav.thetas[usable], nav.r[usable])
+        ]
+        timings["map"] = (time.perf_counter() - started) * 1000.0
+
+        started = time.perf_counter()
+        if self.stop_tracker.confirming:
+            phase, moves = "confirm", self._confirmation_moves(obs, nav)
+        else:
+            phase, moves = "explore", propose_moves(initial, self.settings.proposer)
+        timings["proposer"] = (time.perf_counter() - started) * 1000.0
+        return self._arrow_proposal(obs, moves, phase, nav, patch, timings, explored_known=phase == "explore")
+
+    def _confirmation_moves(self, obs: Observation, nav: Navigability) -> list[ProposedMove]:
+        """After a first stop yes: the fixed short moves (see termination.py)."""
+        stop = self.settings.stop
+        navigable = stop.after_first_yes == "fixed_navigable"
+        moves = []
+        for theta in confirmation_directions(obs.intrinsics.hfov_rad, stop):
+            r_free = free_distance_at(nav, theta)
+            length = confirmation_length(r_free, stop, navigable, self.settings.proposer.clip_fraction)
+            if length is not None:
+                moves.append(ProposedMove(theta, length, False, r_free))
+        return moves
+
+
+def free_distance_at(nav: Navigability, theta: float) -> float:
+    """The free distance toward `theta`: the smaller of the two nearest usable directions' r
+    (NaN when no usable direction lies within two direction spacings)."""
+    thetas, r = nav.thetas[nav.usable], nav.r[nav.usable]
+    if len(thetas) == 0:
+        return math.nan
+    spacing = (nav.thetas[-1] - nav.thetas[0]) / max(len(nav.thetas) - 1, 1)
+    gaps = np.abs(thetas - theta)
+    nearest = np.argsort(gaps)[:2]
+    if gaps[nearest[0]] > 2 * spacing:
+        return math.nan
+    return float(r[nearest].min())
