@@ -1,25 +1,38 @@
 """The simulator: a pybullet world rendered from the agent's camera, collision-checked polar
 moves with sliding, occupancy and geodesics, success regions and a Gymnasium environment.
-See docs/SIMULATOR.md."""
+See docs/SIMULATOR.md.
 
-from .camera import CameraConfig
-from .env import NavEnv
-from .motion import AgentBody, AgentConfig, MoveResult
-from .occupancy import GeodesicField, OccupancyGrid
-from .regions import RegionConfig, SuccessRegions
-from .world import Lighting, PybulletWorld, RayHits
+Names are imported lazily, so that `vlmnav_app.sim.cli` (and `vlmnav-app --help`) does not
+load pybullet.
+"""
 
-__all__ = [
-    "AgentBody",
-    "AgentConfig",
-    "CameraConfig",
-    "GeodesicField",
-    "Lighting",
-    "MoveResult",
-    "NavEnv",
-    "OccupancyGrid",
-    "PybulletWorld",
-    "RayHits",
-    "RegionConfig",
-    "SuccessRegions",
-]
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    "CameraConfig": "camera",
+    "NavEnv": "env",
+    "AgentBody": "motion",
+    "AgentConfig": "motion",
+    "MoveResult": "motion",
+    "GeodesicField": "occupancy",
+    "OccupancyGrid": "occupancy",
+    "RegionConfig": "regions",
+    "SuccessRegions": "regions",
+    "Lighting": "world",
+    "PybulletWorld": "world",
+    "RayHits": "world",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return __all__
