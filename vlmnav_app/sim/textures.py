@@ -1,12 +1,15 @@
-"""Procedural surface textures for TinyRenderer: checker, stripes, wood, tiles.
+"""Procedural surface textures on TinyRenderer boxes (wood, tiles, carpet, ...).
+
+The images come from `vlmnav_app.scenes.textures.texture_image`, the same ones the console's 3D
+view uses, so the agent's camera and the human's view agree.
 
 pybullet's primitive boxes carry no usable texture coordinates, so a textured box is drawn as a
 raw-vertex mesh whose UVs run in metres / texture_scale; TinyRenderer wraps UVs, so one small
 image repeats across a floor at the material's scale. (pybullet's EGL renderer does not draw
 raw-vertex meshes: the world turns textures off with EGL.)
 
-Each texture is the part's colour modulated by a grey pattern, written once per (texture,
-colour) as a PNG in a private temporary folder (pybullet loads textures from files only).
+Each texture image is written once per (texture, colour) as a PNG in a private temporary
+folder (pybullet loads textures from files only).
 """
 
 from __future__ import annotations
@@ -19,37 +22,11 @@ import numpy as np
 import pybullet as pb
 
 from vlmnav_app.scenes.parts import Part
+from vlmnav_app.scenes.textures import TEXTURES, texture_image
 
-TEXTURE_PIXELS = 64  # one repeat
+TEXTURE_PIXELS = 128  # one repeat, as drawn by scenes.textures
+UPSAMPLE = 4  # TinyRenderer samples the nearest texel: bilinear upsampling here smooths it
 
-
-def _checker(n: int) -> np.ndarray:
-    ij = np.indices((n, n)) // (n // 2)
-    return np.where((ij[0] + ij[1]) % 2 == 0, 1.0, 0.72)
-
-
-def _stripes(n: int) -> np.ndarray:
-    rows = (np.arange(n) // (n // 4)) % 2
-    return np.repeat(np.where(rows == 0, 1.0, 0.8)[None, :], n, axis=0)
-
-
-def _wood(n: int) -> np.ndarray:
-    """Planks along u with a fine, deterministic grain."""
-    v, u = np.indices((n, n)) / n
-    grain = 0.92 + 0.06 * np.sin(2 * np.pi * (v * 9 + 0.35 * np.sin(2 * np.pi * u * 2)))
-    seams = np.where((np.arange(n) % (n // 4)) == 0, 0.7, 1.0)[:, None]
-    return grain * seams
-
-
-def _tiles(n: int) -> np.ndarray:
-    grout = np.ones((n, n))
-    width = max(1, n // 24)
-    grout[:width, :] = 0.65
-    grout[:, :width] = 0.65
-    return grout
-
-
-PATTERNS = {"checker": _checker, "stripes": _stripes, "wood": _wood, "tiles": _tiles}
 
 # (outward normal, u axis, v axis) per face of a unit box centred at the origin
 _FACES = (
@@ -78,6 +55,16 @@ def box_mesh(size: tuple[float, float, float], scale: float):
     return vertices, indices, uvs, normals
 
 
+def _smooth(image: np.ndarray, factor: int) -> np.ndarray:
+    """Bilinear upsampling of a tiling image, wrapping at the edges so the tiles still meet."""
+    import cv2
+
+    n = image.shape[0]
+    padded = np.pad(image, ((1, 1), (1, 1), (0, 0)), mode="wrap")
+    big = cv2.resize(padded, None, fx=factor, fy=factor, interpolation=cv2.INTER_LINEAR)
+    return np.ascontiguousarray(big[factor : factor + n * factor, factor : factor + n * factor])
+
+
 class TextureCache:
     """Textures of one pybullet client, loaded once per (pattern, colour)."""
 
@@ -88,7 +75,7 @@ class TextureCache:
 
     @staticmethod
     def supports(part: Part) -> bool:
-        return part.shape == "box" and part.texture in PATTERNS
+        return part.shape == "box" and part.texture in TEXTURES
 
     def get(self, part: Part) -> int | None:
         if not self.supports(part):
@@ -98,8 +85,7 @@ class TextureCache:
         if key not in self._ids:
             from PIL import Image
 
-            pattern = PATTERNS[part.texture](TEXTURE_PIXELS)
-            image = np.clip(pattern[:, :, None] * np.asarray(color)[None, None, :], 0, 255)
+            image = _smooth(texture_image(part.texture, color, TEXTURE_PIXELS), UPSAMPLE)
             path = self._folder / f"{part.texture}_{color[0]}_{color[1]}_{color[2]}.png"
             Image.fromarray(image.astype(np.uint8)).save(path)
             self._ids[key] = pb.loadTexture(str(path), physicsClientId=self.client)
