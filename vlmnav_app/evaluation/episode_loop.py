@@ -28,18 +28,17 @@ def _pose_json(pose: Pose2D) -> list[float]:
 
 
 def step_usage(record: Any) -> dict[str, Any]:
-    """VLM usage of one step from the method's StepRecord (its JSON form)."""
-    data = record.to_json() if hasattr(record, "to_json") else dict(record or {})
-    calls = data.get("calls") or []
-    usage = {
+    """VLM usage of one step from the method's StepRecord. An answer is invalid when it could not
+    be parsed into an allowed value (a failed call is also invalid, and counted in vlm_errors)."""
+    calls = record.calls
+    return {
         "vlm_calls": len(calls),
-        "vlm_errors": sum(1 for c in calls if c.get("error")),
-        "input_tokens": sum(int((c.get("usage") or {}).get("input_tokens", 0)) for c in calls),
-        "output_tokens": sum(int((c.get("usage") or {}).get("output_tokens", 0)) for c in calls),
-        "cost_usd": math.fsum(float((c.get("usage") or {}).get("cost_usd", 0.0)) for c in calls),
-        "invalid_answers": sum(1 for c in calls if c.get("parsed") is False or c.get("valid") is False),
+        "vlm_errors": sum(1 for c in calls if c.error),
+        "invalid_answers": sum(1 for c in calls if not (c.parsed or {}).get("valid", False)),
+        "input_tokens": int(record.input_tokens),
+        "output_tokens": int(record.output_tokens),
+        "cost_usd": float(record.cost_usd),
     }
-    return usage
 
 
 def run_episode(
@@ -72,6 +71,8 @@ def _run(episode, settings, resources, seed, on_steps, progress) -> None:
     pose = info.get("pose", episode.start) if isinstance(info, dict) else episode.start
     for subtask_index, spec in enumerate(episode.goals):
         goal = spec.to_goal()
+        if subtask_index:
+            env.set_goal(goal)  # GOAT: the next subtask starts where the last one ended
         field = env.goal_field(goal)
         if getattr(backend, "privileged", False) and hasattr(backend, "set_goal_field"):
             backend.set_goal_field(field)
@@ -124,7 +125,7 @@ def _run(episode, settings, resources, seed, on_steps, progress) -> None:
                         "distance_to_goal_m": float(field.distance(pose.x, pose.y)),
                         "wall_time_s": time.monotonic() - step_started,
                         **usage,
-                        "record": decision.record.to_json() if hasattr(decision.record, "to_json") else None,
+                        "record": decision.record.to_dict(),
                     }
                 ]
             )

@@ -23,14 +23,10 @@ def episode_seed(base_seed: int, episode_id: str) -> int:
 def resolve_scene(name: str, base_dir: Path | None = None):
     """A bundled scene by name, or a scene file (path relative to the episode file's folder)."""
     from ..scenes import catalog
-    from ..scenes.loader import load_scene
 
-    if name.endswith(".json"):
-        path = Path(name)
-        if not path.is_absolute() and base_dir is not None:
-            path = base_dir / path
-        return load_scene(path)
-    return catalog.load_bundled(name)
+    if name.endswith(".json") and base_dir is not None and not Path(name).is_absolute():
+        return catalog.load_named(base_dir / name)
+    return catalog.load_named(name)
 
 
 def scene_digest(scene) -> str:

@@ -1,0 +1,424 @@
+"""Deterministic episode generation from scenes (`vlmnav-app episodes generate`).
+
+The same settings and scenes always give the same file: every random draw comes from a generator
+seeded by (seed, scene name), so adding a scene does not change the others' episodes.
+
+ObjectNav: per scene, `per_scene` episodes cycling over the six categories the scene holds (in a
+seeded order). The start is a navigable pose (uniform yaw) whose geodesic distance to the
+category's nearest success region is at least `min_geodesic_m`; the goal is reachable from it by
+construction (the distance is finite).
+
+GOAT: per scene, `per_scene` episodes of 5-10 subtasks, each modality at least once. Object goals
+name a category present in the scene (any instance counts); description goals single out one
+instance with the scene's own description of it; image goals show one instance, rendered by the
+simulator from a navigable pose 0.5-2 m from its footprint, facing it, kept only when the
+instance covers at least `min_mask_fraction` of the image. Consecutive subtasks aim at different
+objects whose regions lie at least `min_hop_m` apart (geodesic), so no subtask starts solved.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import UserError
+from ..types import Goal, Pose2D
+from .episode_io import save_episode_set
+from .episode_set import Episode, EpisodeSet, GoalSpec, ViewPose
+
+OBJECTNAV = ("sofa", "toilet", "tv", "plant", "chair", "bed")
+MODALITIES = ("object", "description", "image")
+
+
+@dataclass(frozen=True)
+class GenerateSettings:
+    task: str
+    per_scene: int | None = None  # None: 8 (ObjectNav) / 1 (GOAT)
+    seed: int = 0
+    min_geodesic_m: float = 2.0  # start -> (first) goal region
+    scenes: tuple[str, ...] = ()  # names or paths; () = every bundled scene
+    name: str = ""
+    subtasks: tuple[int, int] = (5, 10)  # GOAT: inclusive range of subtasks per episode
+    min_hop_m: float = 1.5  # GOAT: geodesic between consecutive subtasks' regions
+    image_distance_m: tuple[float, float] = (0.5, 2.0)  # image goals: view distance to the footprint
+    min_mask_fraction: float = 0.08  # image goals: share of the image the instance must cover
+    view_candidates: int = 40  # image goals: view poses tried per instance
+    jpeg_quality: int = 85
+    success_distance_m: float = 1.0  # the regions generation measures distances to
+
+    def __post_init__(self) -> None:
+        if self.task not in ("objectnav", "goat"):
+            raise UserError(f"--task: expected objectnav or goat, got {self.task!r}")
+        if self.per_scene is not None and not 1 <= self.per_scene <= 1000:
+            raise UserError(f"--per-scene: expected 1-1000, got {self.per_scene}")
+        if not 0.0 <= self.min_geodesic_m <= 50.0:
+            raise UserError(f"--min-geodesic: expected 0-50 m, got {self.min_geodesic_m}")
+
+    @property
+    def episodes_per_scene(self) -> int:
+        return self.per_scene if self.per_scene is not None else (8 if self.task == "objectnav" else 1)
+
+
+def _rng(seed: int, *keys: str) -> np.random.Generator:
+    return np.random.default_rng([seed, *(zlib.crc32(k.encode()) for k in keys)])
+
+
+def scene_names(requested: tuple[str, ...]) -> list[str]:
+    if requested:
+        return list(requested)
+    from ..scenes import catalog
+
+    return list(catalog.bundled_names())
+
+
+@dataclass
+class _SceneContext:
+    """One scene's environment and the goal fields already computed for it."""
+
+    name: str
+    env: Any
+    fields: dict[tuple, Any] = field(default_factory=dict)
+
+    @property
+    def scene(self):
+        return self.env.scene
+
+    def goal_field(self, goal: Goal):
+        key = (goal.kind, goal.category, goal.instance_id)
+        if key not in self.fields:
+            self.fields[key] = self.env.goal_field(goal)
+        return self.fields[key]
+
+
+def _open_scene(name: str, settings: GenerateSettings) -> _SceneContext:
+    from .resources import make_env, resolve_scene
+    from .settings import EvalSettings
+
+    scene = resolve_scene(name, Path.cwd())
+    env = make_env(scene, EvalSettings(success_distance_m=settings.success_distance_m))
+    return _SceneContext(name=name, env=env)
+
+
+def _sample_start(ctx: _SceneContext, field_, rng: np.random.Generator, min_geodesic: float) -> tuple[Pose2D, float] | None:
+    far_enough = np.isfinite(field_.field) & (field_.field >= min_geodesic)
+    if not far_enough.any():
+        return None
+    grid = ctx.env.occupancy
+    for _ in range(20):
+        pose = grid.sample_pose(rng, far_enough)
+        distance = float(field_.distance(pose.x, pose.y))
+        if math.isfinite(distance) and distance >= min_geodesic:
+            return pose, distance
+    return None
+
+
+# ----------------------------------------------------------------------------- ObjectNav
+
+
+def _objectnav_episodes(ctx: _SceneContext, settings: GenerateSettings) -> list[Episode]:
+    rng = _rng(settings.seed, "objectnav", ctx.name)
+    present = sorted({o.category for o in ctx.scene.objects} & set(OBJECTNAV))
+    usable = [c for c in present if not ctx.goal_field(Goal(kind="object", text=c, category=c)).empty]
+    if not usable:
+        return []
+    order = [usable[i] for i in rng.permutation(len(usable))]
+    episodes = []
+    attempts = 0
+    while len(episodes) < settings.episodes_per_scene and attempts < 4 * settings.episodes_per_scene + 8:
+        category = order[attempts % len(order)]
+        attempts += 1
+        field_ = ctx.goal_field(Goal(kind="object", text=category, category=category))
+        start = _sample_start(ctx, field_, rng, settings.min_geodesic_m)
+        if start is None:
+            continue
+        pose, distance = start
+        episodes.append(
+            Episode(
+                id=f"{ctx.name}-{len(episodes):03d}",
+                scene=ctx.name,
+                start=pose,
+                goals=(GoalSpec(kind="object", category=category),),
+                start_geodesic_m=distance,
+            )
+        )
+    return episodes
+
+
+# ---------------------------------------------------------------------------------- GOAT
+
+
+def _footprint_distance(obj, x: float, y: float) -> float:
+    """Distance (m) from a point to an object's floor footprint (0 inside)."""
+    from ..scenes.geometry import object_footprint
+
+    polygon = np.asarray(object_footprint(obj), float)
+    point = np.array([x, y])
+    inside = True
+    best = math.inf
+    for i in range(len(polygon)):
+        a, b = polygon[i], polygon[(i + 1) % len(polygon)]
+        edge, rel = b - a, point - a
+        t = float(np.clip(np.dot(rel, edge) / max(np.dot(edge, edge), 1e-12), 0.0, 1.0))
+        best = min(best, float(np.linalg.norm(point - (a + t * edge))))
+        if edge[0] * rel[1] - edge[1] * rel[0] < 0:  # counter-clockwise polygon: right of an edge
+            inside = False
+    return 0.0 if inside else best
+
+
+def _render_view(ctx: _SceneContext, obj, settings: GenerateSettings, rng: np.random.Generator):
+    """(jpeg bytes, view pose, mask fraction) of a good view of `obj`, or None."""
+    grid = ctx.env.occupancy
+    xs, ys = grid.cell_centers()
+    low, high = settings.image_distance_m
+    candidates = np.zeros(grid.shape, bool)
+    near = grid.free & (np.hypot(xs - obj.position[0], ys - obj.position[1]) <= high + max(obj.size[:2]))
+    for row, col in zip(*np.nonzero(near)):
+        d = _footprint_distance(obj, float(xs[row, col]), float(ys[row, col]))
+        candidates[row, col] = low <= d <= high
+    rows, cols = np.nonzero(candidates)
+    if not len(rows):
+        return None
+    world = ctx.env.world
+    body = world.body_of_owner[obj.id]
+    best = None
+    for i in rng.permutation(len(rows))[: settings.view_candidates]:
+        x, y = float(xs[rows[i], cols[i]]), float(ys[rows[i], cols[i]])
+        yaw = math.atan2(obj.position[1] - y, obj.position[0] - x)
+        obs = world.render(Pose2D(x, y, yaw))
+        mask = obs.instance_mask == body
+        fraction = float(mask.mean())
+        if best is None or fraction > best[2]:
+            best = (obs, Pose2D(x, y, yaw), fraction)
+        if fraction >= settings.min_mask_fraction and _well_framed(mask):
+            best = (obs, Pose2D(x, y, yaw), fraction)
+            break
+    if best is None or best[2] < settings.min_mask_fraction:
+        return None
+    obs, pose, fraction = best
+    return _jpeg(obs.rgb, settings.jpeg_quality), pose, fraction
+
+
+def _well_framed(mask: np.ndarray) -> bool:
+    """The instance's centre lies in the middle two thirds of the image, horizontally."""
+    cols = np.nonzero(mask.any(axis=0))[0]
+    if not len(cols):
+        return False
+    centre = (cols[0] + cols[-1]) / 2 / mask.shape[1]
+    return 1 / 6 <= centre <= 5 / 6
+
+
+def _jpeg(rgb: np.ndarray, quality: int) -> bytes:
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(rgb).save(buffer, format="JPEG", quality=quality, optimize=True)
+    return buffer.getvalue()
+
+
+def _goal_for(kind: str, obj) -> Goal:
+    if kind == "object":
+        return Goal(kind="object", text=obj.category, category=obj.category)
+    return Goal(kind=kind, text=obj.description, category=obj.category, instance_id=obj.id)
+
+
+def _hop(ctx: _SceneContext, previous: Goal | None, goal: Goal) -> float:
+    """Geodesic from the previous goal's region to this goal's region (inf: no previous)."""
+    if previous is None:
+        return math.inf
+    before = ctx.goal_field(previous)
+    after = ctx.goal_field(goal)
+    if before.empty:
+        return math.inf
+    return float(np.min(after.field[before.region]))
+
+
+def _goat_episode(ctx: _SceneContext, settings: GenerateSettings, number: int, images: dict[str, bytes],
+                  image_dir: str, views: dict[str, Any]) -> Episode | None:
+    rng = _rng(settings.seed, "goat", ctx.name, str(number))
+    low, high = settings.subtasks
+    count = int(rng.integers(low, high + 1))
+    kinds = list(MODALITIES) + [MODALITIES[int(k)] for k in rng.integers(0, 3, count - 3)]
+    kinds = [kinds[i] for i in rng.permutation(count)]
+    objects = [o for o in ctx.scene.objects if not ctx.goal_field(_goal_for("description", o)).empty]
+    if len(objects) < 3:
+        return None
+    goals: list[GoalSpec] = []
+    previous: Goal | None = None
+    previous_object = None
+    for index, kind in enumerate(kinds):
+        chosen = None
+        for hop_floor in (settings.min_hop_m, 0.5):
+            for i in rng.permutation(len(objects)):
+                obj = objects[i]
+                if previous_object is not None and (obj.id == previous_object.id or obj.category == previous_object.category):
+                    continue
+                if kind == "description" and not obj.description.strip():
+                    continue
+                goal = _goal_for(kind, obj)
+                if ctx.goal_field(goal).empty or _hop(ctx, previous, goal) < hop_floor:
+                    continue
+                if kind == "image":
+                    if obj.id not in views:
+                        views[obj.id] = _render_view(ctx, obj, settings, _rng(settings.seed, "view", ctx.name, obj.id))
+                    if views[obj.id] is None:
+                        continue
+                chosen = (obj, goal)
+                break
+            if chosen:
+                break
+        if chosen is None:
+            return None
+        obj, goal = chosen
+        if kind == "object":
+            goals.append(GoalSpec(kind="object", category=obj.category))
+        elif kind == "description":
+            goals.append(GoalSpec(kind="description", category=obj.category, instance_id=obj.id, text=obj.description))
+        else:
+            data, view, fraction = views[obj.id]
+            relative = f"{image_dir}/{ctx.name}-{obj.id}.jpg"
+            images[relative] = data
+            goals.append(
+                GoalSpec(kind="image", category=obj.category, instance_id=obj.id, image=relative,
+                         view=ViewPose(view.x, view.y, math.degrees(view.yaw)), mask_fraction=fraction)
+            )
+        previous, previous_object = goal, obj
+    first = ctx.goal_field(goals[0].to_goal())
+    start = _sample_start(ctx, first, rng, settings.min_geodesic_m)
+    if start is None:
+        return None
+    pose, distance = start
+    return Episode(id=f"{ctx.name}-goat-{number:02d}", scene=ctx.name, start=pose, goals=tuple(goals),
+                   start_geodesic_m=distance)
+
+
+# --------------------------------------------------------------------------------- entry
+
+
+def generate_episode_set(settings: GenerateSettings, image_dir: str = "images") -> tuple[EpisodeSet, dict[str, bytes]]:
+    """The episode set and its image goals' JPEG bytes (keyed by path relative to the JSON)."""
+    from .resources import scene_digest
+
+    episodes: list[Episode] = []
+    images: dict[str, bytes] = {}
+    digests: dict[str, str] = {}
+    for name in scene_names(settings.scenes):
+        ctx = _open_scene(name, settings)
+        try:
+            digests[name] = scene_digest(ctx.scene)
+            if settings.task == "objectnav":
+                episodes += _objectnav_episodes(ctx, settings)
+            else:
+                views: dict[str, Any] = {}
+                for number in range(settings.episodes_per_scene):
+                    episode = _goat_episode(ctx, settings, number, images, image_dir, views)
+                    if episode is not None:
+                        episodes.append(episode)
+        finally:
+            close = getattr(ctx.env, "close", None)
+            if close:
+                close()
+    if not episodes:
+        raise UserError("no episode could be generated from these scenes (no reachable goal objects?)")
+    generator = {
+        "seed": settings.seed,
+        "per_scene": settings.episodes_per_scene,
+        "min_geodesic_m": settings.min_geodesic_m,
+        "success_distance_m": settings.success_distance_m,
+        "scenes": list(digests),
+    }
+    if settings.task == "goat":
+        generator.update({"subtasks": list(settings.subtasks), "min_hop_m": settings.min_hop_m,
+                          "image_distance_m": list(settings.image_distance_m),
+                          "min_mask_fraction": settings.min_mask_fraction})
+    episode_set = EpisodeSet(name=settings.name or "episodes", task=settings.task, episodes=tuple(episodes),  # type: ignore[arg-type]
+                             scene_digests=digests, generator=generator)
+    return episode_set, images
+
+
+def generate_to_file(settings: GenerateSettings, out: str | Path) -> EpisodeSet:
+    out = Path(out)
+    from dataclasses import replace
+
+    if not settings.name:
+        settings = replace(settings, name=out.stem)
+    episode_set, images = generate_episode_set(settings, image_dir=out.stem)
+    save_episode_set(episode_set, out, images)
+    return episode_set
+
+
+# ----------------------------------------------------------------------------- checking
+
+
+def check_against_scenes(episode_set: EpisodeSet, deep: bool = False) -> list[str]:
+    """Raise EpisodeFileError for episodes that cannot run on their scenes; return notes for
+    drift that keeps them runnable (a scene changed since generation)."""
+    from .episode_io import EpisodeFileError
+    from .resources import resolve_scene, scene_digest
+
+    base = Path(episode_set.source).parent if episode_set.source else Path.cwd()
+    notes: list[str] = []
+    scenes: dict[str, Any] = {}
+    for index, episode in enumerate(episode_set.episodes):
+        where = f"episodes[{index}]"
+        if episode.scene not in scenes:
+            try:
+                scenes[episode.scene] = resolve_scene(episode.scene, base)
+            except UserError as error:
+                raise EpisodeFileError(episode_set.source, f"{where}.scene", f"cannot load {episode.scene!r} ({error})") from None
+            expected = episode_set.scene_digests.get(episode.scene)
+            if expected and expected != scene_digest(scenes[episode.scene]):
+                notes.append(f"scene {episode.scene!r} changed since these episodes were generated; "
+                             "results are not comparable with earlier runs (regenerate the set)")
+        scene = scenes[episode.scene]
+        objects = {o.id: o for o in scene.objects}
+        categories = {o.category for o in scene.objects}
+        for g_index, goal in enumerate(episode.goals):
+            field_where = f"{where}.goals[{g_index}]"
+            if goal.instance_id is not None:
+                obj = objects.get(goal.instance_id)
+                if obj is None:
+                    raise EpisodeFileError(episode_set.source, f"{field_where}.instance_id",
+                                           f"no object {goal.instance_id!r} in scene {episode.scene!r}")
+                if obj.category != goal.category:
+                    raise EpisodeFileError(episode_set.source, f"{field_where}.category",
+                                           f"{goal.instance_id!r} is a {obj.category}, not a {goal.category}")
+            elif goal.category not in categories:
+                raise EpisodeFileError(episode_set.source, f"{field_where}.category",
+                                       f"scene {episode.scene!r} has no {goal.category}")
+    if deep:
+        notes += _deep_check(episode_set, scenes)
+    return notes
+
+
+def _deep_check(episode_set: EpisodeSet, scenes: dict[str, Any]) -> list[str]:
+    from .episode_io import EpisodeFileError
+    from .resources import make_env
+    from .settings import EvalSettings
+
+    notes = []
+    envs: dict[str, Any] = {}
+    success = float(episode_set.generator.get("success_distance_m", 1.0))
+    try:
+        for index, episode in enumerate(episode_set.episodes):
+            env = envs.get(episode.scene) or envs.setdefault(
+                episode.scene, make_env(scenes[episode.scene], EvalSettings(success_distance_m=success)))
+            where = f"episodes[{index}].start"
+            if not env.occupancy.is_navigable(episode.start.x, episode.start.y):
+                raise EpisodeFileError(episode_set.source, where, "not a navigable pose in its scene")
+            distance = float(env.goal_field(episode.goals[0].to_goal()).distance(episode.start.x, episode.start.y))
+            if not math.isfinite(distance):
+                raise EpisodeFileError(episode_set.source, where, "the first goal is unreachable from it")
+            if episode.start_geodesic_m is not None and abs(distance - episode.start_geodesic_m) > 0.05:
+                notes.append(f"{episode.id}: shortest path {distance:.2f} m, {episode.start_geodesic_m:.2f} m when generated")
+    finally:
+        for env in envs.values():
+            close = getattr(env, "close", None)
+            if close:
+                close()
+    return notes
