@@ -62,18 +62,17 @@ def gap(a: np.ndarray, b: np.ndarray) -> float:
     """Shortest distance between two convex polygons (0 when they touch or overlap)."""
     if penetration(a, b) > 0:
         return 0.0
-    best = math.inf
-    for poly, other in ((a, b), (b, a)):
-        for point in poly:
-            for start, end in zip(other, np.roll(other, -1, axis=0)):
-                best = min(best, _point_segment_distance(point, start, end))
-    return best
+    return min(_points_to_edges(a, b), _points_to_edges(b, a))
 
 
-def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    ab = b - a
-    t = float(np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-12), 0.0, 1.0))
-    return float(np.linalg.norm(p - (a + t * ab)))
+def _points_to_edges(points: np.ndarray, poly: np.ndarray) -> float:
+    """Smallest distance from any of `points` to any edge of `poly` (vectorised)."""
+    starts, ends = poly, np.roll(poly, -1, axis=0)
+    edges = ends - starts  # (E, 2)
+    rel = points[:, None, :] - starts[None, :, :]  # (P, E, 2)
+    t = np.clip((rel * edges).sum(-1) / np.maximum((edges * edges).sum(-1), 1e-12), 0.0, 1.0)
+    closest = starts[None] + t[..., None] * edges[None]
+    return float(np.sqrt(((points[:, None, :] - closest) ** 2).sum(-1)).min())
 
 
 def inside_bounds(poly: np.ndarray, bounds: tuple[float, float, float, float], tolerance: float = 1e-3) -> bool:

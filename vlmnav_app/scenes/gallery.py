@@ -1,0 +1,100 @@
+"""The gallery in docs/gallery/: one first-person render per category and a plan per scene.
+
+Each category is rendered alone in a plain 5 x 5 m room, standing against the far wall, by the
+simulator's camera (`vlmnav_app.sim`) from about 1.5-2.5 m in front and a little to one side,
+pitched so that the object sits in the middle of the picture. Plans come from `plan.py`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .categories import CATEGORIES
+from .layout import build_walls
+from .loader import load_scene
+
+ROOM_SIDE_M = 5.0
+STUDIO_FLOOR = (176, 150, 118)
+STUDIO_WALL = (214, 220, 226)
+
+
+@dataclass(frozen=True)
+class GallerySettings:
+    width: int = 320
+    height: int = 240
+    hfov_deg: float = 70.0  # narrower than the agent's 131 deg so that the object fills the view
+    side_angle_deg: float = 25.0  # the camera stands this far off the object's front axis
+    fill: float = 0.75  # fraction of the image width the object should cover
+    min_distance_m: float = 1.5
+    max_distance_m: float = 4.0
+
+
+def studio_scene(category: str) -> dict:
+    """A one-room scene holding one default-sized instance of `category` against the far wall."""
+    spec = CATEGORIES[category]
+    w, d, h = spec.size
+    room = {"id": "studio", "type": spec.rooms[0], "bounds": [0, 0, ROOM_SIDE_M, ROOM_SIDE_M],
+            "floor": {"color": list(STUDIO_FLOOR), "texture": "wood", "texture_scale": 1.5}}
+    walls = build_walls([room], [], material={"color": list(STUDIO_WALL)})
+    obj = {
+        "id": f"{category}_1", "category": category, "room": "studio",
+        "position": [ROOM_SIDE_M / 2, round(ROOM_SIDE_M - 0.07 - d / 2, 3)], "yaw_deg": 180,
+        "size": list(spec.size), "color": list(spec.color), "description": f"A {spec.noun}.",
+    }
+    return {"version": 1, "name": f"studio_{category}", "rooms": [room], "walls": walls, "objects": [obj]}
+
+
+def render_category(category: str, settings: GallerySettings = GallerySettings()) -> np.ndarray:
+    """(H, W, 3) uint8: the simulator camera's view of one `category` instance."""
+    from vlmnav_app.sim import CameraConfig, PybulletWorld
+    from vlmnav_app.types import Pose2D
+
+    from .parts import scene_parts
+
+    scene = load_scene(studio_scene(category))
+    obj = scene.objects[0]
+    w, d, h = obj.size
+    half_h = math.tan(math.radians(settings.hfov_deg) / 2)
+    half_v = half_h * settings.height / settings.width
+    # Far enough that both the width and the height fit the requested fraction of the view.
+    distance = max((w / settings.fill) / (2 * half_h), (h / settings.fill) / (2 * half_v)) + d / 2
+    distance = min(settings.max_distance_m, max(settings.min_distance_m, distance))
+    angle = math.radians(settings.side_angle_deg)
+    ox, oy = obj.position
+    # The object faces -y (yaw 180); stand in front of it, a little to the side.
+    cx, cy = ox + distance * math.sin(angle), oy - distance * math.cos(angle)
+    yaw = math.atan2(oy - cy, ox - cx)
+    camera_height = max(1.0, min(1.5, h + 0.4))
+    pitch = math.degrees(math.atan2(camera_height - h / 2, distance))
+    camera = CameraConfig(width=settings.width, height=settings.height, hfov_deg=settings.hfov_deg,
+                          height_m=camera_height, pitch_deg=pitch)
+    world = PybulletWorld(scene_parts(scene), camera=camera)
+    try:
+        return world.render(Pose2D(cx, cy, yaw)).rgb
+    finally:
+        world.close()
+
+
+def write_gallery(out: str | Path, scene_paths: list[Path], categories: list[str] | None = None,
+                  plans_only: bool = False) -> list[Path]:
+    """Write category renders (`<category>.png`) and scene plans (`plan_<scene>.png`) to `out`."""
+    from PIL import Image
+
+    from .plan import save_plan
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for path in scene_paths:
+        scene = load_scene(path)
+        written.append(save_plan(scene, out / f"plan_{scene.name}.png", dpi=80))
+    if not plans_only:
+        for name in categories or list(CATEGORIES):
+            target = out / f"{name}.png"
+            Image.fromarray(render_category(name)).save(target, optimize=True)
+            written.append(target)
+    return written
