@@ -221,6 +221,17 @@ def _jpeg(rgb: np.ndarray, quality: int) -> bytes:
     return buffer.getvalue()
 
 
+def _plain_category(name: str) -> bool:
+    """Object goals name categories whose id is the word itself ("bed", "tv"), because prompts
+    show the category id; "coffee_table" or "lamp" (a "floor lamp") are left to the other kinds."""
+    from ..scenes.categories import UnknownCategory, category
+
+    try:
+        return category(name).noun.lower() == name
+    except UnknownCategory:
+        return False
+
+
 def _goal_for(kind: str, obj) -> Goal:
     if kind == "object":
         return Goal(kind="object", text=obj.category, category=obj.category)
@@ -259,6 +270,8 @@ def _goat_episode(ctx: _SceneContext, settings: GenerateSettings, number: int, i
                 if previous_object is not None and (obj.id == previous_object.id or obj.category == previous_object.category):
                     continue
                 if kind == "description" and not obj.description.strip():
+                    continue
+                if kind == "object" and not _plain_category(obj.category):
                     continue
                 goal = _goal_for(kind, obj)
                 if ctx.goal_field(goal).empty or _hop(ctx, previous, goal) < hop_floor:
@@ -325,6 +338,7 @@ def generate_episode_set(settings: GenerateSettings, image_dir: str = "images") 
                 close()
     if not episodes:
         raise UserError("no episode could be generated from these scenes (no reachable goal objects?)")
+    episodes = _interleave(episodes)
     generator = {
         "seed": settings.seed,
         "per_scene": settings.episodes_per_scene,
@@ -339,6 +353,16 @@ def generate_episode_set(settings: GenerateSettings, image_dir: str = "images") 
     episode_set = EpisodeSet(name=settings.name or "episodes", task=settings.task, episodes=tuple(episodes),  # type: ignore[arg-type]
                              scene_digests=digests, generator=generator)
     return episode_set, images
+
+
+def _interleave(episodes: list[Episode]) -> list[Episode]:
+    """Round-robin over scenes (first episode of every scene, then the second, ...), so that the
+    first N episodes of a set (`eval --episodes N`) cover every scene."""
+    by_scene: dict[str, list[Episode]] = {}
+    for episode in episodes:
+        by_scene.setdefault(episode.scene, []).append(episode)
+    rounds = max(len(v) for v in by_scene.values())
+    return [group[k] for k in range(rounds) for group in by_scene.values() if k < len(group)]
 
 
 def generate_to_file(settings: GenerateSettings, out: str | Path) -> EpisodeSet:

@@ -183,6 +183,11 @@ def evaluate(
 
     camera_config(settings)  # a bad --hfov / resolution fails here, before anything is written
     episode_set, selection, path, digest = load_selection(settings)
+    from .generate import check_against_scenes
+
+    notes = check_against_scenes(selection)  # missing scenes / instances fail here, in one line
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
     run = RunDirectory.open(out_dir, run_config(settings, path, digest))
     records = run.finished()
     if retry_failed:
@@ -200,7 +205,7 @@ def evaluate(
         run.append_episode(record)
         records[record["episode_id"]] = record
         summary = summarize(selected_records(), selected=len(selected_ids))
-        run.write_json("summary.json", {**summary, "label": settings.label(), "task": settings.task})
+        run.write_json("summary.json", {**summary, "label": settings.label(), "task": settings.task, "notes": notes})
         bar.update(summary)
 
     bar = _Progress(len(selected_ids), len(selected_ids) - len(todo), progress, settings.label())
@@ -220,7 +225,7 @@ def evaluate(
     finally:
         bar.close()
     summary = summarize(selected_records(), selected=len(selected_ids))
-    summary.update({"label": settings.label(), "task": settings.task})
+    summary.update({"label": settings.label(), "task": settings.task, "notes": notes})
     run.write_json("summary.json", summary)
     table = results_table(settings.task, [(settings.label(), summary)])
     if print_table:

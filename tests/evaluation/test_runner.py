@@ -1,0 +1,129 @@
+"""The eval runner end to end on a real scene, simulator, agent and offline backend: a run killed
+with SIGKILL midway and resumed equals an uninterrupted run; a raising episode counts as a
+failure; a changed configuration is refused. Small images and few steps keep it quick."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from vlmnav_app.evaluation.episode_io import load_episode_set, save_episode_set
+from vlmnav_app.evaluation.generate import GenerateSettings, generate_to_file
+from vlmnav_app.evaluation.runner import evaluate
+from vlmnav_app.evaluation.settings import EvalSettings
+from vlmnav_app.evaluation.store import read_lines
+from vlmnav_app.evaluation.summary import TIMING_FIELDS
+from vlmnav_app.types import Pose2D
+
+pytestmark = pytest.mark.slow
+SCENE = "compact_flat"
+EPISODES = 5
+FLAGS = ["--method", "vlmnav", "--vlm", "oracle", "--width", "128", "--height", "72", "--max-steps", "8", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def episode_file(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("episodes") / "tiny.json"
+    generate_to_file(GenerateSettings(task="objectnav", per_scene=EPISODES, scenes=(SCENE,), seed=5), path)
+    return path
+
+
+def settings_for(episode_file: Path, **changes) -> EvalSettings:
+    base = EvalSettings(method="vlmnav", vlm="oracle", width=128, height=72, max_steps=8, episode_file=str(episode_file))
+    return base.with_(**changes)
+
+
+def without_timing(record: dict) -> dict:
+    record = {k: v for k, v in record.items() if k not in TIMING_FIELDS}
+    if "record" in record:  # a step line: the method's own timings vary too
+        record["record"] = {k: v for k, v in record["record"].items() if k not in ("timings_ms", "latency_s")}
+        record["record"]["calls"] = [{k: v for k, v in c.items() if k != "latency_s"} for c in record["record"]["calls"]]
+    return record
+
+
+def run_cli(args: list[str], **kwargs) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "vlmnav_app", "eval", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kwargs,
+    )
+
+
+@pytest.fixture(scope="module")
+def reference(episode_file, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("reference")
+    evaluate(settings_for(episode_file), out, progress=False, print_table=False)
+    return out
+
+
+def test_a_killed_run_resumes_to_the_same_results(episode_file, reference, tmp_path):
+    out = tmp_path / "killed"
+    args = [*FLAGS, "--episode-file", str(episode_file), "--out", str(out)]
+    process = run_cli([*args, "--workers", "2"], start_new_session=True)
+    deadline = time.monotonic() + 120
+    while len(read_lines(out / "episodes.jsonl")) < 2:
+        assert process.poll() is None, process.communicate()
+        assert time.monotonic() < deadline, "no episode finished in time"
+        time.sleep(0.05)
+    os.killpg(process.pid, signal.SIGKILL)  # the runner and its workers, mid-run
+    process.wait()
+    done_before = len(read_lines(out / "episodes.jsonl"))
+    assert done_before < EPISODES, "the run finished before it could be killed"
+
+    resumed = run_cli(args)  # resumed with one worker: the result must not depend on it
+    stdout, stderr = resumed.communicate(timeout=300)
+    assert resumed.returncode == 0, stderr
+    assert "| Method | SR" in stdout
+
+    expected = json.loads((reference / "summary.json").read_text())
+    actual = json.loads((out / "summary.json").read_text())
+    assert without_timing(actual) == without_timing(expected)
+    assert actual["episodes_run"] == EPISODES and actual["episodes_failed"] == 0
+
+    def by_id(lines):
+        return {r["episode_id"]: without_timing(r) for r in lines}
+
+    assert by_id(read_lines(out / "episodes.jsonl")) == by_id(read_lines(reference / "episodes.jsonl"))
+    steps = sorted((s["episode_id"], s["subtask"], s["step"]) for s in read_lines(out / "steps.jsonl"))
+    assert len(steps) == len(set(steps)), "a resumed episode left duplicate steps"
+
+    def step_map(path):
+        return {(s["episode_id"], s["step"]): without_timing(s) for s in read_lines(path)}
+
+    assert step_map(out / "steps.jsonl") == step_map(reference / "steps.jsonl")
+
+
+def test_resuming_with_other_settings_is_refused(episode_file, reference):
+    process = run_cli([*FLAGS, "--no-slide", "--episode-file", str(episode_file), "--out", str(reference)])
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 2
+    lines = [line for line in stderr.splitlines() if line.startswith("error:")]
+    assert len(lines) == 1 and "different settings (allow_slide: True before, False now)" in lines[0]
+    assert "Traceback" not in stderr
+
+
+def test_a_raising_episode_is_recorded_as_a_failure(episode_file, tmp_path):
+    episode_set = load_episode_set(episode_file)
+    bad = episode_set.episodes[1]
+    walled = type(bad)(id=bad.id, scene=bad.scene, start=Pose2D(-50.0, -50.0, 0.0), goals=bad.goals)  # off the floor
+    broken = type(episode_set)(
+        name="broken", task="objectnav", episodes=(episode_set.episodes[0], walled), scene_digests=episode_set.scene_digests
+    )
+    path = tmp_path / "broken.json"
+    save_episode_set(broken, path)
+    result = evaluate(settings_for(path), tmp_path / "run", progress=False, print_table=False)
+    summary = result.summary
+    assert summary["episodes_run"] == 2 and summary["episodes_failed"] == 1
+    records = {r["episode_id"]: r for r in read_lines(tmp_path / "run" / "episodes.jsonl")}
+    failed = records[bad.id]
+    assert failed["status"] == "error" and "start pose" in failed["error"]
+    assert failed["success"] == 0.0 and failed["spl"] == 0.0
+    good = records[episode_set.episodes[0].id]
+    assert summary["sr"] == pytest.approx(good["success"] / 2)  # the failure stays in the average
