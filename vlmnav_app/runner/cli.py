@@ -58,12 +58,14 @@ def run_command(args: argparse.Namespace) -> int:
     from ..errors import UserError
     from ..vlm.registry import default_backend_name, make_backend
     from .goals import resolve_goal
+    from .records import check_out_dir
     from .setup import build_agent, build_env, resolve_scene
 
     if args.max_steps < 1:
         raise UserError("--max-steps must be at least 1")
     if args.timeout is not None and args.timeout <= 0:
         raise UserError("--timeout must be positive")
+    check_out_dir(args.out)
     scene = resolve_scene(args.scene)
     goal = resolve_goal(scene, args.goal)
     backend = make_backend(

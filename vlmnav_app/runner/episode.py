@@ -238,11 +238,10 @@ def step_usage(decision: Any) -> dict[str, Any]:
 
 
 def step_image(proposal: Any, decision: Any) -> Any:
-    for holder, name in ((decision, "annotated_chosen"), (proposal, "annotated"), (proposal, "image")):
-        image = getattr(holder, name, None)
-        if image is not None:
-            return image
-    return None
+    """The view as the model saw it, with the executed action's circle highlighted."""
+    if hasattr(proposal, "annotated_with"):
+        return proposal.annotated_with(getattr(decision, "action", None))
+    return getattr(proposal, "annotated", None)
 
 
 def _record_json(decision: Any) -> Any:

@@ -2,12 +2,14 @@
 
 - A known category ("sofa", "tv", "coffee table", "plants") -> an object goal: any instance of it
   counts. The scene must hold at least one.
-- Anything else is a description ("the red armchair next to the window") -> a description goal.
-  Its ground truth (the instance the oracle and the evaluation aim at) is the scene object whose
-  own description shares the most words with it (after dropping filler words such as "the",
-  "next", "to"); a word naming the object's category counts double, so "the blue bed" picks a bed
-  before a blue wardrobe. Ties go to the object listed first in the scene file. No shared word at
-  all is an error: nothing to aim at.
+- Anything else is a description ("the blue chair by the table") -> a description goal. Its
+  ground truth (the instance the oracle and the evaluation aim at): the first category the text
+  names is the target's ("chair": "by the table" names a neighbour), when the scene has one;
+  among those instances (or all, when the text names no category), the one whose own description
+  shares the most words with the text, filler words ("the", "next", "to") dropped. Words of the
+  description's first clause (up to the first comma: "A blue chair in the middle of the
+  kitchen") count twice - they describe the object itself; the rest names its neighbours.
+  Ties go to the object listed first in the scene file. No shared word at all is an error: nothing to aim at.
 The text shown to a VLM is always what the user typed.
 """
 
@@ -58,10 +60,28 @@ def resolve_goal(scene: Scene, text: str) -> Goal:
     return Goal(kind="description", text=text, category=target.category, instance_id=target.id)
 
 
+def first_named_category(text: str, present: set[str]) -> str | None:
+    """The category of `present` that the text names first ("coffee table" before "table")."""
+    words = [_singular(w) for w in _words(text)]
+    best: tuple[int, int, str] | None = None
+    for name in present:
+        known = CATEGORIES.get(name)
+        for phrase in {name.replace("_", " "), known.noun if known else name}:
+            tokens = [_singular(w) for w in _words(phrase)]
+            for start in range(len(words) - len(tokens) + 1):
+                if words[start : start + len(tokens)] == tokens:
+                    key = (start, -len(tokens), name)
+                    best = key if best is None or key < best else best
+                    break
+    return best[2] if best else None
+
+
 def best_match(scene: Scene, text: str) -> ObjectInstance:
     wanted = {_singular(w) for w in _words(text)} - FILLER
+    target = first_named_category(text, {obj.category for obj in scene.objects})
+    pool = [obj for obj in scene.objects if target is None or obj.category == target]
     best, best_score = None, 0
-    for obj in scene.objects:  # in file order: the first of equal scores wins
+    for obj in pool:  # in file order: the first of equal scores wins
         score = _overlap(wanted, obj)
         if score > best_score:
             best, best_score = obj, score
@@ -74,8 +94,10 @@ def best_match(scene: Scene, text: str) -> ObjectInstance:
 
 
 def _overlap(wanted: set[str], obj: ObjectInstance) -> int:
-    described = {_singular(w) for w in _words(obj.description)} - FILLER
+    head, _, rest = obj.description.partition(",")
+    own = {_singular(w) for w in _words(head)} - FILLER
+    around = {_singular(w) for w in _words(rest)} - FILLER - own
     known = CATEGORIES.get(obj.category)
     names = obj.category.replace("_", " ") + " " + (known.noun if known else "")
     category_words = {_singular(w) for w in _words(names)}
-    return len(wanted & described) + 2 * len(wanted & category_words)
+    return 2 * len(wanted & own) + len(wanted & around) + 2 * len(wanted & category_words)

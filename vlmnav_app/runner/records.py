@@ -40,18 +40,26 @@ def json_safe(value: Any) -> Any:
     return value
 
 
+def check_out_dir(out_dir: str | os.PathLike) -> None:
+    """Fail early (before anything is built) when `out_dir` already holds a run."""
+    path = Path(out_dir) / STEPS_FILE
+    if path.exists() and path.stat().st_size > 0:
+        raise UserError(f"{path} already exists: choose another --out (nothing is overwritten)")
+    if Path(out_dir).exists() and not Path(out_dir).is_dir():
+        raise UserError(f"--out {out_dir} is a file, not a directory")
+
+
 class EpisodeWriter:
     """Appends step lines and step images to one directory."""
 
     def __init__(self, out_dir: str | os.PathLike, jpeg_quality: int = 90):
         self.dir = Path(out_dir)
+        check_out_dir(self.dir)
         try:
             self.dir.mkdir(parents=True, exist_ok=True)
         except OSError as error:
             raise UserError(f"cannot create the output directory {self.dir}: {error.strerror}") from None
         self.steps_path = self.dir / STEPS_FILE
-        if self.steps_path.exists() and self.steps_path.stat().st_size > 0:
-            raise UserError(f"{self.steps_path} already exists: choose another --out (nothing is overwritten)")
         self.jpeg_quality = jpeg_quality
         self._file = open(self.steps_path, "a", encoding="utf-8")
 

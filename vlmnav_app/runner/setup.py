@@ -2,24 +2,14 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
-
-from ..errors import UserError
 
 
 def resolve_scene(name: str):
-    """A bundled scene by name, or a scene file by path."""
-    from ..scenes.loader import load_scene
-
-    path = Path(name)
-    if name.endswith(".json") or path.exists():
-        if not path.is_file():
-            raise UserError(f"scene file not found: {name}")
-        return load_scene(path)
+    """A bundled scene by name (as `vlmnav-app scenes list` shows it), or a scene file by path."""
     from ..scenes import catalog
 
-    return catalog.load_bundled(name)
+    return catalog.load_named(name)
 
 
 def build_env(scene, *, allow_slide: bool = True, camera: Any = None):

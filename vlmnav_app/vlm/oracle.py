@@ -100,6 +100,8 @@ class OracleBackend:
         offered = describe_numbers(context.valid_actions)
         if math.isinf(values[best]):
             reason = f"no offered action ends where the goal can be reached; choosing {best} of {offered}."
+        elif len(values) == 1:
+            reason = f"only action {best} is offered; it is valued at {values[best]:.2f} m from the goal by geodesic distance."
         elif best == TURN_AROUND and context.endpoints.get(best) is None:
             reason = (
                 f"action 0 (turn around) is best: behind the agent is {values[best]:.2f} m from the "

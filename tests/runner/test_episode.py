@@ -1,0 +1,111 @@
+"""Whole episodes: the real simulator, the real method, real backends (oracle, or the real
+google-genai SDK against the loopback fake server)."""
+
+import json
+
+import pytest
+
+from vlmnav_app.method import make_agent
+from vlmnav_app.method.settings import MethodSettings
+from vlmnav_app.runner import run_episode
+from vlmnav_app.runner.goals import resolve_goal
+from vlmnav_app.runner.records import read_steps
+from vlmnav_app.vlm.gemini import GeminiBackend, GeminiSettings
+from vlmnav_app.vlm.oracle import ORACLE_LABEL, OracleBackend
+from vlmnav_app.vlm.retry import RetryPolicy
+from vlmnav_app.vlm.testing import Reply
+
+from .conftest import QUICK, prompt_following
+
+SECRET = "test-key-Zq8SECRET27182"
+
+
+def oracle_episode(env, category, out_dir=None, **kwargs):
+    backend = OracleBackend()
+    agent = make_agent("vlmnav", MethodSettings(), backend)
+    return run_episode(env, agent, backend, resolve_goal(env.scene, category), out_dir=out_dir, **kwargs)
+
+
+@pytest.mark.parametrize("scene_name, category", QUICK)
+def test_oracle_with_vlmnav_reaches_the_goal(envs, scene_name, category):
+    result = oracle_episode(envs(scene_name), category)
+    assert result.success and result.end_reason == "stop", result
+    assert result.final_distance_m == 0.0 and 0.0 < result.spl <= 1.0
+    assert result.path_length_m >= result.shortest_path_m * 0.98  # nothing beats the geodesic (1-2% grid error)
+    assert result.vlm_calls == 2 * result.steps and result.backend == ORACLE_LABEL
+
+
+def test_records_one_line_per_step_then_the_summary(envs, tmp_path):
+    result = oracle_episode(envs("compact_flat"), "plant", out_dir=tmp_path / "run")
+    lines = read_steps(tmp_path / "run" / "steps.jsonl")
+    steps, summary = lines[:-1], lines[-1]
+    assert [line["type"] for line in steps] == ["step"] * result.steps and summary["type"] == "episode"
+    assert [line["step"] for line in steps] == list(range(result.steps))
+    assert summary["success"] is True and summary["backend"] == ORACLE_LABEL
+    assert summary["steps"] == result.steps and summary["spl"] == pytest.approx(result.spl)
+    assert summary["metadata"]["goal"]["category"] == "plant" and summary["metadata"]["allow_slide"] is True
+    assert steps[-1]["action"]["stop"] is True and steps[-1]["in_success_region"] is True
+    for line in steps:
+        assert (tmp_path / "run" / line["image"]).stat().st_size > 1000
+        record = line["record"]
+        assert record["calls"][0]["raw_text"].startswith("Oracle (privileged):")
+        assert line["vlm_calls"] == 2 and line["image_bytes"] == 0  # the oracle sends nothing
+    # consecutive lines chain: each step starts where the previous one ended
+    for before, after in zip(steps, steps[1:]):
+        assert after["pose_before"] == before["pose"]
+
+
+def test_the_step_limit_never_credits_success(envs):
+    result = oracle_episode(envs("compact_flat"), "bed", max_steps=2)
+    assert result.end_reason == "max_steps" and not result.success and result.spl == 0.0
+    assert result.steps == 2
+
+
+def test_gemini_faults_become_invalid_steps_not_crashes(envs, fake_vlm, tmp_path):
+    """Action-call faults on three steps: a timeout, an empty answer, a blocked candidate."""
+    faults = {1: Reply(delay_s=1.5), 2: Reply(text=""), 3: Reply(text="", finish_reason="SAFETY")}
+    action_calls = []
+
+    def responder(request):
+        text = "\n".join(request.texts())
+        if "'done'" in text:
+            return prompt_following(request)
+        action_calls.append(request)
+        return faults.get(len(action_calls) - 1, prompt_following(request))
+
+    fake_vlm.responder = responder
+    settings = GeminiSettings(base_url=fake_vlm.url, timeout_s=1.0, retry=RetryPolicy(max_attempts=1))
+    backend = GeminiBackend(settings, api_key=SECRET)
+    agent = make_agent("vlmnav", MethodSettings(), backend)
+    env = envs("compact_flat")
+    result = run_episode(env, agent, backend, resolve_goal(env.scene, "bed"), max_steps=5, out_dir=tmp_path, seed=1)
+
+    assert result.error is None and result.end_reason == "max_steps" and result.steps == 5
+    lines = read_steps(tmp_path / "steps.jsonl")[:-1]
+    errors = [line["record"]["calls"][0]["error"] for line in lines]
+    assert errors[0] is None and errors[4] is None
+    assert errors[1].startswith("timeout") and errors[2].startswith("empty answer") and errors[3] == "blocked: finish reason SAFETY"
+    assert [line["record"]["fallback"] != "fallback:none" for line in lines] == [False, True, True, True, False]
+    assert result.invalid_steps == 3 and result.vlm_errors == 3
+    # real JPEGs went over the wire, and the records say how many bytes
+    assert all(line["image_bytes"] > 5000 and line["images_sent"] == 2 for line in lines)
+    assert result.model == "fake-vlm-001"
+    assert SECRET not in (tmp_path / "steps.jsonl").read_text()
+
+
+def test_a_crash_ends_the_episode_with_its_records(envs, tmp_path):
+    class CrashingAgent(type(make_agent("vlmnav", MethodSettings(), OracleBackend()))):
+        def propose(self, obs):
+            if self.step_index == 2:
+                raise RuntimeError("navigability exploded")
+            return super().propose(obs)
+
+    backend = OracleBackend()
+    agent = CrashingAgent(MethodSettings(), backend)
+    env = envs("compact_flat")
+    result = run_episode(env, agent, backend, resolve_goal(env.scene, "bed"), out_dir=tmp_path)
+    assert result.end_reason == "error" and result.error == "RuntimeError: navigability exploded"
+    lines = read_steps(tmp_path / "steps.jsonl")
+    assert [line["type"] for line in lines] == ["step", "step", "episode"]
+    assert "navigability exploded" in lines[-1]["metadata"]["traceback"]
+    assert json.loads(json.dumps(lines[-1]))["success"] is False

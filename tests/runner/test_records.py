@@ -1,0 +1,46 @@
+import json
+import math
+
+import numpy as np
+import pytest
+
+from vlmnav_app.errors import UserError
+from vlmnav_app.runner.records import EpisodeWriter, json_safe, read_steps
+from vlmnav_app.vlm.images import decode_jpeg
+
+
+def test_lines_are_on_disk_as_soon_as_written(tmp_path):
+    writer = EpisodeWriter(tmp_path / "run")
+    writer.write_line({"type": "step", "step": 0, "d": math.inf, "v": np.float32(1.5)})
+    # Read while the writer is still open: the line is complete and strict JSON.
+    lines = (tmp_path / "run" / "steps.jsonl").read_text().splitlines()
+    assert json.loads(lines[0]) == {"type": "step", "step": 0, "d": None, "v": 1.5}
+    writer.close()
+
+
+def test_images_are_written_whole(tmp_path):
+    with EpisodeWriter(tmp_path) as writer:
+        rgb = np.zeros((48, 64, 3), np.uint8)
+        rgb[..., 0] = 255
+        name = writer.write_image(7, rgb)
+    assert name == "step_007.jpg"
+    decoded = decode_jpeg((tmp_path / name).read_bytes())
+    assert decoded.shape == (48, 64, 3) and decoded[..., 0].mean() > 240
+    assert not list(tmp_path.glob(".*tmp*"))
+
+
+def test_a_previous_run_is_never_overwritten(tmp_path):
+    with EpisodeWriter(tmp_path) as writer:
+        writer.write_line({"type": "step"})
+    with pytest.raises(UserError, match="already exists"):
+        EpisodeWriter(tmp_path)
+
+
+def test_a_torn_last_line_is_skipped(tmp_path):
+    path = tmp_path / "steps.jsonl"
+    path.write_text('{"type": "step", "step": 0}\n{"type": "st')
+    assert read_steps(path) == [{"type": "step", "step": 0}]
+
+
+def test_json_safe_handles_numpy_and_non_finite():
+    assert json_safe({"a": (1, np.int64(2)), "b": np.array([0.5, np.nan])}) == {"a": [1, 2], "b": [0.5, None]}
