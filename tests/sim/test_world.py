@@ -147,3 +147,19 @@ def test_cam_to_world_axes():
     assert np.allclose(right, [1, 0, 0])
     assert down[2] < 0 and np.allclose(np.cross(right, down), forward)
     assert np.allclose(t[:3, 3], [1.0, 2.0, 1.5])
+
+
+def test_ray_batches_beyond_pybullets_limit(world):
+    """More rays than one rayTestBatch takes: all answered, in order."""
+    n = 20000
+    angles = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    starts = np.tile([3.0, 2.5, 0.5], (n, 1))
+    ends = starts + 20 * np.stack([np.cos(angles), np.sin(angles), np.zeros(n)], axis=1)
+    hits = world.cast_rays(starts, ends)
+    assert hits.hit.all()
+    # every horizontal ray at 0.5 m from the room's middle ends on a wall or a piece of furniture
+    reached = np.linalg.norm(hits.position[:, :2] - starts[:, :2], axis=1)
+    assert (reached <= np.hypot(3.0, 2.5) + 0.01).all()
+    east = np.argmin(np.abs(angles - 0.0))
+    assert abs(hits.position[east, 0] - 5.95) < 1e-3  # nothing between the middle and the east wall
+    assert world.instance_categories[int(hits.body[east])] == "wall"

@@ -62,7 +62,12 @@ def _perf_sim(args: argparse.Namespace) -> int:
     resolutions = _parse_resolutions(args.resolutions)
     scene = load_named(args.scene)
     print(f"scene {args.scene}, renderer {args.renderer}, {args.repeats} poses each; {machine_line()}; {date.today()}")
-    print(f"{'resolution':>11}  {'render ms':>9}  {'step ms':>8}  {'move ms':>8}")
+    print("median wall-clock ms (and process CPU ms, less distorted when the machine is busy)")
+    print(f"{'resolution':>11}  {'render':>7}  {'(cpu)':>7}  {'step':>7}  {'(cpu)':>7}  {'move':>6}")
     for t in run(scene, args.repeats, resolutions, renderer=args.renderer):
-        print(f"{t.width:>5}x{t.height:<5}  {t.render_ms:9.1f}  {t.step_ms:8.1f}  {t.move_ms:8.2f}", flush=True)
+        print(
+            f"{t.width:>5}x{t.height:<5}  {t.render_ms:7.1f}  {t.render_cpu_ms:7.1f}  "
+            f"{t.step_ms:7.1f}  {t.step_cpu_ms:7.1f}  {t.move_ms:6.2f}",
+            flush=True,
+        )
     return 0
