@@ -76,11 +76,11 @@ class AgentBody:
         direction = np.array([math.cos(yaw), math.sin(yaw)])
         local = self._local_footprints(start, r)
         # A start already overlapping something may move as long as it gets no deeper.
-        floor_margin = min(0.0, self._margins(local, start[None])[0][0])
+        allowed_margin = min(0.0, self._margins(local, start[None])[0][0])
         position, remaining, travelled = start, r, 0.0
         collided, contacts, stalls = False, [], 0
         for _ in range(self.config.max_slides + 1):
-            covered = self._free_distance(local, position, direction, remaining, floor_margin)
+            covered = self._free_distance(local, position, direction, remaining, allowed_margin)
             position = position + covered * direction
             travelled += covered
             remaining -= covered
@@ -103,13 +103,13 @@ class AgentBody:
     def _margins(self, footprints: Footprints, points: np.ndarray):
         return footprints.clearance(points, self.config.radius_m)
 
-    def _free_distance(self, footprints, position, direction, length, floor_margin) -> float:
+    def _free_distance(self, footprints, position, direction, length, allowed_margin) -> float:
         """How far along `direction` (up to `length`) the agent gets before it would overlap."""
         step = self.config.substep_m
         n = max(1, math.ceil(length / step))
         distances = np.minimum(np.arange(1, n + 1) * step, length)
         margins, _ = self._margins(footprints, position + distances[:, None] * direction)
-        blocked = np.nonzero(margins < floor_margin)[0]
+        blocked = np.nonzero(margins < allowed_margin)[0]
         if not len(blocked):
             return float(length)
         free = 0.0 if blocked[0] == 0 else float(distances[blocked[0] - 1])
@@ -117,7 +117,7 @@ class AgentBody:
         while stuck - free > self.config.contact_tolerance_m:  # bisect to the contact
             mid = (free + stuck) / 2
             margin, _ = self._margins(footprints, (position + mid * direction)[None])
-            if margin[0] < floor_margin:
+            if margin[0] < allowed_margin:
                 stuck = mid
             else:
                 free = mid

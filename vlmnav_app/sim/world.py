@@ -12,7 +12,6 @@ floors ("floor:<room>"), walls ("wall:<n>") and each scene object.
 
 from __future__ import annotations
 
-import math
 from collections import defaultdict
 from dataclasses import dataclass
 from typing import Iterable, Sequence
