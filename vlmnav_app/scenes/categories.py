@@ -83,7 +83,7 @@ CATEGORIES: dict[str, Category] = {
         Category("shower", "shower", (0.9, 0.9, 2.1), ("bathroom",), (190, 190, 190), "frame",
                  placement="corner"),
         Category("desk", "desk", (1.2, 0.6, 0.75), ("office", "bedroom", "living_room"), (120, 80, 45),
-                 "top and legs"),
+                 "top and drawers"),
         Category("wardrobe", "wardrobe", (1.2, 0.6, 2.0), ("bedroom", "hallway"), (215, 195, 160), "doors"),
         Category("nightstand", "nightstand", (0.45, 0.4, 0.55), ("bedroom",), (120, 80, 45), "body"),
         Category("armchair", "armchair", (0.85, 0.85, 0.9), ("living_room", "bedroom", "office"), (190, 40, 40),

@@ -155,8 +155,8 @@ def wardrobe(f: _Drawing) -> None:
     for k in range(doors):
         x0 = -w / 2 + k * w / doors
         f.box(x0 + 0.01, x0 + w / doors - 0.01, d / 2 - 0.02, d / 2, 0.1, h - 0.02, shade(f.main, 1.06))
-        handle_x = x0 + w / doors - 0.06 if k == 0 and doors == 2 else x0 + 0.04
-        f.box(handle_x, handle_x + 0.02, d / 2 - 0.02, d / 2, 0.45 * h, 0.6 * h, CHROME)
+        handle_x = x0 + w / doors - 0.07 if k == 0 and doors == 2 else x0 + 0.04
+        f.box(handle_x, handle_x + 0.03, d / 2 - 0.02, d / 2, 0.4 * h, 0.6 * h, DARK_WOOD)
 
 
 def dresser(f: _Drawing) -> None:
@@ -257,19 +257,21 @@ def plant(f: _Drawing) -> None:
     f.cylinder(0.0, 0.0, 0.62 * size, 0.0, pot_h, f.main)
     f.cylinder(0.0, 0.0, 0.66 * size, pot_h - 0.03, pot_h, shade(f.main, 0.85))  # rim
     f.cylinder(0.0, 0.0, 0.56 * size, pot_h, pot_h + 0.01, SOIL)
-    crown = min(size, h - pot_h)  # diameter of the top of the foliage
-    if h - pot_h > 1.3 * crown:  # a tall plant: a stem with stacked foliage
+    crown = min(size, h - pot_h)  # the foliage's width
+    tall = h - pot_h > 1.3 * crown
+    if tall:  # a stem with clumps of leaves up it
         f.cylinder(0.0, 0.0, 0.05, pot_h, h - crown / 2, DARK_WOOD)
-        f.sphere(0.0, 0.0, h - crown / 2, crown, LEAF[0])
-        for k, (dx, dy) in enumerate(((1.0, 0.4), (-0.8, -0.6))):  # two lower clumps, off centre
-            dia = (0.8 - 0.1 * k) * crown
-            room = (size - dia) / 2
-            f.sphere(dx * room, dy * room, h - crown - dia * (0.2 + 0.3 * k), dia, LEAF[k + 1])
-    else:  # a bush sitting on the pot
-        f.sphere(0.0, 0.0, h - crown / 2, crown, LEAF[0])
-        small = 0.6 * crown
-        for k, (x, y) in enumerate(((0.2, 0.0), (-0.18, 0.1), (0.0, -0.2))):
-            f.sphere(x * size, y * size, max(pot_h + small / 2, h - crown / 2 - 0.1 * crown), small, LEAF[(k + 1) % 3])
+    top = 0.75 * crown
+    f.sphere(0.0, 0.0, h - top / 2, top, LEAF[0])
+    clumps = 7 if tall else 5
+    low = pot_h + 0.35 * (h - pot_h) if tall else pot_h + 0.25 * crown
+    for k in range(clumps):  # clumps round the centre, spiralling down, each inside the footprint
+        dia = ((0.72 if tall else 0.55) - 0.05 * (k % 2)) * crown
+        angle = 2.4 * k  # radians: the golden angle spreads them evenly
+        reach = (size - dia) / 2
+        z = h - top * 0.7 - (h - top * 0.7 - low) * (k + 1) / clumps
+        z = min(max(z, dia / 2), h - dia / 2)
+        f.sphere(reach * math.cos(angle), reach * math.sin(angle), z, dia, LEAF[(k + 1) % len(LEAF)])
 
 
 def lamp(f: _Drawing) -> None:
@@ -341,11 +343,15 @@ def sink(f: _Drawing) -> None:
 
 def washing_machine(f: _Drawing) -> None:
     w, d, h = f.w, f.d, f.h
-    f.box(-w / 2, w / 2, -d / 2, d / 2 - 0.02, 0.0, h, f.main)
-    f.box(-w / 2 + 0.02, w / 2 - 0.02, d / 2 - 0.02, d / 2, 0.85 * h, 0.96 * h, (0.3, 0.3, 0.32))  # panel
-    door = min(0.7 * w, 0.55 * h)
-    f.box(-door / 2 - 0.03, door / 2 + 0.03, d / 2 - 0.02, d / 2 - 0.005, 0.42 * h - door / 2 - 0.03, 0.42 * h + door / 2 + 0.03, CHROME)
-    f.box(-door / 2, door / 2, d / 2 - 0.005, d / 2, 0.42 * h - door / 2, 0.42 * h + door / 2, (0.15, 0.18, 0.22))
+    inset = 0.06  # the front face sits back so the round door can bulge out of it
+    f.box(-w / 2, w / 2, -d / 2, d / 2 - inset, 0.0, h, f.main)
+    f.box(-w / 2, w / 2, d / 2 - inset, d / 2, 0.84 * h, h, shade(f.main, 0.97))  # top panel, flush
+    f.box(-w / 2 + 0.03, w / 4, d / 2 - 0.005, d / 2, 0.88 * h, 0.95 * h, (0.3, 0.3, 0.32))  # display
+    f.cylinder(w / 2 - 0.08, d / 2 - 0.02, 0.04, 0.88 * h, 0.95 * h, CHROME)  # dial
+    # The round door: a dark glass sphere whose cap shows through the front as a porthole.
+    radius = min(0.25, 0.45 * w, d / 2)
+    f.sphere(0.0, d / 2 - radius, 0.45 * h, 2 * radius, (0.12, 0.14, 0.18))
+    f.box(0.2 * w, 0.2 * w + 0.03, d / 2 - inset, d / 2 - inset + 0.03, 0.4 * h, 0.5 * h, CHROME)  # handle
 
 
 # --- bathroom --------------------------------------------------------------------------------
@@ -368,7 +374,7 @@ def bathtub(f: _Drawing) -> None:
     w, d, h = f.w, f.d, f.h
     wall = min(0.08, 0.12 * w)
     rim_z = 0.92 * h
-    f.box(-w / 2, w / 2, -d / 2, d / 2, 0.0, 0.12, shade(f.main, 0.9))  # bottom
+    f.box(-w / 2 + wall, w / 2 - wall, -d / 2 + wall, d / 2 - wall, 0.0, 0.12, shade(f.main, 0.9))  # bottom
     f.box(-w / 2 + wall, w / 2 - wall, -d / 2 + wall, d / 2 - wall, 0.12, 0.13, (0.82, 0.86, 0.88))  # inside
     f.box(-w / 2, -w / 2 + wall, -d / 2, d / 2, 0.0, rim_z, f.main)
     f.box(w / 2 - wall, w / 2, -d / 2, d / 2, 0.0, rim_z, f.main)

@@ -11,8 +11,6 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from .categories import CATEGORIES
 from .layout import build_walls
 from .loader import load_scene
@@ -48,8 +46,13 @@ def studio_scene(category: str) -> dict:
     return {"version": 1, "name": f"studio_{category}", "rooms": [room], "walls": walls, "objects": [obj]}
 
 
-def render_category(category: str, settings: GallerySettings = GallerySettings()) -> np.ndarray:
+def render_category(category: str, settings: GallerySettings = GallerySettings()):
     """(H, W, 3) uint8: the simulator camera's view of one `category` instance."""
+    return render_category_observation(category, settings).rgb
+
+
+def render_category_observation(category: str, settings: GallerySettings = GallerySettings()):
+    """The simulator's full `Observation` (RGB, depth, instance mask) of the studio render."""
     from vlmnav_app.sim import CameraConfig, PybulletWorld
     from vlmnav_app.types import Pose2D
 
@@ -61,7 +64,7 @@ def render_category(category: str, settings: GallerySettings = GallerySettings()
     half_h = math.tan(math.radians(settings.hfov_deg) / 2)
     half_v = half_h * settings.height / settings.width
     # Far enough that both the width and the height fit the requested fraction of the view.
-    distance = max((w / settings.fill) / (2 * half_h), (h / settings.fill) / (2 * half_v)) + d / 2
+    distance = max((w / settings.fill) / (2 * half_h), (h / settings.fill) / (2 * half_v)) + d
     distance = min(settings.max_distance_m, max(settings.min_distance_m, distance))
     angle = math.radians(settings.side_angle_deg)
     ox, oy = obj.position
@@ -74,7 +77,7 @@ def render_category(category: str, settings: GallerySettings = GallerySettings()
                           height_m=camera_height, pitch_deg=pitch)
     world = PybulletWorld(scene_parts(scene), camera=camera)
     try:
-        return world.render(Pose2D(cx, cy, yaw)).rgb
+        return world.render(Pose2D(cx, cy, yaw))
     finally:
         world.close()
 

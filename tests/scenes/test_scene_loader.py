@@ -1,0 +1,174 @@
+"""Loading, round trips, and one clear line for every kind of bad scene file."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from vlmnav_app.errors import SceneError
+from vlmnav_app.scenes.catalog import list_scenes, scene_path
+from vlmnav_app.scenes.loader import dumps_scene, load_scene, loads_scene, scene_to_dict
+
+from .helpers import mutated, run_cli, two_rooms
+
+
+def test_the_small_scene_is_valid():
+    scene = load_scene(two_rooms())
+    assert [room.id for room in scene.rooms] == ["living", "bedroom"]
+    assert scene.objects[0].size == (2.0, 0.9, 0.85)
+
+
+@pytest.mark.parametrize("name", list_scenes())
+def test_round_trip_dict_scene_dict(name):
+    scene = load_scene(scene_path(name))
+    data = scene_to_dict(scene)
+    again = load_scene(data)
+    assert again == scene
+    assert scene_to_dict(again) == data
+    assert loads_scene(dumps_scene(scene)) == scene  # and through JSON text
+
+
+def test_bundled_files_are_written_as_dumps_scene_writes_them():
+    # Hand edits keep the canonical layout, so a regenerated file diffs cleanly.
+    for name in list_scenes():
+        path = scene_path(name)
+        assert dumps_scene(json.loads(path.read_text())) == path.read_text(), name
+
+
+def _set(path, value):
+    def change(data):
+        target = data
+        for key in path[:-1]:
+            target = target[key]
+        target[path[-1]] = value
+
+    return change
+
+
+def _delete(path):
+    def change(data):
+        target = data
+        for key in path[:-1]:
+            target = target[key]
+        del target[path[-1]]
+
+    return change
+
+
+def _no_doors(data):
+    for wall in data["walls"]:
+        wall["doors"] = []
+
+
+def _duplicate_id(data):
+    data["objects"][1]["id"] = data["objects"][0]["id"]
+
+
+# (kind, file text or a change to the small scene, field named, words of the problem)
+BAD_DICTS = [
+    ("missing field", _delete(["objects", 1, "category"]), "objects[1].category", "missing"),
+    ("mistyped field", _set(["objects", 0, "size"], "big"), "objects[0].size", "expected a list of 3 numbers"),
+    ("wrong count", _set(["objects", 0, "size"], [1.0, 2.0]), "objects[0].size", "expected 3 numbers, got 2"),
+    ("negative size", _set(["objects", 0, "size"], [1.0, -2.0, 1.0]), "objects[0].size[1]", "greater than 0"),
+    ("bad colour", _set(["objects", 2, "color"], [300, 0, 0]), "objects[2].color[0]", "integer 0..255"),
+    ("unknown field", _set(["objects", 0, "yaw"], 90), "objects[0].yaw", "unknown field"),
+    ("unknown category", _set(["objects", 0, "category"], "couch"), "objects[0].category", "unknown category 'couch'"),
+    ("unknown room type", _set(["rooms", 1, "type"], "garage"), "rooms[1].type", "unknown room type 'garage'"),
+    ("unknown texture", _set(["rooms", 0, "floor", "texture"], "marble"), "rooms[0].floor.texture", "unknown texture"),
+    ("unknown room reference", _set(["objects", 2, "room"], "attic"), "objects[2].room", "unknown room 'attic'"),
+    ("duplicate ids", _duplicate_id, "objects[1].id", "duplicate id 'sofa_1'"),
+    ("overlapping objects", _set(["objects", 2, "position"], [2.0, 1.0]), "objects[2].position", "overlaps objects[0]"),
+    ("object outside its room", _set(["objects", 0, "position"], [-0.5, 0.52]), "objects[0].position", "sticks out of its room"),
+    ("object in a wall", _set(["objects", 0, "position"], [2.0, 0.45]), "objects[0].position", "cuts 0.05 m into walls["),
+    ("door outside its wall", _set(["walls", 0, "doors"], [{"offset": 2.8, "width": 0.9}]), "walls[0].doors[0].offset", "outside the wall"),
+    ("unreachable room", _no_doors, "rooms[1]", "cannot be reached from 'living'"),
+    ("overlapping rooms", _set(["rooms", 1, "bounds"], [3, 0, 7, 3]), "rooms[1].bounds", "overlaps rooms[0]"),
+]
+
+VALID_TEXT = json.dumps(two_rooms(), indent=2)
+BAD_TEXTS = [
+    ("not JSON", "this is not a scene", "line 1 column 1", "not valid JSON"),
+    ("truncated file", VALID_TEXT[: len(VALID_TEXT) // 2], "line ", "file ends early (truncated?)"),
+    ("empty file", "", "(file)", "empty file"),
+    ("wrong top-level type", "[1, 2, 3]", "(document)", "expected an object"),
+    ("rooms not a list", json.dumps({"rooms": {}, "walls": [], "objects": []}), "rooms", "expected a list"),
+]
+
+
+@pytest.mark.parametrize("kind, change, field, problem", BAD_DICTS, ids=[c[0] for c in BAD_DICTS])
+def test_bad_scene_dicts_name_field_and_problem(kind, change, field, problem):
+    with pytest.raises(SceneError) as caught:
+        load_scene(mutated(change))
+    assert caught.value.field == field
+    assert problem in caught.value.problem
+    assert "\n" not in str(caught.value)
+
+
+@pytest.mark.parametrize("kind, text, field, problem", BAD_TEXTS, ids=[c[0] for c in BAD_TEXTS])
+def test_bad_scene_texts_name_field_and_problem(kind, text, field, problem, tmp_path):
+    path = tmp_path / "bad.json"
+    path.write_text(text)
+    with pytest.raises(SceneError) as caught:
+        load_scene(path)
+    assert caught.value.source == str(path)
+    assert caught.value.field.startswith(field)
+    assert problem in caught.value.problem
+
+
+def test_missing_file_and_binary_file(tmp_path):
+    with pytest.raises(SceneError, match="no such file"):
+        load_scene(tmp_path / "nope.json")
+    binary = tmp_path / "image.json"
+    binary.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe")
+    with pytest.raises(SceneError, match="not a text file"):
+        load_scene(binary)
+
+
+# --- the same through the command line: exit 2, one line naming file and field, no traceback ---
+
+CLI_CASES = [(kind, json.dumps(mutated(change)), field, problem) for kind, change, field, problem in BAD_DICTS
+             if kind in {"missing field", "mistyped field", "unknown category", "unknown room type",
+                         "unknown room reference", "duplicate ids", "overlapping objects",
+                         "object outside its room", "unreachable room"}] + BAD_TEXTS[:4]
+
+
+def _write_cases(tmp_path):
+    paths = []
+    for kind, text, field, problem in CLI_CASES:
+        path = tmp_path / f"{kind.replace(' ', '_')}.json"
+        path.write_text(text)
+        paths.append((path, field, problem))
+    return paths
+
+
+def test_cli_validate_names_file_field_and_problem_for_each_bad_file(tmp_path):
+    cases = _write_cases(tmp_path)
+    result = run_cli("scenes", "validate", *(str(path) for path, _, _ in cases))
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr + result.stdout
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == len(cases), result.stderr  # one line per bad file
+    for line, (path, field, problem) in zip(lines, cases):
+        assert line.startswith(f"error: {path}: ") and field in line and problem in line, line
+
+
+@pytest.mark.parametrize("kind", ["not JSON", "overlapping objects", "unreachable room"])
+def test_cli_validate_exits_2_on_a_single_bad_file(kind, tmp_path):
+    text = next(text for k, text, _, _ in CLI_CASES if k == kind)
+    path = tmp_path / "bad.json"
+    path.write_text(text)
+    result = run_cli("scenes", "validate", str(path))
+    assert result.returncode == 2
+    assert result.stdout == "" and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and str(path) in result.stderr
+
+
+def test_cli_validate_accepts_good_files(tmp_path):
+    path = tmp_path / "good.json"
+    path.write_text(VALID_TEXT)
+    result = run_cli("scenes", "validate", str(path), str(scene_path("compact_flat")))
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.strip().splitlines()
+    assert len(lines) == 2 and all(line.startswith("OK ") for line in lines)
+    assert "2 rooms, 3 objects" in lines[0]
