@@ -135,8 +135,12 @@ def corrupt_depth(depth: np.ndarray, settings: NavigabilitySettings, seed) -> np
 
 
 def floor_band(settings: NavigabilitySettings) -> tuple[float, float]:
+    """Heights that count as floor: the paper's band, capped for "footprint"."""
     centre = geometry.FLOOR_Z - settings.floor_offset
-    return centre - settings.floor_height_tolerance, centre + settings.floor_height_tolerance
+    low, high = centre - settings.floor_height_tolerance, centre + settings.floor_height_tolerance
+    if settings.mode == "footprint":
+        high = min(high, geometry.FLOOR_Z + settings.footprint_floor_max_height)
+    return low, high
 
 
 def floor_mask_from_depth(depth: np.ndarray, obs: Observation, settings: NavigabilitySettings) -> np.ndarray:
@@ -352,9 +356,12 @@ def footprint_distances(grid: TopDownGrid, thetas: np.ndarray, settings: Navigab
     i = np.clip(np.floor((x - grid.x_min) / grid.cell).astype(np.int64), 0, grid.free.shape[0] - 1)
     j = np.clip(np.floor((y - grid.y_min) / grid.cell).astype(np.int64), 0, grid.free.shape[1] - 1)
     clearance = grid.clearance[i, j]  # (n_theta, n_t)
-    # A start already closer than the radius (touching a wall) may still move away from it.
-    start_clearance = float(clearance[0, 0])
-    needed = max(grid.cell / 2.0, min(settings.agent_radius + settings.clearance_margin, start_clearance - grid.cell))
+    # Needed clearance: the body's radius plus margin; a start already closer than that (touching
+    # a wall) may move while it does not get closer than the best clearance reached so far, so
+    # the relaxed threshold ends as soon as the path has moved clear.
+    tolerance = grid.cell
+    best_so_far = np.maximum.accumulate(clearance, axis=1)
+    needed = np.maximum(np.minimum(settings.agent_radius + settings.clearance_margin, best_so_far - tolerance), grid.cell / 2.0)
     blocked = clearance < needed
     blocked[:, 0] = False
     first = np.where(blocked.any(axis=1), blocked.argmax(axis=1), len(t))

@@ -34,8 +34,9 @@ def _key_value(key: str, value: str) -> re.Pattern:
     )
 
 
-_ACTION_KV = _key_value("action", r"[-+]?[0-9]{1,9}(?![0-9])")
-_DONE_KV = _key_value("done", r"[-+]?[0-9]{1,9}(?![0-9])|yes|no|true|false")
+_INTEGER = r"[-+]?[0-9]{1,9}(?![0-9]|\.[0-9])"  # not the start of a longer number or a decimal
+_ACTION_KV = _key_value("action", _INTEGER)
+_DONE_KV = _key_value("done", _INTEGER + r"|(?:yes|no|true|false)\b")
 _TRUE_WORDS = {"1", "yes", "true", "y"}
 _FALSE_WORDS = {"0", "no", "false", "n"}
 

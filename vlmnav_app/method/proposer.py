@@ -81,10 +81,11 @@ def propose_moves(initial: Sequence[InitialAction], settings: ProposerSettings) 
 
 
 def _greedy_spaced(pool: Sequence[ProposedMove], kept: list[ProposedMove], spacing: float) -> list[ProposedMove]:
-    """Add moves from `pool`, longest first (ties: straighter first), when at least `spacing`
+    """Add moves from `pool`, longest free distance first (as the code, before clipping; ties:
+    straighter first), when at least `spacing`
     away from every move already kept."""
     kept = list(kept)
-    for move in sorted(pool, key=lambda m: (-m.r, abs(m.theta))):
+    for move in sorted(pool, key=lambda m: (-m.r_free, abs(m.theta))):
         if all(angular_gap(move.theta, other.theta) >= spacing - 1e-9 for other in kept):
             kept.append(move)
     return kept

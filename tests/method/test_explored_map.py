@@ -1,0 +1,88 @@
+import math
+
+import numpy as np
+
+from vlmnav_app.method.explored_map import EXPLORED, SEEN, ExploredMap
+from vlmnav_app.method.settings import MapSettings
+from vlmnav_app.types import Pose2D
+
+THETAS = np.radians(np.linspace(-80, 80, 49))
+
+
+def painted(pose, r=3.0, settings=MapSettings()):
+    m = ExploredMap(settings)
+    patch = m.paint(pose, THETAS, np.full(len(THETAS), r))
+    m.apply(patch)
+    return m
+
+
+def test_rays_paint_explored_to_min_of_0_8_r_and_1_7_m():
+    m = painted(Pose2D(0, 0, 0), r=3.0)
+    assert m.explored(np.array([[1.5, 0.0]]))[0]
+    assert not m.explored(np.array([[2.1, 0.0]]))[0]  # beyond 1.7 m + brush/2
+    short = painted(Pose2D(0, 0, 0), r=1.0)
+    assert short.explored(np.array([[0.75, 0.0]]))[0]
+    assert not short.explored(np.array([[1.2, 0.0]]))[0]  # 0.8 r = 0.8 m, + 0.3 m brush
+    assert not m.explored(np.array([[-1.0, 0.0]]))[0]  # behind the agent
+
+
+def test_brush_is_0_6_m_wide():
+    m = ExploredMap()
+    m.apply(m.paint(Pose2D(0, 0, 0), [0.0], [3.0]))
+    assert m.explored(np.array([[1.0, 0.28], [1.0, -0.28]])).all()
+    assert not m.explored(np.array([[1.0, 0.33], [1.0, -0.33]])).any()
+
+
+def test_seen_layer_reaches_r_minus_half_a_metre():
+    m = painted(Pose2D(0, 0, 0), r=3.0)  # explored to 1.7 m, seen to 2.5 m (+ 0.3 m brush)
+    flags = m.flags_at(np.array([[2.3, 0.0], [2.9, 0.0]]))
+    assert flags[0] & SEEN and not flags[0] & EXPLORED
+    assert not flags[1] & SEEN
+
+
+def test_map_grows_far_from_the_origin_without_overflow_or_wrap():
+    m = ExploredMap()
+    far = [Pose2D(0, 0, 0), Pose2D(5000.0, -7000.0, 1.0), Pose2D(-123456.0, 98765.0, -2.0)]
+    for pose in far:
+        m.apply(m.paint(pose, THETAS, np.full(len(THETAS), 3.0)))
+    for pose in far:
+        ahead = np.array([[pose.x + math.cos(pose.yaw), pose.y + math.sin(pose.yaw)]])
+        assert m.explored(ahead)[0]
+    # A wrapping array would mark the same cell modulo its size elsewhere: nothing near the
+    # origin's mirror images is painted.
+    assert not m.explored(np.array([[5000.0 - 2.56 * 1000, -7000.0 + 1.0]]))[0]
+    assert m.tile_count < 3 * 12
+    assert 3 * 4.0 < m.explored_area_m2() < 3 * 8.0  # ~160 deg fans of ~2 m radius
+    x0, y0, x1, y1 = m.bounds()
+    assert x0 <= -123456.0 and x1 >= 5000.0 and y0 <= -7000.0 and y1 >= 98765.0
+
+
+def test_paint_is_pure_until_applied():
+    m = ExploredMap()
+    patch = m.paint(Pose2D(0, 0, 0), THETAS, np.full(len(THETAS), 3.0))
+    point = np.array([[1.0, 0.0]])
+    assert not m.explored(point)[0]
+    assert m.explored(point, patch)[0]
+    m.apply(patch)
+    assert m.explored(point)[0]
+
+
+def test_exploration_probe_counts_8_samples():
+    m = painted(Pose2D(0, 0, 0), r=1.5)
+    probe = m.probe_points(Pose2D(0, 0, 0), 0.0, 1.5)
+    assert probe.shape == (8, 2)
+    assert np.allclose(probe.mean(axis=0), [1.2, 0.0])
+    assert not m.is_unexplored(Pose2D(0, 0, 0), 0.0, 1.5)  # probe at 1.2 m: painted
+    assert m.is_unexplored(Pose2D(0, 0, 0), 0.0, 3.0)  # probe at 2.4 m: beyond the paint
+    assert m.is_unexplored(Pose2D(0, 0, 0), math.pi, 1.5)  # behind: never painted
+
+
+def test_render_draws_explored_agent_and_candidates():
+    m = painted(Pose2D(2.0, 1.0, 0.0), r=3.0)
+    image = m.render((2.0, 1.0), 6.0, 300, pose=Pose2D(2.0, 1.0, 0.0), path=[(0.0, 1.0), (2.0, 1.0)], candidates=[(1, 3.5, 1.0)])
+    assert image.shape == (300, 300, 3) and image.dtype == np.uint8
+    # ahead of the agent (+x, to the right in the image) is grey; behind-far is black
+    assert tuple(image[140, 190]) == (150, 150, 150)
+    assert tuple(image[150, 10]) == (0, 0, 0)
+    empty = ExploredMap().render((0.0, 0.0), 4.0, 100)
+    assert not empty.any()
