@@ -95,3 +95,25 @@ def test_free_space_shrinks_the_floor_by_the_agent_radius():
     i, j = space.grid.cell_of(0.15, 1.8)
     assert space.floor[i, j] and not space.navigable[i, j]
     assert np.all(space.navigable <= space.floor)
+
+
+@pytest.mark.parametrize("name", ["compact_flat", "studio_plus"])
+def test_the_simulator_occupancy_agrees_that_every_room_is_reachable(name):
+    """The validator's raster and the simulator's exact-footprint grid see the same apartment."""
+    from vlmnav_app.sim.occupancy import OccupancyGrid
+
+    scene = load_named(name)
+    grid = OccupancyGrid(scene_parts(scene))
+    xs, ys = grid.cell_centers()
+    labels = grid.components
+
+    def in_room(room):
+        x0, y0, x1, y1 = room.bounds
+        return (xs >= x0) & (xs <= x1) & (ys >= y0) & (ys <= y1)
+
+    first = in_room(scene.rooms[0]) & (labels >= 0)
+    main = np.bincount(labels[first]).argmax()
+    for room in scene.rooms:
+        assert (in_room(room) & (labels == main)).any(), room.id
+    ours = free_space(scene).reachable.sum()
+    assert abs(int((labels == main).sum()) - int(ours)) < 0.03 * ours  # same area to within 3 %
