@@ -69,10 +69,13 @@ def _settings_from_args(args: argparse.Namespace):
 def _eval(args: argparse.Namespace) -> int:
     from .runner import evaluate
 
-    result = evaluate(
-        _settings_from_args(args), args.out, workers=args.workers, progress=not args.quiet,
-        retry_failed=args.retry_failed,
-    )
+    try:
+        result = evaluate(
+            _settings_from_args(args), args.out, workers=args.workers, progress=not args.quiet,
+            retry_failed=args.retry_failed,
+        )
+    except KeyboardInterrupt:
+        return 130  # evaluate already said how far it got and how to resume
     print(f"\nsummary: {result.run_dir / 'summary.json'}")
     return 0
 

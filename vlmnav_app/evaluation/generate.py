@@ -256,7 +256,7 @@ def _goat_episode(ctx: _SceneContext, settings: GenerateSettings, number: int, i
     count = int(rng.integers(low, high + 1))
     kinds = list(MODALITIES) + [MODALITIES[int(k)] for k in rng.integers(0, 3, count - 3)]
     kinds = [kinds[i] for i in rng.permutation(count)]
-    objects = [o for o in ctx.scene.objects if not ctx.goal_field(_goal_for("description", o)).empty]
+    objects = list(ctx.scene.objects)  # regions are computed lazily, for the candidates tried
     if len(objects) < 3:
         return None
     goals: list[GoalSpec] = []
