@@ -23,6 +23,7 @@ def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--method", choices=METHODS, required=True, help="the agent (paper: vlmnav and three baselines)")
     parser.add_argument("--vlm", required=True, help="backend: gemini, openai, oracle (privileged, offline) or random")
     parser.add_argument("--model", default="", help="model id for gemini/openai (default: the backend's)")
+    parser.add_argument("--base-url", default="", help="gemini/openai: another server, e.g. http://localhost:11434/v1")
     parser.add_argument("--episodes", type=int, default=None, metavar="N", help="run the first N episodes of the set")
     parser.add_argument("--scenes", nargs="+", default=(), metavar="NAME_OR_PATH", help="only these scenes' episodes")
     parser.add_argument("--episode-file", default="", metavar="FILE", help="an episode set (default: the bundled one)")
@@ -49,6 +50,7 @@ def _settings_from_args(args: argparse.Namespace):
         method=args.method,
         vlm=args.vlm,
         model=args.model,
+        base_url=args.base_url,
         episode_file=args.episode_file,
         success_distance_m=args.success_distance,
         max_steps=args.max_steps,

@@ -94,6 +94,7 @@ def make_backend(settings: EvalSettings, seed: int):
     return registry_make_backend(
         settings.vlm,
         model=settings.model or None,
+        base_url=settings.base_url or None,
         seed=seed,
         stop_probability=settings.random_stop_probability if settings.vlm == "random" else 0.0,
     )

@@ -28,6 +28,7 @@ class EvalSettings:
     method: str = "vlmnav"
     vlm: str = "oracle"  # backend name for vlm.registry.make_backend
     model: str = ""  # model id for remote backends ("" = the backend's default)
+    base_url: str = ""  # remote backends: another server (a local OpenAI-compatible one, say)
     episode_file: str = ""  # "" = the bundled set for the task
     success_distance_m: float = DEFAULT_SUCCESS_DISTANCE_M
     max_steps: int | None = None  # per subtask; None = DEFAULT_MAX_STEPS[task]
