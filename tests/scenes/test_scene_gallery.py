@@ -28,6 +28,27 @@ def test_each_category_is_well_in_view(name):
     assert 1.0 < float(np.median(depth)) < 4.5
 
 
+def test_the_scene_view_stands_on_reachable_floor_and_sees_the_first_rooms_furniture():
+    from vlmnav_app.scenes.catalog import load_named
+    from vlmnav_app.scenes.gallery import scene_view_pose
+    from vlmnav_app.scenes.parts import scene_parts
+    from vlmnav_app.scenes.reachability import free_space
+    from vlmnav_app.sim import CameraConfig, PybulletWorld
+
+    scene = load_named("compact_flat")
+    pose = scene_view_pose(scene)
+    space = free_space(scene)
+    assert space.reachable[space.grid.cell_of(pose.x, pose.y)]
+    world = PybulletWorld(scene_parts(scene), camera=CameraConfig(width=320, height=180))
+    try:
+        observation = world.render(pose)
+    finally:
+        world.close()
+    seen = {observation.instance_names[b] for b in set(observation.instance_mask.ravel().tolist()) if b >= 0}
+    first_object = next(o.id for o in scene.objects if o.room == scene.rooms[0].id)
+    assert first_object in seen
+
+
 def test_write_gallery_plans_only(tmp_path):
     written = write_gallery(tmp_path, [scene_path("studio_plus")], plans_only=True)
     assert [p.name for p in written] == ["plan_studio_plus.png"]

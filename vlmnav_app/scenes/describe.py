@@ -1,9 +1,9 @@
 """One-sentence descriptions of object instances, from colour, room, placement and neighbours.
 
-"A grey sofa against a wall of the living room, next to the plant in a green pot and the brown
-coffee table." The generator writes descriptions with `describe_objects`; the hand-made scenes
-were drafted with it and edited by hand. Descriptions only name neighbours that really stand
-close by in the same room (`NEIGHBOUR_DISTANCE_M`).
+"A grey three-seat sofa against a wall of the living room, next to the small plant in a blue pot
+and the brown coffee table." The generator and the hand-made scenes' descriptions come from
+`describe`. Descriptions only name neighbours that really stand close by in the same room
+(`NEIGHBOUR_DISTANCE_M`, or `NEAR_DISTANCE_M` for "near").
 """
 
 from __future__ import annotations

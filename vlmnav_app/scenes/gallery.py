@@ -82,9 +82,43 @@ def render_category_observation(category: str, settings: GallerySettings = Galle
         world.close()
 
 
+def scene_view_pose(scene):
+    """A pose in the first room, on reachable floor nearest its centre, facing its first object."""
+    import numpy as np
+
+    from vlmnav_app.types import Pose2D
+
+    from .reachability import free_space
+
+    room = scene.rooms[0]
+    space = free_space(scene)
+    rows, cols = np.nonzero(space.reachable)
+    xs = space.grid.x0 + (cols + 0.5) * space.grid.cell
+    ys = space.grid.y0 + (rows + 0.5) * space.grid.cell
+    cx, cy = room.center
+    best = int(np.argmin((xs - cx) ** 2 + (ys - cy) ** 2))
+    x, y = float(xs[best]), float(ys[best])
+    target = next((o.position for o in scene.objects if o.room == room.id), (x + 1.0, y))
+    return Pose2D(x, y, math.atan2(target[1] - y, target[0] - x))
+
+
+def render_scene_view(scene, width: int = 480, height: int = 270):
+    """What the agent's camera (131 deg, 1.5 m, 25 deg down) sees from `scene_view_pose`."""
+    from vlmnav_app.sim import CameraConfig, PybulletWorld
+
+    from .parts import scene_parts
+
+    world = PybulletWorld(scene_parts(scene), camera=CameraConfig(width=width, height=height))
+    try:
+        return world.render(scene_view_pose(scene)).rgb
+    finally:
+        world.close()
+
+
 def write_gallery(out: str | Path, scene_paths: list[Path], categories: list[str] | None = None,
                   plans_only: bool = False) -> list[Path]:
-    """Write category renders (`<category>.png`) and scene plans (`plan_<scene>.png`) to `out`."""
+    """Write category renders (`<category>.png`), scene plans (`plan_<scene>.png`) and the
+    agent's first view in each scene (`view_<scene>.png`) to `out`."""
     from PIL import Image
 
     from .plan import save_plan
@@ -95,9 +129,41 @@ def write_gallery(out: str | Path, scene_paths: list[Path], categories: list[str
     for path in scene_paths:
         scene = load_scene(path)
         written.append(save_plan(scene, out / f"plan_{scene.name}.png", dpi=80))
+        if not plans_only:
+            target = out / f"view_{scene.name}.png"
+            Image.fromarray(render_scene_view(scene)).save(target, optimize=True)
+            written.append(target)
     if not plans_only:
         for name in categories or list(CATEGORIES):
             target = out / f"{name}.png"
             Image.fromarray(render_category(name)).save(target, optimize=True)
             written.append(target)
+        if categories is None:
+            _write_index(out, [load_scene(p).name for p in scene_paths])
     return written
+
+
+def _write_index(out: Path, scene_names: list[str]) -> None:
+    """docs/gallery/README.md: every image with a caption (regenerated with the images)."""
+    lines = [
+        "# Gallery",
+        "",
+        "Written by `vlmnav-app scenes gallery --out docs/gallery`; do not edit by hand.",
+        "",
+        "## Categories",
+        "",
+        "Each category alone in a plain room, default size and colour, seen by the simulator's camera",
+        f"({GallerySettings.width}x{GallerySettings.height}, {GallerySettings.hfov_deg:g} deg horizontal field of view).",
+        "",
+        "| | | | |",
+        "|---|---|---|---|",
+    ]
+    cells = [f"![{name}]({name}.png)<br>{CATEGORIES[name].noun}" for name in CATEGORIES]
+    for i in range(0, len(cells), 4):
+        row = cells[i:i + 4] + [""] * (4 - len(cells[i:i + 4]))
+        lines.append("| " + " | ".join(row) + " |")
+    lines += ["", "## Bundled scenes", "",
+              "The agent's first view (its own camera: 131 deg, 1.5 m high, 25 deg down) and the plan.", ""]
+    for name in scene_names:
+        lines += [f"### {name}", "", f"![{name} view](view_{name}.png)", "", f"![{name} plan](plan_{name}.png)", ""]
+    (out / "README.md").write_text("\n".join(lines), encoding="utf-8")

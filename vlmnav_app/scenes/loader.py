@@ -31,7 +31,7 @@ _MATERIAL_FIELDS = {"color", "texture", "texture_scale"}
 _OBJECT_FIELDS = {"id", "category", "room", "position", "yaw_deg", "size", "color", "description"}
 
 
-def load_scene(source: str | Path | Mapping[str, Any], *, validate: bool = True) -> Scene:
+def load_scene(source: str | Path | Mapping[str, Any]) -> Scene:
     """Read a scene from a JSON file path or an already-decoded dict, and validate it."""
     if isinstance(source, Mapping):
         name = source.get("name")
@@ -41,10 +41,9 @@ def load_scene(source: str | Path | Mapping[str, Any], *, validate: bool = True)
         label = str(source)
         data = _read_json(Path(source))
     scene = parse_scene(data, label)
-    if validate:
-        from .validation import validate_scene
+    from .validation import validate_scene  # imports scipy: kept out of `vlmnav-app --help`
 
-        validate_scene(scene)
+    validate_scene(scene)
     return scene
 
 
