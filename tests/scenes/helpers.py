@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import copy
+import re
 import subprocess
 import sys
 from pathlib import Path
 
+from vlmnav_app.scenes.categories import CATEGORIES
+from vlmnav_app.scenes.colors import color_name
+from vlmnav_app.scenes.geometry import gap, object_footprint
 from vlmnav_app.scenes.layout import DoorRequest, build_walls
 
 REPO = Path(__file__).resolve().parents[2]
@@ -41,3 +45,35 @@ def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "vlmnav_app", *args], capture_output=True, text=True, cwd=cwd or REPO, timeout=120
     )
+
+
+# The nouns a description may use for a neighbour, longest first ("coffee table" before "table").
+NOUNS = sorted(((c.noun.lower(), c.name) for c in CATEGORIES.values()), key=lambda item: -len(item[0]))
+NEIGHBOUR_LIMIT_M = 1.6
+
+
+def mentioned_categories(text: str) -> list[str]:
+    text = text.lower()
+    found = []
+    for noun, name in NOUNS:
+        pattern = r"\b" + re.escape(noun) + r"\b"
+        if re.search(pattern, text):
+            found.append(name)
+            text = re.sub(pattern, " ", text)
+    return found
+
+
+def assert_descriptions_true(scene) -> None:
+    """Each description names the object's colour, its room, and only neighbours that stand
+    within NEIGHBOUR_LIMIT_M of it in the same room."""
+    rooms = {room.id: room for room in scene.rooms}
+    for obj in scene.objects:
+        text = obj.description
+        assert color_name(obj.color) in text, (obj.id, text)
+        assert rooms[obj.room].name in text, (obj.id, text)
+        mentioned = mentioned_categories(text)
+        assert obj.category in mentioned, (obj.id, text)
+        for other in set(mentioned) - {obj.category}:
+            near = [o for o in scene.objects if o.category == other and o.room == obj.room
+                    and gap(object_footprint(obj), object_footprint(o)) <= NEIGHBOUR_LIMIT_M]
+            assert near, f"{obj.id}: '{text}' names a {other} that is not near it"

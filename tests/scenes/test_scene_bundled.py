@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import re
 from collections import defaultdict
 
 import pytest
@@ -11,8 +10,9 @@ import pytest
 from vlmnav_app.scenes.catalog import list_scenes, load_named
 from vlmnav_app.scenes.categories import CATEGORIES, category
 from vlmnav_app.scenes.colors import color_name
-from vlmnav_app.scenes.geometry import gap, object_footprint
 from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
+
+from .helpers import assert_descriptions_true
 
 NAMES = list_scenes()
 HOME_ROOMS = {"living_room", "bedroom", "bathroom", "kitchen", "dining_room", "hallway", "office"}
@@ -88,36 +88,9 @@ def test_instances_that_a_goal_must_single_out_differ(name):
 
 # --- descriptions --------------------------------------------------------------------------
 
-# The nouns a description may use for a neighbour, longest first ("coffee table" before "table").
-NOUNS = sorted(((c.noun.lower(), c.name) for c in CATEGORIES.values()), key=lambda item: -len(item[0]))
-NEIGHBOUR_LIMIT_M = 1.6
-
-
-def _mentioned_categories(text: str) -> list[str]:
-    text = text.lower()
-    found = []
-    for noun, name in NOUNS:
-        pattern = r"\b" + re.escape(noun) + r"\b"
-        if re.search(pattern, text):
-            found.append(name)
-            text = re.sub(pattern, " ", text)
-    return found
-
-
 @pytest.mark.parametrize("name", NAMES)
 def test_descriptions_name_colour_room_and_real_neighbours(name):
-    scene = load_named(name)
-    rooms = {room.id: room for room in scene.rooms}
-    for obj in scene.objects:
-        text = obj.description
-        assert color_name(obj.color) in text, (obj.id, text)
-        assert rooms[obj.room].name in text, (obj.id, text)
-        mentioned = _mentioned_categories(text)
-        assert obj.category in mentioned, (obj.id, text)
-        for other in set(mentioned) - {obj.category}:
-            near = [o for o in scene.objects if o.category == other and o.room == obj.room
-                    and gap(object_footprint(obj), object_footprint(o)) <= NEIGHBOUR_LIMIT_M]
-            assert near, f"{obj.id}: '{text}' names a {other} that is not near it"
+    assert_descriptions_true(load_named(name))
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -10,7 +10,7 @@ from vlmnav_app.scenes.generate import generate_scene_json
 from vlmnav_app.scenes.loader import load_scene
 from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
 
-from .helpers import run_cli
+from .helpers import assert_descriptions_true, run_cli
 
 SEEDS = list(range(20))
 
@@ -30,6 +30,7 @@ def test_generated_apartment_validates_and_is_furnished(seed, generated):
     assert set(OBJECTNAV_CATEGORIES) <= {o.category for o in scene.objects}
     assert all(door.width >= 0.8 for wall in scene.walls for door in wall.doors)
     assert all(o.description and "(written below)" not in o.description for o in scene.objects)
+    assert_descriptions_true(scene)
 
 
 def test_same_seed_same_bytes_in_process(generated):
