@@ -17,6 +17,7 @@ COMMAND_MODULES = (
     "vlmnav_app.runner.cli",  # episode
     "vlmnav_app.evaluation.cli",  # eval, episodes, sweep
     "vlmnav_app.sim.cli",  # perf
+    "vlmnav_app.method.cli",  # perf-method
 )
 
 

@@ -158,7 +158,11 @@ def draw_rays(rgb: np.ndarray, ray_pixels: np.ndarray, color=(0, 220, 0)) -> np.
 
 
 def annotate_points(
-    rgb: np.ndarray, labelled: Sequence[tuple[int, tuple[float, float]]], start: tuple[float, float], settings: ProjectionSettings = ProjectionSettings()
+    rgb: np.ndarray,
+    labelled: Sequence[tuple[int, tuple[float, float]]],
+    start: tuple[float, float],
+    settings: ProjectionSettings = ProjectionSettings(),
+    chosen: int | None = None,
 ) -> np.ndarray:
     """PIVOT's image: an arrow from `start` (bottom centre) to each sampled pixel, numbered."""
     image = np.ascontiguousarray(rgb).copy()
@@ -166,5 +170,5 @@ def annotate_points(
     for _, pixel in labelled:
         cv2.line(image, _int_point(start), _int_point(pixel), settings.line_color, style.line, cv2.LINE_AA)
     for label, pixel in labelled:
-        _numbered_circle(image, _int_point(pixel), str(label), style, style.text_scale, settings, False)
+        _numbered_circle(image, _int_point(pixel), str(label), style, style.text_scale, settings, label == chosen)
     return image

@@ -17,7 +17,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from vlmnav_app.vlm.protocol import VLMResponse
+from vlmnav_app.vlm.protocol import Usage, VLMResponse
 
 FALLBACK_NONE = "fallback:none"
 
@@ -119,6 +119,11 @@ class StepRecord:
     cost_usd: float = 0.0
     errors: list[str] = field(default_factory=list)
     details: dict = field(default_factory=dict)  # method-specific (e.g. PIVOT's iterations)
+
+    @property
+    def usage(self) -> Usage:
+        """This step's tokens and cost, summed over its calls."""
+        return Usage(self.input_tokens, self.output_tokens, self.cost_usd)
 
     def add_call(self, call: CallRecord) -> None:
         self.calls.append(call)

@@ -1,5 +1,6 @@
-"""A tiny pure-numpy depth renderer for the method's tests: an infinite (or bounded) floor at
-z = 0 and axis-aligned boxes (walls, furniture), ray-cast per pixel.
+"""Synthetic observations without a simulator: a tiny pure-numpy ray caster for an infinite (or
+bounded) floor at z = 0 and axis-aligned boxes (walls, furniture). Used by the method's tests
+and by `perf.py`, so both run without pybullet.
 
 Depth is along the optical axis (z in the OpenCV camera frame), `inf` where nothing is hit, as
 `vlmnav_app.types.Observation` requires. The instance mask holds 0 for the floor, 1.. for boxes
@@ -109,3 +110,19 @@ def room_corner(front: float = 2.0, left: float = 1.5) -> Scene:
 
 def open_floor() -> Scene:
     return Scene()
+
+
+def demo_room() -> Scene:
+    """A 6 x 5 m room with a door gap and three pieces of furniture (the benchmark's scene)."""
+    return Scene(
+        [
+            wall_x(4.0, -2.5, 2.5),
+            wall_x(-2.1, -2.5, 2.5),
+            wall_y(2.5, -2.0, 4.0),
+            wall_y(-2.5, -2.0, 1.0),
+            wall_y(-2.5, 2.0, 4.0),  # the gap between x = 1 and 2 is a door
+            Box((2.0, 0.8, 0.0), (2.8, 1.6, 0.75), "table"),
+            Box((-1.0, -2.4, 0.0), (0.6, -1.6, 0.9), "sofa"),
+            Box((3.0, -1.2, 0.0), (3.6, -0.6, 1.8), "wardrobe"),
+        ]
+    )

@@ -71,6 +71,16 @@ class Proposal:
     def valid_actions(self) -> tuple[int, ...]:
         return tuple(sorted(c.number for c in self.candidates))
 
+    @property
+    def prompt(self) -> str:
+        """The action call's text (alias of action_prompt)."""
+        return self.action_prompt
+
+    @property
+    def annotated_image(self) -> np.ndarray:
+        """Alias of `annotated`."""
+        return self.annotated
+
     def candidate(self, number: int) -> Candidate | None:
         return next((c for c in self.candidates if c.number == number), None)
 
@@ -121,6 +131,21 @@ class Decision:
     stop: bool
     record: StepRecord
     candidates: tuple[Candidate, ...] | None = None  # PIVOT: its final samples
+    annotated_chosen: np.ndarray | None = field(default=None, repr=False)  # the view, choice in green
+
+    @property
+    def action_number(self) -> int | None:
+        """Alias of `action`."""
+        return self.action
+
+    @property
+    def answer_text(self) -> str:
+        """The model's raw answer to the action question (PIVOT: its last iteration's answers)."""
+        calls = [c for c in self.record.calls if c.kind in ("action", "pivot")]
+        if calls and calls[-1].kind == "pivot":
+            last = calls[-1].iteration
+            return "\n\n".join(c.raw_text for c in calls if c.iteration == last)
+        return calls[-1].raw_text if calls else ""
 
 
 class BaseAgent:
@@ -174,6 +199,7 @@ class BaseAgent:
             stop_future = pool.submit(self._call, proposal.stop_images, proposal.stop_prompt, "", proposal.stop_context())
             action_response, stop_response = action_future.result(), stop_future.result()
         decision = self._conclude(proposal, record, action_response, stop_response)
+        decision.annotated_chosen = proposal.annotated_with(decision.action)
         record.latency_s = time.perf_counter() - started
         self.last_decision = decision
         return decision
@@ -221,6 +247,17 @@ class BaseAgent:
         self._advance(proposal, number, action, candidate)
         self.last_record = record
         return action
+
+    def render_map(self, proposal: Proposal | None = None, size_m: float = 8.0, pixels: int = 400) -> np.ndarray:
+        """The explored map around the agent (with the proposal's pending paint and candidates)."""
+        proposal = proposal or self.last_proposal
+        if proposal is None:
+            return self.map.render((0.0, 0.0), size_m, pixels, path=self.path)
+        pose = proposal.obs.pose
+        endpoints = [(c.number, *c.endpoint) for c in proposal.candidates if c.endpoint is not None]
+        return self.map.render(
+            (pose.x, pose.y), size_m, pixels, patch=proposal.map_patch, pose=pose, path=[*self.path, (pose.x, pose.y)], candidates=endpoints
+        )
 
     def step(self, obs: Observation) -> PolarAction:
         """propose -> decide -> commit; the record is `agent.last_record`."""

@@ -60,10 +60,11 @@ class PivotAgent(BaseAgent):
         label = "distribution mean" if number == MEAN_NUMBER else ""
         return Candidate(number, "move", theta, r, pixel=(float(pixel[0]), float(pixel[1])), endpoint=(float(x), float(y)), label=label)
 
-    def _draw(self, obs: Observation, candidates) -> np.ndarray:
+    def _draw(self, obs: Observation, candidates, chosen: int | None = None) -> np.ndarray:
         k = obs.intrinsics
         start = (k.width / 2.0, k.height - 1.0)
-        return projection.annotate_points(obs.rgb, [(c.number, c.pixel) for c in candidates], start, self.settings.projection)
+        labelled = [(c.number, c.pixel) for c in candidates]
+        return projection.annotate_points(obs.rgb, labelled, start, self.settings.projection, chosen)
 
     def _prompt(self, candidates, pick: int) -> tuple[str, list[np.ndarray], list[str]]:
         goal_images, goal_roles = self._goal_inputs()
@@ -101,6 +102,7 @@ class PivotAgent(BaseAgent):
             record=self._new_record(obs, "explore", candidates, None, timings),
             timings_ms=timings,
             extra={"mean": mean, "std": std},
+            _redraw=lambda chosen: self._draw(obs, candidates, chosen),
         )
 
     def decide(self, proposal: Proposal) -> Decision:
@@ -165,6 +167,7 @@ class PivotAgent(BaseAgent):
         if not parsed.valid:
             decision.action, decision.fallback = MEAN_NUMBER, "fallback:pivot_mean"
             record.action, record.fallback = MEAN_NUMBER, "fallback:pivot_mean"
+        decision.annotated_chosen = self._draw(obs, final, decision.action)
         record.latency_s = time.perf_counter() - started
         self.last_decision = decision
         return decision

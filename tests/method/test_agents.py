@@ -1,0 +1,345 @@
+import json
+import math
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+
+from vlmnav_app.errors import UserError
+from vlmnav_app.method import STOP_CHOICE, MethodSettings, StepRecord, make_agent
+from vlmnav_app.method.pipeline import pipeline_images
+from vlmnav_app.types import Goal, Pose2D
+from vlmnav_app.vlm.protocol import VLMResponse
+
+from . import synthetic as S
+from .policies import RaisingPolicy, ScriptedPolicy
+
+SOFA = Goal(kind="object", category="sofa")
+
+
+def corridor_obs(pose=Pose2D(0, 0, 0), scene=None, k=None):
+    return S.render(scene or S.corridor(half_width=1.0), pose, k)
+
+
+def agent_with(policy, name="vlmnav", settings=None, goal=SOFA):
+    agent = make_agent(name, settings or MethodSettings(), policy)
+    agent.reset(goal)
+    return agent
+
+
+def test_vlmnav_step_through_the_contract():
+    policy = ScriptedPolicy(action_text="The corridor leads on. {'action': 1}")
+    agent = agent_with(policy)
+    obs = corridor_obs()
+    proposal = agent.propose(obs)
+    assert policy.calls == []  # propose never calls the backend
+    moves = [c for c in proposal.candidates if c.kind == "move"]
+    assert [c.number for c in moves] == list(range(1, len(moves) + 1))
+    assert all(0.75 < c.r <= 1.7 for c in moves)
+    assert [c.theta for c in moves] == sorted((c.theta for c in moves), reverse=True)
+    assert 0 in proposal.valid_actions  # turn-around offered on the first step
+    assert f"Valid actions: {', '.join(map(str, proposal.valid_actions))}." in proposal.action_prompt
+    assert agent.map.tile_count == 0  # the map changes only at commit
+
+    decision = agent.decide(proposal)
+    assert decision.valid and decision.action == 1 and decision.fallback == "fallback:none"
+    assert decision.stop_answer is False and not decision.stop
+    assert "{'action': 1}" in decision.answer_text
+
+    action = agent.commit(proposal, decision)
+    assert (action.theta, action.r) == pytest.approx((moves[0].theta, moves[0].r))
+    assert agent.step_index == 1 and agent.map.tile_count > 0
+    record = agent.last_record
+    assert record.executed == {"number": 1, "chooser": "vlm", "kind": "move", "theta": action.theta, "r": action.r, "stop": False}
+    data = json.loads(record.to_json())
+    assert [call["kind"] for call in data["calls"]] == ["action", "stop"]
+    assert data["calls"][0]["prompt"] == proposal.action_prompt
+    assert data["calls"][0]["raw_text"] == "The corridor leads on. {'action': 1}"
+    assert data["calls"][0]["images"][0]["encoding"] == "raw-rgb" and len(data["calls"][0]["images"][0]["sha256"]) == 64
+    assert data["calls"][1]["image_roles"] == ["current-raw"]
+    assert data["model"] == "scripted-1"
+    assert StepRecord.from_dict(data).to_dict() == record.to_dict()
+    with pytest.raises(UserError, match="already committed"):
+        agent.commit(proposal, decision)
+
+
+def test_calls_carry_context_for_the_oracle():
+    policy = ScriptedPolicy()
+    agent = agent_with(policy)
+    proposal = agent.propose(corridor_obs(Pose2D(2.0, 0.5, 0.3)))
+    agent.decide(proposal)
+    action_call = next(c for c in policy.calls if c["kind"] == "action")
+    context = action_call["context"]
+    assert context.valid_actions == proposal.valid_actions
+    assert context.pose == (2.0, 0.5, 0.3)
+    for candidate in proposal.candidates:
+        if candidate.kind == "move":
+            x = 2.0 + candidate.r * math.cos(0.3 + candidate.theta)
+            y = 0.5 + candidate.r * math.sin(0.3 + candidate.theta)
+            assert context.endpoints[candidate.number] == pytest.approx((x, y))
+        else:
+            assert context.endpoints[candidate.number] is None
+
+
+class BarrierPolicy(ScriptedPolicy):
+    """Each call waits until the other call has started: sequential calls would break it."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.barrier = threading.Barrier(2, timeout=10)
+
+    def generate(self, images, prompt, *, system="", context=None):
+        try:
+            self.barrier.wait()
+        except threading.BrokenBarrierError:
+            return VLMResponse(text="", error="calls did not overlap")
+        return super().generate(images, prompt, system=system, context=context)
+
+
+def test_action_and_stop_calls_run_concurrently():
+    policy = BarrierPolicy()
+    agent = agent_with(policy)
+    decision = agent.decide(agent.propose(corridor_obs()))
+    assert decision.record.errors == []
+    assert {c["kind"] for c in policy.calls} == {"action", "stop"}
+    assert len({c["thread"] for c in policy.calls}) == 2
+
+
+@pytest.mark.parametrize(
+    "policy, reason",
+    [
+        (ScriptedPolicy(action_text="I am not sure where to go."), "no {'action'"),
+        (ScriptedPolicy(action_text="{'action': 42}"), "not one of the valid actions"),
+        (RaisingPolicy(), "backend raised RuntimeError"),
+    ],
+)
+def test_invalid_answer_runs_a_named_fallback(policy, reason):
+    agent = agent_with(policy)
+    proposal = agent.propose(corridor_obs())
+    decision = agent.decide(proposal)
+    assert not decision.valid and reason in decision.reason
+    assert decision.fallback in ("fallback:longest_unexplored", "fallback:longest")
+    chosen = proposal.candidate(decision.action)
+    longest = max(c.r for c in proposal.candidates if c.kind == "move")
+    assert chosen.kind == "move" and chosen.r == pytest.approx(longest)
+    action = agent.commit(proposal, decision)
+    assert action.r == pytest.approx(chosen.r)  # not a silent 0.2 m step
+    record = agent.last_record
+    assert record.fallback == decision.fallback and record.action_reason == decision.reason
+    assert record.stop_answer is None or isinstance(record.stop_answer, bool)
+
+
+def test_fallback_policies():
+    agent = agent_with(ScriptedPolicy(action_text="?"), settings=MethodSettings(fallback="turn_around"))
+    proposal = agent.propose(corridor_obs())
+    decision = agent.decide(proposal)
+    assert decision.fallback == "fallback:turn_around" and decision.action == 0
+    assert agent.commit(proposal, decision).theta == pytest.approx(math.pi)
+    agent = agent_with(ScriptedPolicy(action_text="?"), settings=MethodSettings(fallback="stay"))
+    proposal = agent.propose(corridor_obs())
+    decision = agent.decide(proposal)
+    assert decision.fallback == "fallback:stay" and decision.action is None
+    action = agent.commit(proposal, decision)
+    assert (action.theta, action.r, action.stop) == (0.0, 0.0, False)
+
+
+def test_two_yes_answers_stop_and_the_first_yes_offers_short_moves():
+    policy = ScriptedPolicy(stop_texts=("{'done': 1}", "I am right by the sofa. {'done': 1}"))
+    agent = agent_with(policy)
+    obs = S.render(S.open_floor(), Pose2D(0, 0, 0))
+    first = agent.propose(obs)
+    assert first.phase == "explore"
+    decision = agent.decide(first)
+    assert decision.stop_answer is True and not decision.stop
+    agent.commit(first, decision)
+    assert agent.stop_tracker.confirming
+
+    second = agent.propose(obs)
+    assert second.phase == "confirm"
+    moves = [c for c in second.candidates if c.kind == "move"]
+    assert [math.degrees(c.theta) for c in moves] == pytest.approx([45.85, 11.46, -11.46, -45.85], abs=0.01)
+    assert all(c.r <= 1.5 + 1e-9 for c in moves)
+    decision = agent.decide(second)
+    assert decision.stop
+    action = agent.commit(second, decision)
+    assert action.stop and agent.last_record.executed["kind"] == "stop"
+
+
+def test_a_no_after_a_yes_returns_to_exploring():
+    agent = agent_with(ScriptedPolicy(stop_texts=("{'done': 1}", "{'done': 0}", "{'done': 0}")))
+    obs = corridor_obs()
+    for expected in ("explore", "confirm", "explore"):
+        proposal = agent.propose(obs)
+        assert proposal.phase == expected
+        agent.commit(proposal, agent.decide(proposal))
+
+
+def test_human_override_and_manual_stop():
+    agent = agent_with(ScriptedPolicy(action_text="{'action': 1}"))
+    proposal = agent.propose(corridor_obs())
+    decision = agent.decide(proposal)
+    last = max(proposal.valid_actions)
+    action = agent.commit(proposal, decision, chosen=last, chooser="human")
+    assert action.theta == pytest.approx(proposal.candidate(last).theta)
+    assert agent.last_record.executed["chooser"] == "human" and agent.last_record.action == 1
+
+    proposal = agent.propose(corridor_obs())
+    with pytest.raises(UserError, match="not offered"):
+        agent.commit(proposal, None, chosen=99, chooser="human")
+    assert agent.commit(proposal, None, chosen=STOP_CHOICE, chooser="human").stop
+
+
+def test_turn_around_cooldown():
+    agent = agent_with(ScriptedPolicy(action_text="{'action': 0}"))
+    obs = corridor_obs()
+    offered = []
+    for _ in range(4):
+        proposal = agent.propose(obs)
+        offered.append(0 in proposal.valid_actions)
+        agent.commit(proposal, agent.decide(proposal))
+    assert offered == [True, False, False, True]
+    assert agent.last_turn_around_step == 3
+
+
+def test_stuck_agent_is_always_offered_turn_around():
+    wall = S.Scene([S.wall_x(0.45, -3, 3)])
+    agent = agent_with(ScriptedPolicy(action_text="{'action': 0}"))
+    for _ in range(2):
+        proposal = agent.propose(S.render(wall, Pose2D(0, 0, 0)))
+        assert proposal.valid_actions == (0,)
+        assert "Valid actions: 0." in proposal.action_prompt
+        agent.commit(proposal, agent.decide(proposal))
+
+
+def test_every_offered_number_is_drawn():
+    agent = agent_with(ScriptedPolicy())
+    k = S.intrinsics(640, 360)
+    proposal = agent.propose(corridor_obs(k=k))
+    for candidate in proposal.candidates:
+        if candidate.kind == "move":
+            u, v = candidate.pixel
+            assert 0.04 * 640 <= u <= 0.96 * 640 and 0.04 * 360 <= v <= 0.96 * 360
+            assert not np.array_equal(proposal.annotated[int(v), int(u)], proposal.obs.rgb[int(v), int(u)])
+
+
+def test_wo_nav_offers_the_static_arrows_where_drawable():
+    agent = agent_with(ScriptedPolicy(), "wo_nav")
+    proposal = agent.propose(corridor_obs())
+    moves = [c for c in proposal.candidates if c.kind == "move"]
+    assert [round(math.degrees(c.theta), 1) for c in moves] == [64.8, 50.4, 0.0, -50.4, -64.8]
+    assert all(c.r == 1.7 and c.explored is None for c in moves)
+    assert proposal.navigability is None
+    narrow = agent_with(ScriptedPolicy(), "wo_nav")
+    proposal = narrow.propose(corridor_obs(k=S.intrinsics(640, 360, hfov_deg=82)))
+    moves = [c for c in proposal.candidates if c.kind == "move"]
+    assert 1 <= len(moves) < 5 and [c.number for c in moves] == list(range(1, len(moves) + 1))
+
+
+def test_prompt_only_describes_actions_in_text_on_the_raw_image():
+    agent = agent_with(ScriptedPolicy(action_text="{'action': 2}"), "prompt_only")
+    obs = corridor_obs()
+    proposal = agent.propose(obs)
+    assert proposal.valid_actions == (0, 1, 2, 3)
+    assert proposal.action_images[0] is obs.rgb
+    assert "1: turn left about 50 degrees, then move forward 1.7 m" in proposal.action_prompt
+    assert "2: move forward 1.7 m" in proposal.action_prompt
+    action = agent.commit(proposal, agent.decide(proposal))
+    assert (action.theta, action.r) == pytest.approx((0.0, 1.7))
+
+
+def test_pivot_runs_three_iterations_of_three_calls():
+    policy = ScriptedPolicy()
+    agent = agent_with(policy, "pivot")
+    obs = corridor_obs()
+    proposal = agent.propose(obs)
+    assert proposal.valid_actions == tuple(range(1, 9))
+    assert all(c.kind == "move" for c in proposal.candidates)  # no turn-around
+    decision = agent.decide(proposal)
+    pivot_calls = [c for c in policy.calls if c["kind"] == "pivot"]
+    assert len(pivot_calls) == 9 and sum(c["kind"] == "stop" for c in policy.calls) == 1
+    assert [len(c["context"].valid_actions) for c in pivot_calls] == [8] * 3 + [6] * 3 + [4] * 3
+    assert [c["context"].pick for c in pivot_calls] == [4] * 3 + [3] * 3 + [2] * 3
+    iterations = decision.record.details["pivot_iterations"]
+    assert [len(it["samples"]) for it in iterations] == [8, 6, 4]
+    assert decision.valid and decision.action == 1  # the scripted policy always ranks label 1 first
+    action = agent.commit(proposal, decision)
+    chosen = next(c for c in decision.candidates if c.number == 1)
+    assert action.r == pytest.approx(1.7) and action.theta == pytest.approx(chosen.theta)
+    assert len(decision.record.calls) == 10
+
+
+def test_pivot_without_valid_labels_moves_toward_the_mean():
+    class Silent(ScriptedPolicy):
+        def generate(self, images, prompt, *, system="", context=None):
+            if context.kind == "pivot":
+                return VLMResponse(text="no idea")
+            return super().generate(images, prompt, system=system, context=context)
+
+    agent = agent_with(Silent(), "pivot")
+    proposal = agent.propose(corridor_obs())
+    decision = agent.decide(proposal)
+    assert decision.fallback == "fallback:pivot_mean" and decision.action == 0
+    assert agent.commit(proposal, decision).r == pytest.approx(1.7)
+
+
+def test_history_adds_past_views_and_actions():
+    settings = MethodSettings().with_overrides(history={"frames": 2})
+    policy = ScriptedPolicy()
+    agent = agent_with(policy, settings=settings)
+    obs = corridor_obs()
+    for _ in range(3):
+        proposal = agent.propose(obs)
+        agent.commit(proposal, agent.decide(proposal))
+    assert len(proposal.action_images) == 3
+    assert proposal.action_image_roles == ("history-2", "history-1", "current-annotated")
+    assert "Images 1-2 are your 2 most recent views" in proposal.action_prompt
+    assert "(image 3)" in proposal.action_prompt
+
+
+def test_image_goal_is_sent_with_both_calls():
+    goal_image = np.full((64, 64, 3), 200, np.uint8)
+    agent = agent_with(ScriptedPolicy(), goal=Goal(kind="image", image=goal_image, instance_id="sofa_1"))
+    proposal = agent.propose(corridor_obs())
+    assert proposal.action_images[-1] is goal_image and proposal.action_image_roles[-1] == "goal"
+    assert proposal.stop_images[-1] is goal_image
+    assert "sofa_1" not in proposal.action_prompt + proposal.stop_prompt
+    assert agent.last_record is None
+
+
+def test_pipeline_images_and_map_render():
+    agent = agent_with(ScriptedPolicy())
+    proposal = agent.propose(corridor_obs())
+    images = pipeline_images(proposal)
+    assert {"annotated", "navigability", "rays", "grid", "map"} <= set(images)
+    assert all(image.dtype == np.uint8 and image.ndim == 3 for image in images.values())
+    assert agent.render_map(proposal).shape == (400, 400, 3)
+
+
+def test_make_agent_rejects_unknown_names_and_missing_backends():
+    with pytest.raises(UserError, match="unknown method"):
+        make_agent("nope", MethodSettings(), ScriptedPolicy())
+    with pytest.raises(UserError, match="needs a backend"):
+        make_agent("vlmnav", MethodSettings(), None)
+    with pytest.raises(UserError, match="no goal"):
+        make_agent("vlmnav", MethodSettings(), ScriptedPolicy()).propose(corridor_obs())
+
+
+def test_settings_round_trip_and_overrides():
+    settings = MethodSettings().with_overrides(navigability={"mode": "ray"}, proposer={"turn_around": "when_stuck"})
+    again = MethodSettings.from_dict(json.loads(json.dumps(settings.to_dict())))
+    assert again == settings and again.navigability.mode == "ray"
+    with pytest.raises(ValueError, match="unknown"):
+        MethodSettings.from_dict({"navigability": {"bogus": 1}})
+
+
+def test_the_method_imports_no_simulator_ui_or_network_library():
+    code = (
+        "import sys, vlmnav_app.method, vlmnav_app.method.pipeline, vlmnav_app.method.perf\n"
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
+        "('pybullet', 'viser', 'google', 'openai', 'httpx', 'requests', 'urllib3', 'aiohttp', 'websockets'))\n"
+        "print(','.join(bad))"
+    )
+    output = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert output == ""
