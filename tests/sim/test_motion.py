@@ -133,21 +133,28 @@ def test_door_lets_the_agent_through_and_walls_do_not():
     assert blocked.collided and abs((4.0 - WALL_HALF - blocked.pose.x) - RADIUS) < 0.01
 
 
-def test_low_and_high_parts():
-    """A rug below the ground clearance does not block; a shelf at head height does; one
-    entirely above the agent's height does not."""
+def _slab(owner, z0, z1, x):
     from vlmnav_app.scenes.parts import Part
 
-    base = scene_parts(box_room(6.0, 5.0))
-    def slab(owner, z0, z1, x):
-        return Part("box", (0.4, 4.0, z1 - z0), (x, 2.5, (z0 + z1) / 2), 0.0, (0.5, 0.5, 0.5), owner, "shelf")
+    return Part("box", (0.4, 4.0, z1 - z0), (x, 2.5, (z0 + z1) / 2), 0.0, (0.5, 0.5, 0.5), owner, "shelf")
 
-    body = AgentBody(base + [slab("rug", 0.0, 0.01, 2.0), slab("shelf", 1.3, 1.45, 3.0), slab("high", 1.55, 1.9, 4.0)])
-    result = body.move(Pose2D(1.0, 2.5, 0.0), 0.0, 4.5)
-    assert result.collided
-    assert abs((3.0 - 0.2 - result.pose.x) - RADIUS) < 0.01  # blocked by the shelf only
+
+def test_thin_low_parts_block_and_parts_above_the_agent_do_not():
+    """A 1 cm slab on the floor blocks (physical: the cylinder overlaps it); a shelf at head
+    height blocks; a part entirely above the agent's 1.5 m does not."""
+    base = scene_parts(box_room(6.0, 5.0))
+    body = AgentBody(base + [_slab("rug", 0.0, 0.01, 2.0), _slab("shelf", 1.3, 1.45, 3.0), _slab("high", 1.55, 1.9, 4.0)])
+    assert abs((2.0 - 0.2 - body.move(Pose2D(1.0, 2.5, 0.0), 0.0, 4.5).pose.x) - RADIUS) < 0.01
+    shelf = body.move(Pose2D(2.5, 2.5, 0.0), 0.0, 4.5)
+    assert abs((3.0 - 0.2 - shelf.pose.x) - RADIUS) < 0.01
     past = body.move(Pose2D(3.5, 2.5, 0.0), 0.0, 1.5)
-    assert not past.collided  # the high part does not touch a 1.5 m agent
+    assert not past.collided
+
+
+def test_ground_clearance_setting_passes_over_low_parts():
+    base = scene_parts(box_room(6.0, 5.0))
+    body = AgentBody(base + [_slab("rug", 0.0, 0.01, 2.0)], AgentConfig(ground_clearance_m=0.02))
+    assert not body.move(Pose2D(1.0, 2.5, 0.0), 0.0, 2.0).collided
 
 
 def test_custom_radius():

@@ -26,12 +26,14 @@ from .footprint import Footprints
 
 @dataclass(frozen=True)
 class AgentConfig:
-    """The agent's cylinder (the paper's: radius 0.17 m, height 1.5 m). Parts entirely below
-    `ground_clearance_m` (rugs, thresholds) or above `height_m` do not block it."""
+    """The agent's cylinder (the paper's: radius 0.17 m, height 1.5 m), standing on the floor.
+    Every part that overlaps it blocks, however thin (a lamp's 3 cm base does); parts entirely
+    above `height_m` do not. `ground_clearance_m` > 0 would let it pass over parts lower than
+    that (off by default: physical, and the bundled scenes have such bases)."""
 
     radius_m: float = 0.17
     height_m: float = 1.5
-    ground_clearance_m: float = 0.03
+    ground_clearance_m: float = 0.0
     substep_m: float = 0.01
     contact_tolerance_m: float = 0.0005
     max_slides: int = 200  # contacts per move; a curved obstacle makes one every ~1-2 cm
