@@ -163,3 +163,20 @@ def test_ray_batches_beyond_pybullets_limit(world):
     east = np.argmin(np.abs(angles - 0.0))
     assert abs(hits.position[east, 0] - 5.95) < 1e-3  # nothing between the middle and the east wall
     assert world.instance_categories[int(hits.body[east])] == "wall"
+
+
+@pytest.mark.skipif(
+    __import__("os").environ.get("VLMNAV_TEST_EGL") != "1",
+    reason="EGL needs libEGL (Mesa); set VLMNAV_TEST_EGL=1 to run",
+)
+def test_egl_renderer_depth_agrees_with_ray_casts():
+    with PybulletWorld(scene_parts(furnished_room()), renderer="egl") as egl:
+        obs = egl.render(Pose2D(0.8, 0.8, 0.6))
+        assert obs.intrinsics.cy == obs.intrinsics.height / 2 - 0.5  # OpenGL's pixel centres
+        for u, v in _hit_pixels(obs):
+            cam = unproject(obs.intrinsics, u, v, obs.depth[v, u])
+            point = obs.cam_to_world[:3, :3] @ cam + obs.cam_to_world[:3, 3]
+            origin = obs.cam_to_world[:3, 3]
+            direction = (point - origin) / np.linalg.norm(point - origin)
+            hit = egl.cast_rays(origin[None], (origin + 40 * direction)[None]).position[0]
+            assert np.linalg.norm(hit - point) < 0.01, (u, v)
