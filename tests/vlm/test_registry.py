@@ -43,3 +43,20 @@ def test_one_line_user_errors(args, env, words):
     with pytest.raises(UserError) as caught:
         make_backend(*args, env=env)
     assert words in str(caught.value) and "\n" not in str(caught.value)
+
+
+def test_missing_openai_package_is_a_one_line_error(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "openai", None)  # what an install without the extra looks like
+    with pytest.raises(UserError, match=r"pip install 'vlmnav-app\[openai\]'"):
+        make_backend("openai", model="llava", base_url="http://localhost:11434/v1", env={})
+
+
+def test_sdks_are_not_imported_until_a_backend_needs_them():
+    import subprocess
+    import sys
+
+    code = "import sys, vlmnav_app.vlm as v; v.make_backend('oracle'); print('google.genai' in sys.modules, 'openai' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "False"]

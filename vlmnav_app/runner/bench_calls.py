@@ -1,0 +1,93 @@
+"""Measure VLM calls and image bytes per step for each method, from the runner's own records.
+
+    python -m vlmnav_app.runner.bench_calls [--scenes compact_flat,family_flat] [--steps 8]
+        [--resolutions 640x360,1920x1080] [--max-sides 1024,0]
+
+Every call goes through the real google-genai SDK to a loopback fake Gemini server that answers
+in the method's format (first valid action, never done, first k PIVOT labels), so the bytes
+counted are the JPEGs the SDK actually sent. Prints one Markdown table row per configuration.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import statistics
+import tempfile
+from pathlib import Path
+
+METHODS = ("vlmnav", "wo_nav", "prompt_only", "pivot")
+
+
+def prompt_following(request):
+    from ..vlm.testing import Reply
+
+    text = "\n".join(request.texts())
+    if "'done'" in text:
+        return Reply(text="{'done': 0}")
+    labels = re.search(r"exactly (\d+) different labels from: ([\d, ]+)", text)
+    if labels:
+        k, valid = int(labels.group(1)), labels.group(2).replace(" ", "").split(",")
+        return Reply(text="{'points': [%s]}" % ", ".join(valid[:k]))
+    valid = re.search(r"Valid actions: ([\d, ]+)", text)
+    return Reply(text="{'action': %s}" % (valid.group(1).split(",")[0].strip() if valid else "0"))
+
+
+def measure(scenes, steps, width, height, max_side, methods=METHODS):
+    from ..method import make_agent
+    from ..method.settings import MethodSettings
+    from ..scenes import catalog
+    from ..sim.camera import CameraConfig
+    from ..vlm.gemini import GeminiBackend, GeminiSettings
+    from ..vlm.images import JpegSettings
+    from ..vlm.retry import RetryPolicy
+    from ..vlm.testing import FakeVLMServer
+    from .episode import run_episode
+    from .goals import resolve_goal
+    from .records import read_steps
+    from .setup import build_env
+
+    rows = {m: [] for m in methods}
+    with FakeVLMServer(responder=prompt_following) as server, tempfile.TemporaryDirectory() as tmp:
+        settings = GeminiSettings(base_url=server.url, jpeg=JpegSettings(max_side=max_side), retry=RetryPolicy(max_attempts=1))
+        backend = GeminiBackend(settings, api_key="benchmark-key")
+        for scene_name in scenes:
+            env = build_env(catalog.load_named(scene_name), camera=CameraConfig(width=width, height=height))
+            for method in methods:
+                agent = make_agent(method, MethodSettings(), backend)
+                out = Path(tmp) / f"{scene_name}-{method}-{width}-{max_side}"
+                run_episode(env, agent, backend, resolve_goal(env.scene, "bed"), max_steps=steps, out_dir=out, save_images=False)
+                rows[method] += [line for line in read_steps(out / "steps.jsonl") if line["type"] == "step"]
+            env.close()
+    return rows
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenes", default="compact_flat,family_flat")
+    parser.add_argument("--steps", type=int, default=8)
+    parser.add_argument("--resolutions", default="640x360,1920x1080")
+    parser.add_argument("--max-sides", default="1024,0")
+    args = parser.parse_args(argv)
+    print("| camera | max side | method | steps | VLM calls / step | images / step | KB / image (median) | KB / step (median) |")
+    print("|---|---|---|---|---|---|---|---|")
+    max_sides = [int(v) for v in args.max_sides.split(",")]
+    for resolution in args.resolutions.split(","):
+        width, height = (int(v) for v in resolution.split("x"))
+        for max_side in max_sides:
+            if max_side == 0 and any(side >= max(width, height) for side in max_sides if side):
+                continue  # no downscaling happens: the same bytes as the row above
+            rows = measure(args.scenes.split(","), args.steps, width, height, max_side)
+            for method, lines in rows.items():
+                calls = statistics.mean(line["vlm_calls"] for line in lines)
+                images = statistics.mean(line["images_sent"] for line in lines)
+                per_step = statistics.median(line["image_bytes"] for line in lines) / 1000
+                per_image = statistics.median(
+                    image["nbytes"] for line in lines for call in line["record"]["calls"] for image in call["images"]
+                ) / 1000
+                side = "full" if max_side == 0 else str(max_side)
+                print(f"| {width}x{height} | {side} | {method} | {len(lines)} | {calls:.1f} | {images:.1f} | {per_image:.0f} | {per_step:.0f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
