@@ -44,3 +44,19 @@ def test_an_existing_run_is_not_overwritten(tmp_path, capsys):
     code = main(["episode", "--scene", "compact_flat", "--goal", "plant", "--vlm", "oracle", "--out", str(tmp_path)])
     assert code == 2 and "already exists" in capsys.readouterr().err
     assert (tmp_path / "steps.jsonl").read_text() == '{"type": "step"}\n'
+
+
+def test_gemini_through_a_base_url(tmp_path, capsys, monkeypatch, fake_vlm):
+    monkeypatch.setenv("GEMINI_API_KEY", "test-key-Zq8SECRET16180")
+    out = tmp_path / "run"
+    code = main(["episode", "--scene", "compact_flat", "--goal", "the blue chair", "--vlm", "gemini",
+                 "--model", "gemini-3.8-flash", "--base-url", fake_vlm.url, "--max-steps", "2", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert {request.model for request in fake_vlm.requests} == {"gemini-3.8-flash"} and len(fake_vlm.requests) == 4
+    summary = json.loads(captured.out.strip().splitlines()[-1])
+    assert summary["vlm_calls"] == 4 and summary["image_bytes"] > 0 and summary["model"] == "fake-vlm-001"
+    lines = read_steps(out / "steps.jsonl")
+    assert lines[-1]["metadata"]["goal"] == {"kind": "description", "text": "the blue chair", "category": "chair", "instance_id": "chair_2"}
+    for text in (captured.out, captured.err, (out / "steps.jsonl").read_text()):
+        assert "test-key-Zq8SECRET16180" not in text
