@@ -21,11 +21,12 @@ from vlmnav_app.types import CameraIntrinsics, Pose2D
 
 HFOV_RANGE_DEG = (60.0, 150.0)
 
-# 640x360: same 16:9 aspect as the paper's 1920x1080 (so the same vertical FOV, 101.97 deg at
-# 131 deg horizontal), and the largest 16:9 size whose step (move + RGB/depth/mask) stays well
-# under 150 ms on a 2-core CPU. Figures: docs/BENCHMARKS.md, "Simulator".
-DEFAULT_WIDTH = 640
-DEFAULT_HEIGHT = 360
+# 512x288: same 16:9 aspect as the paper's 1920x1080 (so the same vertical FOV, 101.97 deg at
+# 131 deg horizontal). 640x360 measured 124-173 ms per step on the 2-core machine, about the
+# 150 ms target rather than under it; 512x288 costs about 0.65x of that and leaves headroom for
+# the method and the console. Figures: docs/BENCHMARKS.md, "Simulator".
+DEFAULT_WIDTH = 512
+DEFAULT_HEIGHT = 288
 
 
 @dataclass(frozen=True)

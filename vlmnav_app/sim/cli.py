@@ -30,7 +30,7 @@ def register(subparsers) -> None:
     sim.add_argument(
         "--resolutions",
         default=None,
-        help="comma-separated WxH list (default 320x240,640x360,640x480,960x540,1280x720,1920x1080)",
+        help="comma-separated WxH list (default 320x240,512x288,640x360,640x480,960x540,1280x720,1920x1080)",
     )
     sim.add_argument("--renderer", choices=("tiny", "egl"), default="tiny", help="pybullet renderer")
     sim.set_defaults(handler=_perf_sim)

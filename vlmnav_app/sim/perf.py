@@ -20,7 +20,7 @@ from vlmnav_app.types import PolarAction
 from .camera import CameraConfig
 from .env import NavEnv
 
-RESOLUTIONS = ((320, 240), (640, 360), (640, 480), (960, 540), (1280, 720), (1920, 1080))
+RESOLUTIONS = ((320, 240), (512, 288), (640, 360), (640, 480), (960, 540), (1280, 720), (1920, 1080))
 
 
 @dataclass(frozen=True)
