@@ -44,7 +44,7 @@ class AgreementTally:
     def add(self, decision: Mapping) -> None:
         vlm, human = decision.get("vlm_choice"), decision.get("human_choice")
         self.decisions += 1
-        self.agreed += int(vlm is not None and vlm == human)
+        self.agreed += int(bool(decision.get("agreed", vlm is not None and vlm == human)))
         angle = decision.get("angle_difference_deg")
         if angle is not None:
             self.angle_sum_deg += float(angle)
@@ -77,4 +77,7 @@ class AgreementTally:
 
 
 def _label(choice: int | None) -> str:
-    return "none" if choice is None else str(choice)
+    """Confusion-table label: the number, "stop" (-1) or "none" (no usable answer)."""
+    if choice is None:
+        return "none"
+    return "stop" if choice == -1 else str(choice)

@@ -1,0 +1,464 @@
+"""The console application: a viser server, one `EpisodeSession`, the 3D view and the panels.
+
+Public controller API (what the buttons and hotkeys call, and what tests drive directly): every
+method returns the `Future` of the job it started, or None when another job was running (the
+click is refused and the clicking tab is told). Jobs run one at a time on the worker thread;
+callbacks never block on the VLM or the simulator.
+"""
+
+from __future__ import annotations
+
+import base64
+import contextlib
+import io
+import logging
+import socket
+import threading
+import time
+import traceback
+from concurrent.futures import Future
+from pathlib import Path
+from typing import Callable
+
+import viser
+
+from vlmnav_app.errors import UserError
+
+from . import goals
+from .panels import MODE_LABELS, ChoiceOptions, Panels, status_markdown
+from .recording import Recorder
+from .scene_view import SceneView
+from .session import EpisodeSession
+from .settings import METHODS, MODES, ConsoleSettings, Mode, UploadLimits
+from .uploads import decode_goal_image
+from .worker import Worker
+
+log = logging.getLogger(__name__)
+
+TITLE = "VLMnav Console"
+BRAND_COLOR = (38, 99, 168)
+HOTKEYS: tuple[tuple[str, str, str], ...] = (
+    # key, label, controller action
+    ("N", "Step (one action)", "step"),
+    ("P", "Run / Pause", "toggle_run"),
+    ("enter", "Accept the VLM's choice", "accept"),
+    ("J", "Teleop: turn left", "teleop_left"),
+    ("L", "Teleop: turn right", "teleop_right"),
+    ("I", "Teleop: forward", "teleop_forward"),
+    ("U", "Turn around", "turn_around"),
+    ("K", "Stop here (declare arrival)", "stop_here"),
+)
+
+
+class ConsoleApp:
+    def __init__(self, settings: ConsoleSettings, server: viser.ViserServer | None = None):
+        self.settings = settings
+        self.server = server or quiet_server(settings.host, settings.port)
+        self.upload_limits = UploadLimits()
+        self._configure_theme()
+        recorder = Recorder(settings.record_dir) if settings.record_dir else None
+        self.session = EpisodeSession(settings, recorder)
+        self.session.on_status = self._show_transient_status
+        self.session.load()
+        self.worker = Worker(on_busy=self._on_busy)
+        self._running = threading.Event()
+        self._run_thread: threading.Thread | None = None
+        self.follow = False
+        self.reveal_goal = False
+        self._mode_requested: Mode = settings.mode
+        self.scene_view = SceneView(self.server)
+        self.scene_view.show_scene(self.session.scene)
+        self._examples = {e.name: e for e in goals.example_goals()}
+        self.panels = Panels(
+            self.server, settings, scenes=_scene_names(self.session.scene_name), methods=METHODS,
+            backends=_backend_choices(self.session.backend_name), backend_label=self.session.backend_label,
+            example_goals=tuple(self._examples),
+        )
+        self.panels.scene.value = self.session.scene_name
+        self.panels.backend.value = self.session.backend_name
+        self._wire()
+        self._register_hotkeys()
+        self.publish()
+
+    # -- set-up ----------------------------------------------------------------------------
+
+    def _configure_theme(self) -> None:
+        logo = goals.static_dir() / "logo.svg"
+        image = None
+        if logo.exists():
+            data = base64.b64encode(logo.read_bytes()).decode("ascii")
+            url = f"data:image/svg+xml;base64,{data}"
+            image = {"image_url_light": url, "image_url_dark": url, "image_alt": TITLE, "href": None}
+        self.server.gui.configure_theme(
+            titlebar_content={"buttons": None, "image": image} if image else None,
+            control_width="large", show_share_button=False, brand_color=BRAND_COLOR, show_logo=False,
+        )
+
+    def _wire(self) -> None:
+        p = self.panels
+        p.step.on_click(lambda e: self._from_ui(e, self.step))
+        p.run.on_click(lambda e: self._from_ui(e, self.toggle_run))
+        p.rate.on_update(lambda e: None)  # read when the run loop sleeps
+        p.choices.on_click(lambda e: self._from_ui(e, lambda: self._choose_label(e.target.value)))
+        p.accept.on_click(lambda e: self._from_ui(e, self.accept))
+        p.mode.on_update(lambda e: self._from_ui(e, lambda: self._mode_from_ui(e.target.value)))
+        p.ask_vlm_in_manual.on_update(lambda e: setattr(self.session, "ask_vlm_in_manual", e.target.value))
+        p.teleop_left.on_click(lambda e: self._from_ui(e, lambda: self.teleop("left")))
+        p.teleop_right.on_click(lambda e: self._from_ui(e, lambda: self.teleop("right")))
+        p.teleop_forward.on_click(lambda e: self._from_ui(e, lambda: self.teleop("forward")))
+        p.turn_around.on_click(lambda e: self._from_ui(e, self.turn_around))
+        p.stop_here.on_click(lambda e: self._from_ui(e, self.stop_here))
+        p.set_goal.on_click(lambda e: self._from_ui(e, lambda: self.set_goal_text(p.goal_text.value)))
+        p.upload.on_upload(lambda e: self._from_ui(e, lambda: self.upload_goal(e.target.value.content)))
+        p.use_example.on_click(lambda e: self._from_ui(e, lambda: self.use_example_goal(p.example_goal.value)))
+        p.reveal_goal.on_update(lambda e: self.set_reveal_goal(e.target.value))
+        p.follow.on_update(lambda e: self.set_follow(e.target.value))
+        p.new_episode.on_click(lambda e: self._from_ui(e, lambda: self.new_episode(
+            scene=p.scene.value, method=p.method.value, backend=p.backend.value)))
+        p.reset.on_click(lambda e: self._from_ui(e, self.reset))
+        p.recording.on_update(lambda e: self._from_ui(e, lambda: self.set_recording(e.target.value)))
+
+    def _register_hotkeys(self) -> None:
+        gui = self.server.gui
+        for number in range(10):
+            command = gui.add_command(f"Choose action {number}", hotkey=str(number))
+            command.on_trigger(lambda e, n=number: self._from_ui(e, lambda: self.choose(n)))
+        for key, label, action in HOTKEYS:
+            command = gui.add_command(label, hotkey=key)
+            command.on_trigger(lambda e, a=action: self._from_ui(e, getattr(self, a)))
+
+    # -- controller API --------------------------------------------------------------------
+
+    def step(self) -> Future | None:
+        """Step: in auto mode the VLM acts; in suggest mode the VLM proposes (nothing moves);
+        in manual mode this does nothing but remind the user to pick a number."""
+        mode = self.session.mode
+        if mode == "auto":
+            return self._submit(self.session.auto_step)
+        if mode == "suggest":
+            return self._submit(self.session.prepare_suggestion)
+        raise UserError("manual mode: pick an action number (buttons or keys 0-9)")
+
+    def choose(self, number: int) -> Future | None:
+        return self._submit(lambda: self.session.human_choice(number))
+
+    def accept(self) -> Future | None:
+        return self._submit(self.session.accept)
+
+    def teleop(self, kind: str) -> Future | None:
+        return self._submit(lambda: self.session.teleop(kind))
+
+    def teleop_left(self) -> Future | None:
+        return self.teleop("left")
+
+    def teleop_right(self) -> Future | None:
+        return self.teleop("right")
+
+    def teleop_forward(self) -> Future | None:
+        return self.teleop("forward")
+
+    def turn_around(self) -> Future | None:
+        """Action 0 when the method offers it (a recorded choice), else a free 180 deg turn."""
+        pending = self.session.pending
+        if pending is not None and any(c.number == 0 for c in pending.candidates):
+            return self.choose(0)
+        return self.teleop("turn_around")
+
+    def stop_here(self) -> Future | None:
+        return self._submit(self.session.stop_here)
+
+    def set_mode(self, mode: Mode) -> Future | None:
+        if mode not in MODES:
+            raise UserError(f"unknown mode {mode!r}; choose one of: {', '.join(MODES)}")
+        if mode != "auto":
+            self.pause()
+        # Setting the dropdown from here fires its callback: remember the request first so that
+        # the callback sees nothing new to do.
+        self._mode_requested = mode
+
+        def job() -> None:
+            self.session.set_mode(mode)
+            if mode == "suggest" and not self.session.counters.done:
+                self.session.prepare_suggestion()
+
+        self.panels.mode.value = MODE_LABELS[mode]
+        return self._submit(job)
+
+    def set_goal_text(self, text: str) -> Future | None:
+        goal = goals.resolve_goal_text(self.session.scene, text)
+        return self._submit(lambda: self._set_goal(goal))
+
+    def upload_goal(self, content: bytes) -> Future | None:
+        image = decode_goal_image(content, self.upload_limits)  # raises UploadError: nothing changes
+        from vlmnav_app.types import Goal
+
+        return self._submit(lambda: self._set_goal(Goal(kind="image", image=image)))
+
+    def use_example_goal(self, name: str) -> Future | None:
+        example = self._examples.get(name)
+        if example is None:
+            raise UserError(f"no example goal image named {name!r}")
+
+        def job() -> None:
+            if example.scene != self.session.scene_name:
+                self.session.load(scene=example.scene)
+                self.scene_view.show_scene(self.session.scene)
+                self.panels.scene.value = self.session.scene_name
+            self._set_goal(example.load())
+
+        return self._submit(job)
+
+    def _set_goal(self, goal) -> None:
+        self.session.set_goal(goal)
+        self.panels.goal_image.visible = goal.image is not None
+        if goal.image is not None:
+            self.panels.goal_image.image = goal.image
+        if self.session.mode == "suggest":
+            self.session.prepare_suggestion()
+        self._refresh_goal()
+        unlocated = not goals.goal_instances(self.session.scene, goal)
+        if unlocated and self.session.backend is not None and getattr(self.session.backend, "privileged", False):
+            self.notify_all("Goal not located in this scene",
+                            "The oracle needs a goal it can locate; distance and success are unknown.")
+
+    def new_episode(self, scene: str | None = None, method: str | None = None,
+                    backend: str | None = None) -> Future | None:
+        self.pause()
+
+        def job() -> None:
+            changed = (scene and scene != self.session.scene_name) or (method and method != self.session.method) \
+                or (backend and backend != self.session.backend_name)
+            if changed:
+                old_scene = self.session.scene_name
+                self.session.load(scene=scene, method=method, backend=backend)
+                if self.session.scene_name != old_scene:
+                    self.scene_view.show_scene(self.session.scene)
+                self.panels.backend_note.content = f"Backend: **{self.session.backend_label}**"
+            else:
+                self.session.new_episode()
+            if self.session.mode == "suggest":
+                self.session.prepare_suggestion()
+            self._refresh_goal()
+
+        return self._submit(job)
+
+    def reset(self) -> Future | None:
+        self.pause()
+
+        def job() -> None:
+            self.session.reset()
+            if self.session.mode == "suggest":
+                self.session.prepare_suggestion()
+
+        return self._submit(job)
+
+    def set_recording(self, on: bool) -> Future | None:
+        def job() -> None:
+            if not on:
+                self.session.recording = False  # keep the recorder: toggling back on continues its files
+                return
+            if self.session.recorder is None:
+                directory = Path(self.panels.record_dir.value or "recordings").expanduser()
+                self.session.set_recorder(Recorder(directory))
+            self.session.recording = True
+            self.notify_all("Recording", f"Decisions go to {self.session.recorder.directory}")
+
+        return self._submit(job, announce=False)
+
+    def set_follow(self, on: bool) -> None:
+        self.follow = on
+        if on:
+            self.scene_view.follow_agent(self.session.view().pose)
+
+    def set_reveal_goal(self, on: bool) -> None:
+        self.reveal_goal = on
+        self._refresh_goal()
+
+    def _refresh_goal(self) -> None:
+        session = self.session
+        boxes = goals.goal_boxes(session.scene, session.goal) if self.reveal_goal else []
+        self.scene_view.show_goal(boxes, session.goal.label() if session.goal else "")
+        if self.reveal_goal and not boxes:
+            self.notify_all("Goal not located", "No object of this scene is known to match the goal.")
+
+    # -- running ---------------------------------------------------------------------------
+
+    def toggle_run(self) -> None:
+        if self._running.is_set():
+            self.pause()
+        else:
+            self.run()
+
+    def run(self) -> None:
+        if self.session.mode != "auto":
+            raise UserError("Run works in Auto mode; in Suggest and Manual mode you choose each action")
+        if self._running.is_set():
+            return
+        self._running.set()
+        self.panels.set_running(True)
+        self._run_thread = threading.Thread(target=self._run_loop, name="console-run", daemon=True)
+        self._run_thread.start()
+
+    def pause(self) -> None:
+        self._running.clear()
+        self.panels.set_running(False)
+
+    @property
+    def running(self) -> bool:
+        return self._running.is_set()
+
+    def _run_loop(self) -> None:
+        while self._running.is_set():
+            started = time.monotonic()
+            future = self._submit(self.session.auto_step, announce=False)
+            if future is None:
+                time.sleep(0.05)
+                continue
+            ok = future.result()
+            if not ok or self.session.counters.done:
+                break
+            period = 1.0 / max(0.05, float(self.panels.rate.value))
+            remaining = period - (time.monotonic() - started)
+            if remaining > 0:
+                time.sleep(remaining)
+        self.pause()
+
+    # -- jobs ------------------------------------------------------------------------------
+
+    def _submit(self, action: Callable[[], object], *, announce: bool = True) -> Future | None:
+        """Run `action` then publish, on the worker. Returns a future resolving to True when
+        the action succeeded, False when it raised (the user was told); None when busy."""
+
+        def job() -> bool:
+            ok = True
+            try:
+                action()
+            except UserError as error:
+                ok = False
+                self.notify_all("Not done", str(error), color="yellow")
+            except Exception as error:  # never a traceback to a browser; full one in the log
+                ok = False
+                log.error("console job failed:\n%s", traceback.format_exc())
+                self.notify_all("Internal error", f"{type(error).__name__}: {error}".splitlines()[0], color="red")
+            self.publish()
+            return ok
+
+        future = self.worker.try_submit(job, announce=announce)
+        if future is None:
+            self.notify_all("Busy", "Another action is still running; try again in a moment.", color="gray")
+        return future
+
+    def _from_ui(self, event, call: Callable[[], object]) -> None:
+        """Run a controller call from a widget or hotkey; UserErrors go to the clicking tab."""
+        try:
+            call()
+        except UserError as error:
+            client = getattr(event, "client", None)
+            if client is not None:
+                client.add_notification("Not done", str(error), auto_close_seconds=6.0, color="yellow")
+            else:
+                self.notify_all("Not done", str(error), color="yellow")
+
+    def _mode_from_ui(self, label: str) -> Future | None:
+        mode = _mode_from_label(label)
+        return None if mode == self._mode_requested else self.set_mode(mode)
+
+    def _choose_label(self, label: str) -> Future | None:
+        number = ChoiceOptions.parse(label)
+        if number is None:
+            raise UserError("no action is offered right now")
+        return self.choose(number)
+
+    def notify_all(self, title: str, body: str, color: str | None = None) -> None:
+        for client in self.server.get_clients().values():
+            client.add_notification(title, body, auto_close_seconds=6.0, color=color)
+
+    # -- drawing ---------------------------------------------------------------------------
+
+    def publish(self) -> None:
+        """One coherent update of every panel and the 3D view from the session's state."""
+        view = self.session.view()
+        with self.server.atomic():
+            self.panels.draw(view)
+            self.scene_view.show_agent(view.pose, view.cam_to_world, view.vfov, view.aspect, view.raw_image)
+            self.scene_view.show_trajectory(view.trajectory)
+            self.scene_view.show_candidates(view.pose, view.candidates, view.vlm_action)
+            if self.follow:
+                self.scene_view.follow_agent(view.pose)
+
+    def _show_transient_status(self, status: str, message: str) -> None:
+        """Called by the session mid-job (thinking, moving): update the headline only."""
+        if status in ("thinking", "moving"):
+            view = self.session.view()
+            self.panels.show_status(status_markdown(view))
+
+    def _on_busy(self, busy: bool) -> None:
+        if not self._running.is_set():
+            self.panels.set_busy(busy)
+
+    def close(self) -> None:
+        self.pause()
+        self.worker.shutdown()
+        self.session.close()
+        self.server.stop()
+
+
+def _mode_from_label(label: str) -> Mode:
+    for mode, text in MODE_LABELS.items():
+        if text == label:
+            return mode
+    raise UserError(f"unknown mode {label!r}")
+
+
+def _scene_names(current: str) -> list[str]:
+    from vlmnav_app.scenes.catalog import list_scenes
+
+    names = list(list_scenes())
+    return names if current in names else [current, *names]
+
+
+def _backend_choices(current: str) -> list[str]:
+    from vlmnav_app.vlm import BACKEND_NAMES
+
+    return [current] + [name for name in BACKEND_NAMES if name != current]
+
+
+def quiet_server(host: str, port: int) -> viser.ViserServer:
+    """A viser server without viser's own start-up banner (the console prints one URL)."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        return viser.ViserServer(host=host, port=port, label=TITLE, verbose=False)
+
+
+def port_is_free(host: str, port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        try:
+            probe.bind((host, port))
+        except OSError:
+            return False
+    return True
+
+
+def serve_forever(settings: ConsoleSettings, port_fallback: bool = False) -> int:
+    if settings.port != 0 and not port_fallback and not port_is_free(settings.host, settings.port):
+        raise UserError(
+            f"port {settings.port} on {settings.host} is already in use (another console?): "
+            "pass --port N, --port 0 for any free port, or --port-fallback"
+        )
+    app = ConsoleApp(settings)
+    port = app.server.get_port()
+    shown_host = "127.0.0.1" if settings.host in ("0.0.0.0", "") else settings.host
+    if settings.port not in (0, port):
+        print(f"note: port {settings.port} was taken; using {port}")
+    print(f"VLMnav console: http://{shown_host}:{port}")
+    print(f"  scene {app.session.scene_name} · method {app.session.method} · backend {app.session.backend_label}")
+    if app.session.recorder is not None:
+        print(f"  recording decisions to {app.session.recorder.directory}")
+    print("  press Ctrl+C to stop")
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        print("stopping")
+    finally:
+        app.close()
+    return 0

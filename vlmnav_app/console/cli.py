@@ -1,0 +1,109 @@
+"""Console subcommands: `serve` (the default), `report`, `console-perf`. Heavy imports (viser,
+pybullet, the method) happen inside the handlers so that `--help` stays fast."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .settings import METHODS, ConsoleSettings
+
+DEFAULTS = ConsoleSettings()
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    _register_serve(subparsers)
+    _register_report(subparsers)
+    _register_perf(subparsers)
+
+
+def _register_serve(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "serve",
+        help="start the browser console (default command)",
+        description="Start the VLMnav console: a viser web server where a VLM (or the offline "
+        "oracle) drives the robot and a human watches, steps, overrides and records. "
+        "Open the printed URL in a browser.",
+    )
+    parser.add_argument("--host", default=DEFAULTS.host,
+                        help="address to bind (default %(default)s; the console has no login, "
+                        "bind other addresses only on trusted networks)")
+    parser.add_argument("--port", type=int, default=DEFAULTS.port,
+                        help="port (default %(default)s; 0 picks a free one)")
+    parser.add_argument("--scene", help="bundled scene name or a scene JSON file (default: the first bundled scene)")
+    parser.add_argument("--method", default=DEFAULTS.method, choices=METHODS, help="agent method (default %(default)s)")
+    parser.add_argument("--vlm", help="backend: gemini, openai, oracle, random (default: gemini when "
+                        "GEMINI_API_KEY or GOOGLE_API_KEY is set, otherwise the oracle)")
+    parser.add_argument("--model", help="model id for the backend (default: the backend's own)")
+    parser.add_argument("--base-url", help="API base URL (OpenAI-compatible servers such as Ollama or vLLM)")
+    parser.add_argument("--record", type=Path, metavar="DIR",
+                        help="record every human-vs-VLM decision into DIR (also a toggle in the UI)")
+    parser.add_argument("--mode", default=DEFAULTS.mode, choices=("auto", "suggest", "manual"),
+                        help="who acts at start-up (default %(default)s)")
+    parser.add_argument("--seed", type=int, default=DEFAULTS.seed, help="episode seed (default %(default)s)")
+    parser.add_argument("--port-fallback", action="store_true",
+                        help="if the port is taken, use the next free one instead of refusing")
+    parser.set_defaults(handler=_serve)
+
+
+def _register_report(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "report",
+        help="summarise a console recording (agreement, confusion table), optionally export it",
+        description="Summarise a directory written by `vlmnav-app serve --record DIR`: top-1 "
+        "agreement and mean angular difference between the VLM's and the human's choices, per "
+        "scene and goal type, and a confusion table. --export writes one row per decision.",
+    )
+    parser.add_argument("directory", type=Path, metavar="DIR", help="the record directory")
+    parser.add_argument("--export", type=Path, metavar="FILE",
+                        help="write one flat row per decision to FILE (.csv or .jsonl; columns in docs/CONSOLE.md)")
+    parser.set_defaults(handler=_report)
+
+
+def _register_perf(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "console-perf",
+        help="measure the console: Step click -> updated images in headless Chromium, bytes per step",
+        description="Start a console on a free port with the oracle, drive it from headless "
+        "Chromium and report the time from a Step click until both sidebar images changed, and "
+        "the websocket bytes received per step. Needs Debian's chromium.",
+    )
+    parser.add_argument("--steps", type=int, default=20, help="steps to time (default %(default)s)")
+    parser.add_argument("--scene", help="scene (default: the first bundled scene)")
+    parser.add_argument("--json", type=Path, metavar="FILE", help="also write the figures as JSON")
+    parser.set_defaults(handler=_perf)
+
+
+def _serve(args: argparse.Namespace) -> int:
+    from .app import serve_forever
+
+    settings = ConsoleSettings(
+        host=args.host,
+        port=args.port,
+        scene=args.scene,
+        method=args.method,
+        vlm=args.vlm,
+        model=args.model,
+        base_url=args.base_url,
+        record_dir=args.record,
+        mode=args.mode,
+        seed=args.seed,
+    )
+    return serve_forever(settings, port_fallback=args.port_fallback)
+
+
+def _report(args: argparse.Namespace) -> int:
+    from .report import export, format_summary, load_recording, summarise
+
+    recording = load_recording(args.directory)
+    print(format_summary(recording, summarise(recording)))
+    if args.export:
+        rows = export(recording, args.export)
+        print(f"exported {rows} rows to {args.export}")
+    return 0
+
+
+def _perf(args: argparse.Namespace) -> int:
+    from .perf import main as perf_main
+
+    return perf_main(steps=args.steps, scene=args.scene, json_path=args.json)

@@ -1,0 +1,214 @@
+"""The console's 2D interface: a left panel with what the agent sees (annotated image, explored
+map) and the pipeline for teaching, and the right control panel (status, stepping, override,
+goal, episode, recording). This file only builds widgets and draws a `ViewState`; what the
+widgets do is wired in `app.py`.
+"""
+
+from __future__ import annotations
+
+import html
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import viser
+
+from .images import fit_width, placeholder
+from .settings import MODES, ConsoleSettings
+from .view_state import ViewState
+
+MODE_LABELS = {"auto": "Auto (VLM acts)", "suggest": "Suggest (VLM proposes, you decide)",
+               "manual": "Manual (you pick)"}
+PIPELINE_IMAGES = (
+    ("depth", "1. Depth (colourised, near = red)"),
+    ("navigability", "2. Navigability: floor mask (blue)"),
+    ("initial_rays", "3. All initial rays (A_initial)"),
+    ("grid", "3b. Top-down free space (footprint navigability)"),
+    ("final_proposals", "4. Final proposals as the VLM sees them (choice in green)"),
+)
+MAX_CANDIDATE_BUTTONS = 10
+
+
+@dataclass
+class ChoiceOptions:
+    """The override buttons' labels: the number, plus a mark on the VLM's suggestion."""
+
+    @staticmethod
+    def labels(numbers: Sequence[int], vlm_choice: int | None) -> tuple[str, ...]:
+        if not numbers:
+            return ("-",)
+        return tuple(f"{n} (VLM)" if n == vlm_choice else str(n) for n in numbers)
+
+    @staticmethod
+    def parse(label: str) -> int | None:
+        head = label.split(" ", 1)[0]
+        return int(head) if head.isdigit() else None
+
+
+class Panels:
+    """Every widget of the console, shared by all tabs (server.gui)."""
+
+    def __init__(self, server: viser.ViserServer, settings: ConsoleSettings, *, scenes: Sequence[str],
+                 methods: Sequence[str], backends: Sequence[str], backend_label: str,
+                 example_goals: Sequence[str]):
+        self.server = server
+        self.settings = settings
+        gui = server.gui
+        width = settings.sidebar_image_width
+        blank = placeholder(width, width * 9 // 16, "waiting for the first step")
+
+        # Left panel: what the agent sees, and the pipeline.
+        self.view_panel = gui.add_panel()
+        self.view_panel.dock_left()
+        self.view_panel.set_width(width + 40)
+        with self.view_panel.add_tab("Agent view", icon=viser.Icon.EYE):
+            self.annotated = gui.add_image(blank, label="What the VLM sees (annotated)", format="jpeg",
+                                           jpeg_quality=settings.jpeg_quality)
+            self.map = gui.add_image(placeholder(width, width, "explored map"),
+                                     label="Explored map (top-down)", format="jpeg",
+                                     jpeg_quality=settings.jpeg_quality)
+        with self.view_panel.add_tab("Pipeline", icon=viser.Icon.SCHOOL):
+            self.pipeline_images = {
+                key: gui.add_image(blank, label=label, format="jpeg", jpeg_quality=settings.jpeg_quality)
+                for key, label in PIPELINE_IMAGES
+            }
+            self.pipeline_facts = gui.add_markdown("")
+            with gui.add_folder("Prompt sent to the VLM", expand_by_default=False):
+                self.prompt = gui.add_markdown("")
+            with gui.add_folder("Raw VLM answer", expand_by_default=True):
+                self.answer = gui.add_markdown("")
+
+        # Right panel: status and controls.
+        gui.main_panel.dock_right()
+        gui.main_panel.set_width(380)
+        self.status = gui.add_markdown("**Starting...**")
+        self.backend_note = gui.add_markdown(f"Backend: **{html.escape(backend_label)}**")
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Control", icon=viser.Icon.PLAYER_PLAY):
+            self.mode = gui.add_dropdown("Mode", tuple(MODE_LABELS[m] for m in MODES),
+                                         initial_value=MODE_LABELS[settings.mode])
+            self.step = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT, hint="One action (hotkey N)")
+            self.run = gui.add_button("Run", icon=viser.Icon.PLAYER_PLAY, color="green",
+                                      hint="Step continuously (hotkey P); press again to pause")
+            self.rate = gui.add_slider("Run rate (steps/s)", min=0.2, max=5.0, step=0.1,
+                                       initial_value=settings.run_rate_hz)
+            self.suggestion = gui.add_markdown("")
+            self.choices = gui.add_button_group("Choose action (0-9)", ("-",))
+            self.accept = gui.add_button("Accept VLM's choice (Enter)", icon=viser.Icon.CHECK, disabled=True)
+            self.ask_vlm_in_manual = gui.add_checkbox("Manual: still ask the VLM (for comparison)", True)
+            with gui.add_folder("Teleop (not a VLM action)", expand_by_default=False):
+                self.teleop_left = gui.add_button("Turn left (J)")
+                self.teleop_right = gui.add_button("Turn right (L)")
+                self.teleop_forward = gui.add_button("Forward (I)")
+                self.turn_around = gui.add_button("Turn around (U)")
+                self.stop_here = gui.add_button("Stop here: declare arrival (K)", color="red")
+        with tabs.add_tab("Goal", icon=viser.Icon.TARGET):
+            self.goal_text = gui.add_text("Goal", "", hint="A category (sofa, toilet, tv, plant, chair, bed) "
+                                          "or a description of one object; then press Set goal")
+            self.set_goal = gui.add_button("Set goal", icon=viser.Icon.FLAG)
+            self.upload = gui.add_upload_button("Upload goal image (PNG/JPEG, <= 10 MB)",
+                                                icon=viser.Icon.UPLOAD, mime_type="image/png,image/jpeg")
+            self.example_goal = gui.add_dropdown("Example goal image", tuple(example_goals) or ("(none)",))
+            self.use_example = gui.add_button("Use example image", disabled=not example_goals)
+            self.goal_image = gui.add_image(placeholder(240, 180, "no goal image"), label="Goal image",
+                                            format="jpeg", visible=False)
+            self.reveal_goal = gui.add_checkbox("Reveal goal in 3D view", False)
+        with tabs.add_tab("Episode", icon=viser.Icon.HOME):
+            self.scene = gui.add_dropdown("Scene", tuple(scenes), initial_value=scenes[0])
+            self.method = gui.add_dropdown("Method", tuple(methods), initial_value=settings.method)
+            self.backend = gui.add_dropdown("Backend", tuple(backends))
+            self.new_episode = gui.add_button("New episode", icon=viser.Icon.REFRESH,
+                                              hint="Load the chosen scene/method/backend, new random start")
+            self.reset = gui.add_button("Reset", icon=viser.Icon.ARROW_BACK_UP, hint="Same start, same goal")
+            self.follow = gui.add_checkbox("Follow agent (3D camera)", False)
+        with tabs.add_tab("Record", icon=viser.Icon.DEVICE_FLOPPY):
+            self.recording = gui.add_checkbox("Record decisions", settings.record_dir is not None)
+            self.record_dir = gui.add_text("Record directory", str(settings.record_dir or "recordings"))
+            self.agreement = gui.add_markdown("No decisions recorded yet.")
+        self.busy_buttons = (self.step, self.new_episode, self.reset, self.set_goal, self.use_example,
+                             self.teleop_left, self.teleop_right, self.teleop_forward, self.turn_around,
+                             self.stop_here)
+
+    # -- drawing ---------------------------------------------------------------------------
+
+    def set_busy(self, busy: bool) -> None:
+        for button in self.busy_buttons:
+            button.disabled = busy
+
+    def set_running(self, running: bool) -> None:
+        self.run.label = "Pause" if running else "Run"
+        self.run.color = "orange" if running else "green"
+        self.run.icon = viser.Icon.PLAYER_PAUSE if running else viser.Icon.PLAYER_PLAY
+
+    def show_status(self, text: str) -> None:
+        self.status.content = text
+
+    def draw(self, view: ViewState) -> None:
+        """Everything that changes per step. Call inside `server.atomic()`."""
+        width = self.settings.sidebar_image_width
+        self.status.content = status_markdown(view)
+        if view.annotated_image is not None:
+            self.annotated.image = fit_width(view.annotated_image, width)
+        if view.map_image is not None:
+            self.map.image = fit_width(view.map_image, width)
+        for key, handle in self.pipeline_images.items():
+            image = view.pipeline_images.get(key)
+            handle.visible = image is not None  # stages a method does not have are hidden
+            if image is not None:
+                handle.image = fit_width(image, width)
+        self.pipeline_facts.content = pipeline_markdown(view)
+        self.prompt.content = code_block(view.prompt or "(no prompt yet)")
+        self.answer.content = code_block(view.answer or "(no answer yet)")
+        numbers = sorted(c.number for c in view.candidates)
+        marked = view.vlm_choice if view.vlm_action in view.candidates else None
+        self.choices.options = ChoiceOptions.labels(numbers, marked)
+        self.accept.disabled = not (view.awaiting_human and view.vlm_choice is not None)
+        self.suggestion.content = suggestion_markdown(view)
+        if view.agreement:
+            self.agreement.content = view.agreement
+
+
+def status_markdown(view: ViewState) -> str:
+    headline = {
+        "idle": "Ready",
+        "thinking": "Thinking... (asking the VLM)",
+        "awaiting_human": "Waiting for your choice",
+        "moving": "Moving",
+        "stopped": "Stopped",
+    }[view.status]
+    if view.status == "stopped" and view.success is not None:
+        headline = "Stopped: SUCCESS" if view.success else "Stopped: FAILURE"
+    distance = "n/a" if view.distance_to_goal is None else f"{view.distance_to_goal:.2f} m"
+    lines = [
+        f"### {headline}",
+        f"Goal: **{html.escape(view.goal_label) or 'none'}**  ",
+        f"Step **{view.step}/{view.max_steps}** · distance to goal **{distance}** · "
+        f"collisions **{view.collisions}**",
+    ]
+    if view.message:
+        lines.append(f"\n{html.escape(view.message)}")
+    return "\n".join(lines)
+
+
+def suggestion_markdown(view: ViewState) -> str:
+    if not view.candidates:
+        return ""
+    offered = ", ".join(str(c.number) for c in view.candidates)
+    if view.vlm_choice is None:
+        vlm = "VLM: no usable answer" if view.answer else "VLM not asked"
+    else:
+        vlm = f"VLM chose **{view.vlm_choice}**"
+    return f"Actions offered: {offered} · {vlm}"
+
+
+def pipeline_markdown(view: ViewState) -> str:
+    latency = "n/a" if view.latency_s is None else f"{view.latency_s * 1000:.0f} ms"
+    tokens = "n/a" if view.tokens is None else f"{view.tokens[0]} in / {view.tokens[1]} out"
+    cost = "n/a" if view.cost_usd is None else f"${view.cost_usd:.5f}"
+    parsed = html.escape(view.parsed or "n/a")
+    return f"Parsed action: **{parsed}**  \nLatency: {latency} · tokens: {tokens} · cost: {cost}"
+
+
+def code_block(text: str) -> str:
+    fence = "````" if "```" in text else "```"
+    return f"{fence}\n{text}\n{fence}"

@@ -1,0 +1,197 @@
+"""The console's 3D view: scene meshes, the agent (body, camera frustum with its current image,
+trajectory), the candidate actions as numbered arrows on the floor, the goal on request, and
+"follow agent" for the clients' cameras.
+
+Everything goes into `server.scene`, which all tabs share; a late tab gets it replayed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import viser
+import viser.transforms as vtf
+
+from vlmnav_app.scenes.schema import Scene
+
+from .view_state import CandidateView
+
+AGENT_COLOR = (40, 110, 220)
+TRAJECTORY_COLOR = (30, 90, 200)
+CANDIDATE_COLOR = (220, 40, 40)
+VLM_CHOICE_COLOR = (250, 190, 20)
+GOAL_COLOR = (20, 200, 90)
+ROOM_LIGHT_HEIGHT = 2.4  # metres, just under the top of the walls
+ROOM_LIGHT_INTENSITY = 8.0  # with the default decay 2: about 1 on a wall 2.8 m away
+FLOOR_Z = 0.04  # draw floor overlays just above the floor so they are not z-fighting
+
+
+@dataclass(frozen=True)
+class AgentShape:
+    radius: float = 0.17
+    height: float = 1.5
+
+
+def scene_mesh(scene: Scene):
+    """One coloured trimesh of every part of the scene (the same parts the simulator uses)."""
+    from vlmnav_app.scenes.meshes import scene_mesh as build
+
+    return build(scene)
+
+
+class SceneView:
+    """Owns every node the console puts into the shared 3D scene."""
+
+    def __init__(self, server: viser.ViserServer, agent: AgentShape = AgentShape()):
+        self.server = server
+        self.agent_shape = agent
+        self._candidate_nodes: list = []
+        self._goal_nodes: list = []
+        self._scene_node = None
+        self._trajectory = None
+        self.follow = False
+        server.scene.set_up_direction("+z")
+        # No HDRI environment map and no shadow maps: in software WebGL (headless browsers,
+        # machines without a GPU) the environment's pre-filtering stalls the page for 10-20 s
+        # and shadows cost a third of a core. Point lights under each room's ceiling (added with
+        # the scene) light the walls instead; viser 1.1.1's ambient light has no visible effect.
+        server.scene.configure_environment_map(None)
+        server.scene.configure_default_lights(enabled=True, cast_shadow=False)
+        self._room_lights: list = []
+        self._body = server.scene.add_cylinder(
+            "/agent/body", radius=agent.radius, height=agent.height, color=AGENT_COLOR,
+            position=(0.0, 0.0, agent.height / 2), opacity=0.85,
+        )
+        self._heading = server.scene.add_arrows(
+            "/agent/heading", points=np.array([[[0, 0, FLOOR_Z], [0.45, 0, FLOOR_Z]]]),
+            colors=AGENT_COLOR, shaft_radius=0.025, head_radius=0.06, head_length=0.12,
+        )
+        self._frustum = None
+
+    # -- scene -----------------------------------------------------------------------------
+
+    def show_scene(self, scene: Scene) -> None:
+        """(Re)load the scene meshes and frame the initial camera on the scene."""
+        if self._scene_node is not None:
+            self._scene_node.remove()
+        self._scene_node = self.server.scene.add_mesh_trimesh("/scene", scene_mesh(scene))
+        for light in self._room_lights:
+            light.remove()
+        self._room_lights = [
+            self.server.scene.add_light_point(f"/lights/room_{index}", intensity=ROOM_LIGHT_INTENSITY,
+                                              position=(*room.center, ROOM_LIGHT_HEIGHT))
+            for index, room in enumerate(scene.rooms)
+        ]
+        x0, y0, x1, y1 = scene.bounds()
+        centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
+        extent = max(x1 - x0, y1 - y0)
+        self.server.initial_camera.look_at = centre
+        self.server.initial_camera.position = centre + np.array([0.0, -0.55 * extent, 1.1 * extent])
+        self.server.initial_camera.up = (0.0, 0.0, 1.0)
+        self.clear_candidates()
+        self.show_goal([], "")
+
+    # -- agent -----------------------------------------------------------------------------
+
+    def show_agent(self, pose: tuple[float, float, float], cam_to_world: np.ndarray,
+                   vfov: float, aspect: float, image: np.ndarray | None) -> None:
+        x, y, yaw = pose
+        self._body.position = (x, y, self.agent_shape.height / 2)
+        self._heading.position = (x, y, 0.0)
+        self._heading.wxyz = vtf.SO3.from_z_radians(yaw).wxyz
+        wxyz = vtf.SO3.from_matrix(cam_to_world[:3, :3]).wxyz
+        position = cam_to_world[:3, 3]
+        if self._frustum is None:
+            self._frustum = self.server.scene.add_camera_frustum(
+                "/agent/camera", fov=vfov, aspect=aspect, scale=0.45, color=AGENT_COLOR,
+                image=image, format="jpeg", jpeg_quality=70, wxyz=wxyz, position=position,
+            )
+        else:
+            self._frustum.wxyz, self._frustum.position = wxyz, position
+            if image is not None:
+                self._frustum.image = image
+
+    def show_trajectory(self, points: Sequence[tuple[float, float]]) -> None:
+        if self._trajectory is not None:
+            self._trajectory.remove()
+            self._trajectory = None
+        if len(points) < 2:
+            return
+        xyz = np.array([[px, py, FLOOR_Z] for px, py in points], dtype=np.float32)
+        segments = np.stack([xyz[:-1], xyz[1:]], axis=1)
+        self._trajectory = self.server.scene.add_line_segments(
+            "/trajectory", points=segments, colors=TRAJECTORY_COLOR, thickness=0.04,
+        )
+
+    # -- candidates ------------------------------------------------------------------------
+
+    def clear_candidates(self) -> None:
+        for node in self._candidate_nodes:
+            node.remove()
+        self._candidate_nodes = []
+
+    def show_candidates(self, pose: tuple[float, float, float], candidates: Sequence[CandidateView],
+                        vlm_action: CandidateView | None) -> None:
+        """Arrows on the floor from the agent to each candidate's endpoint (turn-around: a
+        short arrow backwards), red, the VLM's choice yellow. A VLM choice that is not among
+        the candidates (PIVOT's final samples) gets its own yellow arrow labelled "VLM"."""
+        self.clear_candidates()
+        for candidate in candidates:
+            color = VLM_CHOICE_COLOR if candidate == vlm_action else CANDIDATE_COLOR
+            self._add_arrow(pose, candidate, color, str(candidate.number))
+        if vlm_action is not None and vlm_action not in candidates:
+            self._add_arrow(pose, vlm_action, VLM_CHOICE_COLOR, "VLM")
+
+    def _add_arrow(self, pose, candidate: CandidateView, color, label: str) -> None:
+        x, y, yaw = pose
+        heading = yaw + candidate.theta
+        length = candidate.r if candidate.r > 0 else 0.5
+        direction = np.array([math.cos(heading), math.sin(heading), 0.0])
+        start = np.array([x, y, FLOOR_Z]) + 0.2 * direction
+        end = np.array([x, y, FLOOR_Z]) + length * direction
+        name = f"/candidates/{label}"
+        self._candidate_nodes.append(self.server.scene.add_arrows(
+            f"{name}/arrow", points=np.array([[start, end]]), colors=color,
+            shaft_radius=0.03, head_radius=0.08, head_length=0.15,
+        ))
+        self._candidate_nodes.append(self.server.scene.add_label(
+            f"{name}/label", label, position=end + np.array([0, 0, 0.15]),
+            anchor="center-center", font_screen_scale=1.4,
+        ))
+
+    # -- goal ------------------------------------------------------------------------------
+
+    def show_goal(self, boxes: Sequence[tuple[tuple[float, float, float], tuple[float, float, float], float]],
+                  label: str) -> None:
+        """Wireframe boxes (centre, size, yaw) around the goal instances, with a label; an
+        empty list hides the goal."""
+        for node in self._goal_nodes:
+            node.remove()
+        self._goal_nodes = []
+        for index, (centre, size, yaw) in enumerate(boxes):
+            self._goal_nodes.append(self.server.scene.add_box(
+                f"/goal/{index}/box", dimensions=tuple(s + 0.1 for s in size), color=GOAL_COLOR,
+                wireframe=True, position=centre, wxyz=vtf.SO3.from_z_radians(yaw).wxyz,
+            ))
+            self._goal_nodes.append(self.server.scene.add_label(
+                f"/goal/{index}/label", f"GOAL: {label}",
+                position=(centre[0], centre[1], centre[2] + size[2] / 2 + 0.3), anchor="bottom-center",
+            ))
+
+    # -- clients' cameras ------------------------------------------------------------------
+
+    def follow_agent(self, pose: tuple[float, float, float], distance: float = 2.2, height: float = 4.5) -> None:
+        """Put every client's camera behind the agent and above the walls (2.5 m), looking
+        down ahead of it: low chase cameras end up inside walls in small rooms."""
+        x, y, yaw = pose
+        forward = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        position = np.array([x, y, height]) - distance * forward
+        look_at = np.array([x, y, 0.3]) + 1.0 * forward
+        for client in self.server.get_clients().values():
+            with client.atomic():
+                client.camera.up_direction = (0.0, 0.0, 1.0)
+                client.camera.position = position
+                client.camera.look_at = look_at

@@ -1,0 +1,55 @@
+"""What the console shows after each change: one immutable snapshot, built by the session (under
+its lock) and drawn by the UI in one `server.atomic()` update. Plain data, no viser."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal, Mapping
+
+import numpy as np
+
+Status = Literal["idle", "thinking", "awaiting_human", "moving", "stopped"]
+
+
+@dataclass(frozen=True)
+class CandidateView:
+    """One numbered action offered to the chooser. theta: radians, + = left; r: metres
+    (0 for turn-around)."""
+
+    number: int
+    theta: float
+    r: float
+    label: str = ""
+
+
+@dataclass(frozen=True)
+class ViewState:
+    status: Status
+    message: str  # one line for the status panel
+    episode: int
+    step: int  # actions executed so far in this episode
+    max_steps: int
+    pose: tuple[float, float, float]
+    cam_to_world: np.ndarray
+    vfov: float
+    aspect: float
+    trajectory: tuple[tuple[float, float], ...]
+    candidates: tuple[CandidateView, ...] = ()
+    vlm_choice: int | None = None  # a number, -1 for STOP, None when not asked or unusable
+    vlm_action: CandidateView | None = None  # the VLM's pick (PIVOT: from its own final samples)
+    awaiting_human: bool = False
+    distance_to_goal: float | None = None
+    collisions: int = 0
+    success: bool | None = None
+    goal_label: str = ""
+    raw_image: np.ndarray | None = None
+    annotated_image: np.ndarray | None = None
+    map_image: np.ndarray | None = None
+    pipeline_images: Mapping[str, np.ndarray] = field(default_factory=dict)
+    prompt: str = ""
+    answer: str = ""
+    parsed: str = ""
+    latency_s: float | None = None
+    tokens: tuple[int, int] | None = None  # input, output
+    cost_usd: float | None = None
+    agreement: str = ""
