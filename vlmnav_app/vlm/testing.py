@@ -43,6 +43,9 @@ class Reply:
     refusal:       OpenAI message.refusal (content is then null).
     no_candidates: send an answer with no candidates / choices at all.
     body:          send this JSON body as it is (overrides everything above but status/headers).
+    raw:           send these bytes as the body, unchanged (a truncated or non-JSON body).
+    content_length: claim this Content-Length for `raw`; more than its length makes the server
+                   close the connection mid-body, as a dropped connection does.
     """
 
     text: str = "{'action': 1}"
@@ -57,6 +60,8 @@ class Reply:
     output_tokens: int = 80
     model_version: str = FAKE_MODEL_VERSION
     body: dict | None = None
+    raw: bytes | None = None
+    content_length: int | None = None
 
 
 @dataclass(frozen=True)
@@ -200,6 +205,9 @@ def _make_handler(server: FakeVLMServer) -> type[BaseHTTPRequestHandler]:
             reply = server._next_reply(request)
             if reply.delay_s:
                 time.sleep(reply.delay_s)
+            if reply.raw is not None:
+                self._send_bytes(reply, reply.raw)
+                return
             if reply.body is not None:
                 payload = reply.body
             elif request.protocol == "gemini":
@@ -211,11 +219,16 @@ def _make_handler(server: FakeVLMServer) -> type[BaseHTTPRequestHandler]:
             self._send(reply, payload)
 
         def _send(self, reply: Reply, payload: dict) -> None:
-            data = json.dumps(payload).encode()
+            self._send_bytes(reply, json.dumps(payload).encode())
+
+        def _send_bytes(self, reply: Reply, data: bytes) -> None:
+            length = len(data) if reply.content_length is None else reply.content_length
+            if length != len(data):
+                self.close_connection = True  # the client then sees the body end early
             try:
                 self.send_response(reply.status)
                 self.send_header("Content-Type", "application/json")
-                self.send_header("Content-Length", str(len(data)))
+                self.send_header("Content-Length", str(length))
                 for name, value in reply.headers.items():
                     self.send_header(name, value)
                 self.end_headers()
