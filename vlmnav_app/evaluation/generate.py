@@ -11,8 +11,9 @@ construction (the distance is finite).
 GOAT: per scene, `per_scene` episodes of 5-10 subtasks, each modality at least once. Object goals
 name a category present in the scene (any instance counts); description goals single out one
 instance with the scene's own description of it; image goals show one instance, rendered by the
-simulator from a navigable pose 0.5-2 m from its footprint, facing it, kept only when the
-instance covers at least `min_mask_fraction` of the image. Consecutive subtasks aim at different
+simulator from a navigable pose 0.5-2 m from its footprint, in front of it and facing it: of 24
+such views the one where the instance covers most of the image (centred, at least
+`min_mask_fraction`) is kept. Consecutive subtasks aim at different
 objects whose regions lie at least `min_hop_m` apart (geodesic), so no subtask starts solved.
 """
 
@@ -21,7 +22,7 @@ from __future__ import annotations
 import io
 import math
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +35,7 @@ from .episode_set import Episode, EpisodeSet, GoalSpec, ViewPose
 
 OBJECTNAV = ("sofa", "toilet", "tv", "plant", "chair", "bed")
 MODALITIES = ("object", "description", "image")
+FRONT_COS = math.cos(math.radians(75.0))  # image goals are seen from within 75 deg of the front
 
 
 @dataclass(frozen=True)
@@ -48,7 +50,7 @@ class GenerateSettings:
     min_hop_m: float = 1.5  # GOAT: geodesic between consecutive subtasks' regions
     image_distance_m: tuple[float, float] = (0.5, 2.0)  # image goals: view distance to the footprint
     min_mask_fraction: float = 0.08  # image goals: share of the image the instance must cover
-    view_candidates: int = 40  # image goals: view poses tried per instance
+    view_candidates: int = 24  # image goals: view poses rendered per instance (the best is kept)
     jpeg_quality: int = 85
     success_distance_m: float = 1.0  # the regions generation measures distances to
 
@@ -172,32 +174,42 @@ def _footprint_distance(obj, x: float, y: float) -> float:
 
 
 def _render_view(ctx: _SceneContext, obj, settings: GenerateSettings, rng: np.random.Generator):
-    """(jpeg bytes, view pose, mask fraction) of a good view of `obj`, or None."""
+    """(jpeg bytes, view pose, mask fraction) of a good view of `obj`, or None.
+
+    Candidates: navigable cells 0.5-2 m from the footprint, in front of the object (its local +y
+    within 75 deg of the direction to the camera; any side if none is), facing its centre. Of up
+    to `view_candidates` of them (in seeded order), the framed view where the instance covers
+    the largest share of the image wins, if that share reaches `min_mask_fraction`.
+    """
     grid = ctx.env.occupancy
     xs, ys = grid.cell_centers()
     low, high = settings.image_distance_m
-    candidates = np.zeros(grid.shape, bool)
     near = grid.free & (np.hypot(xs - obj.position[0], ys - obj.position[1]) <= high + max(obj.size[:2]))
+    yaw = math.radians(obj.yaw_deg)
+    front = np.array([-math.sin(yaw), math.cos(yaw)])  # the object's local +y in the world
+    in_range, in_front = [], []
     for row, col in zip(*np.nonzero(near)):
-        d = _footprint_distance(obj, float(xs[row, col]), float(ys[row, col]))
-        candidates[row, col] = low <= d <= high
-    rows, cols = np.nonzero(candidates)
-    if not len(rows):
+        x, y = float(xs[row, col]), float(ys[row, col])
+        if not low <= _footprint_distance(obj, x, y) <= high:
+            continue
+        in_range.append((x, y))
+        offset = np.array([x - obj.position[0], y - obj.position[1]])
+        if np.dot(offset, front) >= FRONT_COS * np.linalg.norm(offset):
+            in_front.append((x, y))
+    candidates = in_front or in_range
+    if not candidates:
         return None
     world = ctx.env.world
     body = world.body_of_owner[obj.id]
     best = None
-    for i in rng.permutation(len(rows))[: settings.view_candidates]:
-        x, y = float(xs[rows[i], cols[i]]), float(ys[rows[i], cols[i]])
-        yaw = math.atan2(obj.position[1] - y, obj.position[0] - x)
-        obs = world.render(Pose2D(x, y, yaw))
+    for i in rng.permutation(len(candidates))[: settings.view_candidates]:
+        x, y = candidates[i]
+        pose = Pose2D(x, y, math.atan2(obj.position[1] - y, obj.position[0] - x))
+        obs = world.render(pose)
         mask = obs.instance_mask == body
         fraction = float(mask.mean())
-        if best is None or fraction > best[2]:
-            best = (obs, Pose2D(x, y, yaw), fraction)
-        if fraction >= settings.min_mask_fraction and _well_framed(mask):
-            best = (obs, Pose2D(x, y, yaw), fraction)
-            break
+        if _well_framed(mask) and (best is None or fraction > best[2]):
+            best = (obs, pose, fraction)
     if best is None or best[2] < settings.min_mask_fraction:
         return None
     obs, pose, fraction = best
@@ -367,13 +379,26 @@ def _interleave(episodes: list[Episode]) -> list[Episode]:
 
 def generate_to_file(settings: GenerateSettings, out: str | Path) -> EpisodeSet:
     out = Path(out)
-    from dataclasses import replace
-
     if not settings.name:
         settings = replace(settings, name=out.stem)
     episode_set, images = generate_episode_set(settings, image_dir=out.stem)
+    episode_set = _scene_paths_relative_to(episode_set, out.parent)
     save_episode_set(episode_set, out, images)
     return episode_set
+
+
+def _scene_paths_relative_to(episode_set: EpisodeSet, folder: Path) -> EpisodeSet:
+    """Scene files given as paths are stored relative to the episode file (names stay names)."""
+    import os
+
+    def ref(scene: str) -> str:
+        if not scene.endswith(".json"):
+            return scene
+        return Path(os.path.relpath(Path(scene).resolve(), folder.resolve())).as_posix()
+
+    episodes = tuple(replace(e, scene=ref(e.scene)) for e in episode_set.episodes)
+    digests = {ref(k): v for k, v in episode_set.scene_digests.items()}
+    return replace(episode_set, episodes=episodes, scene_digests=digests)
 
 
 # ----------------------------------------------------------------------------- checking
