@@ -14,20 +14,9 @@ from vlmnav_app.types import Goal, PolarAction
 
 pytestmark = pytest.mark.slow
 
-# Known scene problems, reported to the scenes owner; XPASS in the summary means fixed.
-KNOWN_PROBLEMS = {
-    "corner_flat": "lamp_2's success region lies in a pocket enclosed by wardrobe_2, sofa_2, "
-    "desk_1 and chair_5; the way in is a gap with 5-10 mm to spare for the agent, lost on the 5 cm grid",
-}
-
 
 def _scenes():
-    return [
-        pytest.param(name, marks=pytest.mark.xfail(reason=KNOWN_PROBLEMS[name], strict=False))
-        if name in KNOWN_PROBLEMS
-        else name
-        for name in list_scenes()
-    ]
+    return list_scenes()
 
 
 def _room_cells(env, room):
