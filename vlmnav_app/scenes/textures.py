@@ -60,9 +60,12 @@ def _stripes(color, n: int, rng) -> np.ndarray:
 
 
 def _plaster(color, n: int, rng) -> np.ndarray:
-    noise = rng.random((n // 8, n // 8))
-    smooth = np.kron(noise, np.ones((8, 8)))[:n, :n]
-    return _shade(color, 0.96 + 0.06 * smooth)
+    from scipy.ndimage import gaussian_filter
+
+    # Smooth, seamless mottling: blurred noise with wrap-around so the texture tiles.
+    smooth = gaussian_filter(rng.random((n, n)), sigma=n / 32, mode="wrap")
+    smooth = (smooth - smooth.min()) / max(float(np.ptp(smooth)), 1e-9)
+    return _shade(color, 0.95 + 0.07 * smooth)
 
 
 _DRAW = {"wood": _wood, "tiles": _tiles, "carpet": _carpet, "checker": _checker, "stripes": _stripes,
