@@ -16,7 +16,7 @@ from typing import Any
 
 from .images import EncodedImage
 from .remote import Answer, RemoteBackend, RemoteSettings, classify_transport_error, short
-from .retry import RETRYABLE_STATUS, Failure, parse_retry_after
+from .retry import RETRYABLE_STATUS, Failure, parse_retry_after, status_kind
 
 DEFAULT_GEMINI_MODEL = "gemini-flash-latest"
 
@@ -92,7 +92,7 @@ class GeminiBackend(RemoteBackend):
         if isinstance(error, errors.APIError):
             code = int(getattr(error, "code", 0) or 0)
             message = f"HTTP {code} {error.status or ''}: {short(error.message or '')}".strip()
-            return Failure(message, code in RETRYABLE_STATUS, _retry_after(error))
+            return Failure(message, code in RETRYABLE_STATUS, _retry_after(error), status_kind(code))
         return classify_transport_error(error)
 
 

@@ -23,7 +23,7 @@ from .remote import (
     classify_transport_error,
     short,
 )
-from .retry import RETRYABLE_STATUS, Failure, parse_retry_after
+from .retry import RETRYABLE_STATUS, Failure, parse_retry_after, status_kind
 
 LOCAL_SERVER_KEY = "not-needed"  # local servers ignore the key, but the SDK insists on one
 
@@ -96,12 +96,14 @@ class OpenAIBackend(RemoteBackend):
             code = error.status_code
             retry_after = parse_retry_after(error.response.headers.get("retry-after"))
             message = re.sub(r"^Error code: \d+ - ", "", str(error.message))
-            return Failure(f"HTTP {code}: {short(message)}", code in RETRYABLE_STATUS, retry_after)
+            return Failure(f"HTTP {code}: {short(message)}", code in RETRYABLE_STATUS, retry_after, status_kind(code))
         if isinstance(error, openai.APITimeoutError):
-            return Failure("timeout: the server did not answer in time", retryable=True)
+            return Failure("timeout: the server did not answer in time", retryable=True, kind="timeout")
         if isinstance(error, openai.APIConnectionError):
             cause = error.__cause__ or error
-            return Failure(f"connection error: {type(cause).__name__}: {short(cause)}", retryable=True)
+            return Failure(
+                f"connection error: {type(cause).__name__}: {short(cause)}", retryable=True, kind="connection"
+            )
         return classify_transport_error(error)
 
 

@@ -14,6 +14,21 @@ import numpy as np
 
 CallKind = Literal["action", "stop", "pivot"]
 
+# What went wrong with a failed call (`VLMResponse.error_kind`), one word per fault so that records
+# and evaluations can count them:
+ERROR_KINDS = (
+    "timeout",  # no answer within the per-attempt timeout
+    "connection",  # could not connect, or the connection dropped mid-answer
+    "rate_limited",  # HTTP 429 (retries spent, or a Retry-After longer than allowed)
+    "server_error",  # HTTP 5xx
+    "auth",  # HTTP 401 / 403: a bad or missing key
+    "http_error",  # any other HTTP error status (400, 404, ...)
+    "bad_response",  # a response that could not be read (truncated or non-JSON body)
+    "blocked",  # the provider withheld or refused the answer (safety, recitation, refusal)
+    "empty",  # a response without answer text
+    "backend_crash",  # the backend raised (a bug; recorded, the episode goes on)
+)
+
 
 @dataclass(frozen=True)
 class Usage:
@@ -43,6 +58,7 @@ class VLMResponse:
     latency_s: float = 0.0
     model: str = ""  # the model version the server reports, when it reports one
     error: str | None = None  # short kind + message, never containing an API key
+    error_kind: str | None = None  # one of ERROR_KINDS when `error` is set
     attempts: int = 1
     images: tuple[SentImage, ...] = ()  # the images as sent (empty for offline policies)
     finish_reason: str = ""  # as the server reports it (STOP, MAX_TOKENS, SAFETY, stop, ...)

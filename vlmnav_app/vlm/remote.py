@@ -111,7 +111,12 @@ class RemoteBackend:
             retry_delays_s=tuple(outcome.delays_s),
         )
         if outcome.value is None:
-            return VLMResponse(text="", error=self._scrub(outcome.error or "unknown failure"), **common)
+            return VLMResponse(
+                text="",
+                error=self._scrub(outcome.error or "unknown failure"),
+                error_kind=outcome.error_kind or "bad_response",
+                **common,
+            )
         return self._judge(outcome.value, common)
 
     def _judge(self, answer: Answer, common: dict) -> VLMResponse:
@@ -124,24 +129,25 @@ class RemoteBackend:
             answer.output_tokens,
             estimate_cost(priced, answer.input_tokens, answer.output_tokens, self.settings.prices),
         )
-        error = None
+        error = kind = None
         if answer.blocked:
-            error = f"blocked: {answer.blocked}"
+            error, kind = f"blocked: {answer.blocked}", "blocked"
         elif not answer.text.strip():
             reason = f" (finish reason {answer.finish_reason})" if answer.finish_reason else ""
-            error = f"empty answer{reason}"
+            error, kind = f"empty answer{reason}", "empty"
         return VLMResponse(
             text=self._scrub(answer.text),
             usage=usage,
             model=model,
             error=self._scrub(error) if error else None,
+            error_kind=kind,
             finish_reason=answer.finish_reason,
             **common,
         )
 
     def _safe_classify(self, error: BaseException) -> Failure:
         failure = self._classify(error)
-        return Failure(self._scrub(failure.message), failure.retryable, failure.retry_after_s)
+        return Failure(self._scrub(failure.message), failure.retryable, failure.retry_after_s, failure.kind)
 
     def _scrub(self, text: str) -> str:
         return redact(text, [self._secret])
@@ -158,10 +164,12 @@ def classify_transport_error(error: BaseException) -> Failure:
     kind = type(error).__name__
     module = type(error).__module__.split(".")[0]
     if module in ("httpx", "httpx2"):
-        timeout = "Timeout" in kind
-        label = "timeout" if timeout else "connection error"
-        return Failure(f"{label}: {kind}: {short(error)}", retryable=True)
-    if isinstance(error, (TimeoutError, ConnectionError)):
-        return Failure(f"connection error: {kind}: {short(error)}", retryable=True)
+        if "Timeout" in kind:
+            return Failure(f"timeout: {kind}: {short(error)}", retryable=True, kind="timeout")
+        return Failure(f"connection error: {kind}: {short(error)}", retryable=True, kind="connection")
+    if isinstance(error, TimeoutError):
+        return Failure(f"timeout: {kind}: {short(error)}", retryable=True, kind="timeout")
+    if isinstance(error, ConnectionError):
+        return Failure(f"connection error: {kind}: {short(error)}", retryable=True, kind="connection")
     # A response the SDK could not read, or anything else unexpected: report, do not retry.
-    return Failure(f"unexpected {kind}: {short(error)}", retryable=False)
+    return Failure(f"unexpected {kind}: {short(error)}", retryable=False, kind="bad_response")

@@ -70,14 +70,29 @@ class Failure:
     message: str
     retryable: bool
     retry_after_s: float | None = None
+    kind: str = "bad_response"  # one of protocol.ERROR_KINDS
 
 
 @dataclass
 class RetryOutcome(Generic[T]):
     value: T | None = None
     error: str | None = None  # the last failure's message when every attempt failed
+    error_kind: str | None = None  # the last failure's kind (protocol.ERROR_KINDS)
     attempts: int = 0
     delays_s: list[float] = field(default_factory=list)  # the waits actually slept
+
+
+def status_kind(code: int) -> str:
+    """The error kind (protocol.ERROR_KINDS) of an HTTP error status."""
+    if code == 429:
+        return "rate_limited"
+    if code in (401, 403):
+        return "auth"
+    if code == 408:
+        return "timeout"
+    if code >= 500:
+        return "server_error"
+    return "http_error"
 
 
 def parse_retry_after(value: str | None, now: datetime | None = None) -> float | None:
@@ -119,11 +134,11 @@ def call_with_retries(
         outcome.attempts += 1
         try:
             outcome.value = attempt()
-            outcome.error = None
+            outcome.error = outcome.error_kind = None
             return outcome
         except Exception as error:  # noqa: BLE001 - classify decides what is a model fault
             failure = classify(error)
-        outcome.error = failure.message
+        outcome.error, outcome.error_kind = failure.message, failure.kind
         if not failure.retryable:
             return outcome
         if outcome.attempts >= policy.max_attempts:
