@@ -41,24 +41,34 @@ _TRUE_WORDS = {"1", "yes", "true", "y"}
 _FALSE_WORDS = {"0", "no", "false", "n"}
 
 
+# Why an answer is invalid (`ParseResult.kind`), one word per case so that records can count them.
+# CALL_FAILED: the call itself failed (its record's error_kind says how); the agent sets it.
+EMPTY, NO_ANSWER, OUT_OF_RANGE, CALL_FAILED = "empty", "no_answer", "out_of_range", "call_failed"
+
+
 @dataclass(frozen=True)
 class ParseResult:
     """value: int (action), bool (stop) or tuple of ints (labels); None when invalid.
-    source: "dict", "key-value" or "list"; fragment: the text the value came from (<= 200 chars)."""
+    source: "dict", "key-value" or "list"; fragment: the text the value came from (<= 200 chars).
+    kind (invalid results): EMPTY, NO_ANSWER (nothing well-formed found), OUT_OF_RANGE or CALL_FAILED."""
 
     valid: bool
     value: Any = None
     reason: str = ""
     source: str = ""
     fragment: str = ""
+    kind: str = ""
 
     def to_json(self) -> dict:
         value = list(self.value) if isinstance(self.value, tuple) else self.value
-        return {"valid": self.valid, "value": value, "reason": self.reason, "source": self.source, "fragment": self.fragment}
+        data = {"valid": self.valid, "value": value, "reason": self.reason, "source": self.source, "fragment": self.fragment}
+        if self.kind:
+            data["kind"] = self.kind
+        return data
 
 
-def _invalid(reason: str) -> ParseResult:
-    return ParseResult(valid=False, reason=reason)
+def _invalid(reason: str, kind: str) -> ParseResult:
+    return ParseResult(valid=False, reason=reason, kind=kind)
 
 
 def _tail(text: str | None) -> str:
@@ -145,14 +155,15 @@ def parse_action(text: str | None, valid: Sequence[int] | None = None) -> ParseR
     """The action number; invalid when missing or not among `valid` (when given)."""
     body = _tail(text)
     if not body.strip():
-        return _invalid("empty answer")
+        return _invalid("empty answer", EMPTY)
     found = _last_keyed(body, "action", as_int, _ACTION_KV)
     if found is None:
-        return _invalid("no {'action': <number>} in the answer")
+        return _invalid("no {'action': <number>} in the answer", NO_ANSWER)
     number, source, fragment = found
     if valid is not None and number not in valid:
         allowed = ", ".join(str(n) for n in sorted(valid))
-        return ParseResult(False, number, f"action {number} is not one of the valid actions ({allowed})", source, _short(fragment))
+        reason = f"action {number} is not one of the valid actions ({allowed})"
+        return ParseResult(False, number, reason, source, _short(fragment), OUT_OF_RANGE)
     return ParseResult(True, number, "", source, _short(fragment))
 
 
@@ -160,10 +171,10 @@ def parse_stop(text: str | None) -> ParseResult:
     """The stop answer: {'done': 1|0|yes|no|true|false}."""
     body = _tail(text)
     if not body.strip():
-        return _invalid("empty answer")
+        return _invalid("empty answer", EMPTY)
     found = _last_keyed(body, "done", as_bool, _DONE_KV)
     if found is None:
-        return _invalid("no {'done': <1 or 0>} in the answer")
+        return _invalid("no {'done': <1 or 0>} in the answer", NO_ANSWER)
     value, source, fragment = found
     return ParseResult(True, value, "", source, _short(fragment))
 
@@ -184,7 +195,7 @@ def parse_labels(text: str | None, valid: Iterable[int], k: int | None = None) -
     ones, in order, without repeats, at most k; invalid when none is valid."""
     body = _tail(text)
     if not body.strip():
-        return _invalid("empty answer")
+        return _invalid("empty answer", EMPTY)
     allowed = set(valid)
     found: tuple[list[int], str, str] | None = None
     for fragment in reversed(dict_fragments(body)):
@@ -207,7 +218,7 @@ def parse_labels(text: str | None, valid: Iterable[int], k: int | None = None) -
                 found = (numbers, "list", match.group(0))
                 break
     if found is None:
-        return _invalid("no list of labels in the answer")
+        return _invalid("no list of labels in the answer", NO_ANSWER)
     numbers, source, fragment = found
     kept: list[int] = []
     for n in numbers:
@@ -217,6 +228,6 @@ def parse_labels(text: str | None, valid: Iterable[int], k: int | None = None) -
     if k is not None:
         kept = kept[:k]
     if not kept:
-        return ParseResult(False, tuple(numbers), f"no valid label among {numbers}", source, _short(fragment))
+        return ParseResult(False, tuple(numbers), f"no valid label among {numbers}", source, _short(fragment), OUT_OF_RANGE)
     reason = f"ignored invalid labels {dropped}" if dropped else ""
     return ParseResult(True, tuple(kept), reason, source, _short(fragment))

@@ -51,6 +51,7 @@ class CallRecord:
     cost_usd: float = 0.0
     model: str = ""
     error: str | None = None
+    error_kind: str | None = None  # vlm.protocol.ERROR_KINDS: timeout, rate_limited, blocked, ...
     attempts: int = 1
     finish_reason: str = ""
     iteration: int | None = None  # PIVOT's iteration, 0-based
@@ -82,6 +83,7 @@ class CallRecord:
             cost_usd=float(response.usage.cost_usd),
             model=response.model or "",
             error=response.error,
+            error_kind=response.error_kind or ("backend_crash" if response.error else None),
             attempts=int(response.attempts),
             finish_reason=getattr(response, "finish_reason", "") or "",
             iteration=iteration,

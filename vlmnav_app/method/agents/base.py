@@ -25,11 +25,12 @@ import numpy as np
 from vlmnav_app.errors import UserError
 from vlmnav_app.types import Goal, Observation, PolarAction
 from vlmnav_app.vlm.protocol import CallContext, VLMBackend, VLMResponse
+from vlmnav_app.vlm.redact import redact
 
 from .. import prompts, projection
 from ..explored_map import ExploredMap, MapPatch
 from ..navigability import Navigability
-from ..parsing import ParseResult, parse_action, parse_stop
+from ..parsing import CALL_FAILED, ParseResult, parse_action, parse_stop
 from ..proposer import Candidate
 from ..records import FALLBACK_NONE, CallRecord, StepRecord
 from ..settings import MethodSettings
@@ -286,7 +287,8 @@ class BaseAgent:
         try:
             return self.backend.generate(list(images), prompt, system=system, context=context)
         except Exception as error:  # a backend bug must not end the episode
-            return VLMResponse(text="", error=f"backend raised {type(error).__name__}: {error}"[:300], latency_s=time.monotonic() - started)
+            message = redact(f"backend raised {type(error).__name__}: {error}")[:300]
+            return VLMResponse(text="", error=message, error_kind="backend_crash", latency_s=time.monotonic() - started)
 
     def _conclude(self, proposal: Proposal, record: StepRecord, action_response: VLMResponse, stop_response: VLMResponse) -> Decision:
         parsed = self._parse_action_response(action_response, proposal.valid_actions)
@@ -313,13 +315,13 @@ class BaseAgent:
     @staticmethod
     def _parse_action_response(response: VLMResponse, valid: Sequence[int]) -> ParseResult:
         if response.error:
-            return ParseResult(False, reason=f"call failed: {response.error}")
+            return ParseResult(False, reason=f"call failed: {response.error}", kind=CALL_FAILED)
         return parse_action(response.text, valid)
 
     @staticmethod
     def _parse_stop_response(response: VLMResponse) -> ParseResult:
         if response.error:
-            return ParseResult(False, reason=f"call failed: {response.error}")
+            return ParseResult(False, reason=f"call failed: {response.error}", kind=CALL_FAILED)
         return parse_stop(response.text)
 
     @staticmethod
