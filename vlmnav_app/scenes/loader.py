@@ -22,6 +22,7 @@ FORMAT_VERSION = 1
 DEFAULT_WALL_MATERIAL = Material(color=(236, 232, 224), texture="plaster", texture_scale=1.0)
 DEFAULT_WALL_THICKNESS = 0.1
 DEFAULT_WALL_HEIGHT = 2.5
+MAX_FILE_BYTES = 20_000_000  # the bundled scenes are ~20 KB; a bigger file is not a scene
 
 _TOP_FIELDS = {"version", "name", "description", "rooms", "walls", "objects"}
 _ROOM_FIELDS = {"id", "type", "name", "bounds", "floor"}
@@ -58,6 +59,11 @@ def loads_scene(text: str, source: str = "<upload>") -> Scene:
 
 def _read_json(path: Path) -> Any:
     try:
+        # Checked before reading: a device (/dev/zero) or a huge file would never finish.
+        if path.exists() and not path.is_dir() and not path.is_file():
+            raise SceneError(str(path), "(file)", "not a regular file")
+        if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
+            raise SceneError(str(path), "(file)", f"larger than {MAX_FILE_BYTES // 1_000_000} MB (not a scene file)")
         raw = path.read_bytes()
     except FileNotFoundError:
         raise SceneError(str(path), "(file)", "no such file") from None
@@ -82,6 +88,10 @@ def _decode_json(text: str, source: str) -> Any:
         if error.pos >= len(text.rstrip()):
             raise SceneError(source, where, "file ends early (truncated?)") from None
         raise SceneError(source, where, f"not valid JSON: {error.msg}") from None
+    except RecursionError:
+        raise SceneError(source, "(file)", "not a scene: nested too deeply") from None
+    except ValueError as error:  # an integer literal with thousands of digits
+        raise SceneError(source, "(file)", f"not valid JSON: {str(error).split(':')[0]}") from None
 
 
 # --- parsing: JSON values -> dataclasses, naming the JSON path of every problem ---------------

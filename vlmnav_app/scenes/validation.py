@@ -26,11 +26,16 @@ from .schema import ROOM_TYPES, Scene
 
 _ID = re.compile(r"^[A-Za-z0-9_.-]+$")
 MIN_ROOM_SIDE_M = 0.8
+# The reachability check rasterises the rooms at 5 cm: 100 m is 2000 x 2000 cells (a few MB),
+# while 10 km would ask for gigabytes. Walls may reach a little past the rooms (outer walls do).
+MAX_SCENE_SIDE_M = 100.0
+WALL_MARGIN_M = 5.0
 
 
 def validate_scene(scene: Scene, settings: ReachabilitySettings = ReachabilitySettings()) -> None:
     source = scene.source or scene.name or "<scene>"
     _check_rooms(scene, source)
+    _check_extent(scene, source)
     _check_walls(scene, source)
     _check_objects(scene, source)
     _check_reachability(scene, source, settings)
@@ -69,6 +74,29 @@ def _check_rooms(scene: Scene, source: str) -> None:
                 raise SceneError(
                     source, f"rooms[{i}].bounds",
                     f"overlaps rooms[{j}] ({other.id!r}) by {overlap_x:.2f} x {overlap_y:.2f} m",
+                )
+
+
+def _check_extent(scene: Scene, source: str) -> None:
+    x0, y0, x1, y1 = scene.bounds()
+    if x1 - x0 > MAX_SCENE_SIDE_M or y1 - y0 > MAX_SCENE_SIDE_M:
+        first = scene.rooms[0].bounds
+        # Name the room farthest from the first one: that is the one to fix (or a typo).
+        farthest = max(
+            range(len(scene.rooms)),
+            key=lambda i: max(abs(a - b) for a, b in zip(scene.rooms[i].bounds, first)),
+        )
+        raise SceneError(
+            source, f"rooms[{farthest}].bounds",
+            f"the rooms span {x1 - x0:.4g} x {y1 - y0:.4g} m; a scene may span at most {MAX_SCENE_SIDE_M:g} m per side",
+        )
+    for i, wall in enumerate(scene.walls):
+        for key, (x, y) in (("start", wall.start), ("end", wall.end)):
+            if not (x0 - WALL_MARGIN_M <= x <= x1 + WALL_MARGIN_M and y0 - WALL_MARGIN_M <= y <= y1 + WALL_MARGIN_M):
+                raise SceneError(
+                    source, f"walls[{i}].{key}",
+                    f"[{x:.4g}, {y:.4g}] lies more than {WALL_MARGIN_M:g} m outside the rooms "
+                    f"(they span [{x0:g}, {y0:g}, {x1:g}, {y1:g}])",
                 )
 
 
