@@ -31,6 +31,7 @@ from .episode_set import (
 
 GOAT_SUBTASKS = (1, 10)  # the file format accepts 1..10; the generator makes 5-10
 MAX_IMAGE_BYTES = 2_000_000
+MAX_FILE_BYTES = 50_000_000  # checked before reading: the bundled sets are well under 1 MB
 
 
 class EpisodeFileError(UserError):
@@ -83,16 +84,28 @@ def load_episode_set(path: str | os.PathLike, *, load_images: bool = True) -> Ep
     """Load and validate an episode file; image goals get their JPEG decoded (RGB uint8)."""
     path = Path(path)
     source = str(path)
+    if path.is_dir():
+        raise EpisodeFileError(source, "", "is a directory, not an episode file")
+    if path.exists() and not path.is_file():  # a device (/dev/zero) would be read forever
+        raise EpisodeFileError(source, "", "not a regular file")
+    if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
+        raise EpisodeFileError(source, "", f"larger than {MAX_FILE_BYTES // 1_000_000} MB (not an episode file)")
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise EpisodeFileError(source, "", "file not found") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise EpisodeFileError(source, "", f"cannot read ({error.__class__.__name__})") from None
+    except UnicodeDecodeError:
+        raise EpisodeFileError(source, "", "not a text file (expected UTF-8 JSON)") from None
+    except OSError as error:
+        raise EpisodeFileError(source, "", f"cannot read ({error.strerror or error.__class__.__name__})") from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as error:
         raise EpisodeFileError(source, "", f"not valid JSON (line {error.lineno}: {error.msg})") from None
+    except RecursionError:
+        raise EpisodeFileError(source, "", "not an episode file: nested too deeply") from None
+    except ValueError as error:  # an integer literal with thousands of digits
+        raise EpisodeFileError(source, "", f"not valid JSON ({str(error).split(':')[0]})") from None
     return parse_episode_set(data, source=source, base_dir=path.parent, load_images=load_images)
 
 

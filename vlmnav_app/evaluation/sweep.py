@@ -151,7 +151,7 @@ def load_sweep(path: str | Path) -> SweepConfig:
             import tomllib
 
             data = tomllib.loads(raw.decode("utf-8"))
-    except (ValueError, UnicodeDecodeError) as error:
+    except (ValueError, UnicodeDecodeError, RecursionError) as error:
         first_line = str(error).splitlines()[0] if str(error) else error.__class__.__name__
         raise UserError(f"{path}: not valid {'JSON' if path.suffix == '.json' else 'TOML'} ({first_line})") from None
     return parse_sweep(data, str(path))
