@@ -171,5 +171,9 @@ def classify_transport_error(error: BaseException) -> Failure:
         return Failure(f"timeout: {kind}: {short(error)}", retryable=True, kind="timeout")
     if isinstance(error, ConnectionError):
         return Failure(f"connection error: {kind}: {short(error)}", retryable=True, kind="connection")
+    if isinstance(error, ValueError) and kind in ("JSONDecodeError", "ValidationError"):
+        # A body that is not the protocol's JSON (a gateway's HTML page, a garbled proxy reply):
+        # often transient, so worth another attempt.
+        return Failure(f"malformed response: {kind}: {short(error)}", retryable=True, kind="bad_response")
     # A response the SDK could not read, or anything else unexpected: report, do not retry.
     return Failure(f"unexpected {kind}: {short(error)}", retryable=False, kind="bad_response")
