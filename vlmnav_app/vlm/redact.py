@@ -21,7 +21,9 @@ def redact(text: str, secrets: Iterable[str | None] = ()) -> str:
     """`text` with every given secret and every key-shaped token replaced by ***."""
     for secret in secrets:
         if secret and len(secret) >= 4:
-            text = text.replace(secret, MASK)
+            # The secret as it is, and as reprs and byte strings quote it (b'ab\\ncd').
+            for form in {secret, secret.encode("unicode_escape").decode("ascii"), repr(secret)[1:-1]}:
+                text = text.replace(form, MASK)
     for pattern in _KEY_PATTERNS:
         text = pattern.sub(lambda m: (m.group(1) if m.groups() else "") + MASK, text)
     return text

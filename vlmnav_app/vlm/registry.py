@@ -29,6 +29,22 @@ def gemini_key(env: Mapping[str, str] | None = None) -> str | None:
     return None
 
 
+def checked_key(variable: str, key: str) -> str:
+    """`key` if it can go in an HTTP header. A pasted line break or a non-ASCII character would
+    make the HTTP library fail with a message that quotes the header, key and all; refuse it
+    here, in a message that names the variable but never shows the key."""
+    if any(not 33 <= ord(c) <= 126 for c in key):
+        raise UserError(
+            f"{variable} holds a space, a line break or a non-ASCII character, which an API key "
+            "never has: set it again (the value is not shown)"
+        )
+    return key
+
+
+def _gemini_variable(env: Mapping[str, str]) -> str:
+    return next((name for name in GEMINI_KEY_VARS if env.get(name, "").strip()), GEMINI_KEY_VARS[0])
+
+
 def default_backend_name(env: Mapping[str, str] | None = None) -> str:
     """"gemini" when a Gemini key is set, else the offline "oracle"."""
     return "gemini" if gemini_key(env) else "oracle"
@@ -78,6 +94,7 @@ def _gemini(model, base_url, timeout_s, retry, jpeg, env) -> VLMBackend:
             "the gemini backend needs an API key: set GEMINI_API_KEY (or GOOGLE_API_KEY), "
             "or choose --vlm oracle to run offline"
         )
+    key = checked_key(_gemini_variable(env), key)
     return GeminiBackend(_remote_overrides(GeminiSettings(), model, base_url, timeout_s, retry, jpeg), api_key=key)
 
 
@@ -91,6 +108,8 @@ def _openai(model, base_url, timeout_s, retry, jpeg, env) -> VLMBackend:
             "for vLLM, gpt-4o-mini for OpenAI)"
         )
     key = env.get(OPENAI_KEY_VAR, "").strip() or None
+    if key is not None:
+        key = checked_key(OPENAI_KEY_VAR, key)
     if key is None and base_url is None:
         raise UserError(
             "the openai backend talks to api.openai.com unless --base-url is given: set "
