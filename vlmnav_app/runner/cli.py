@@ -46,6 +46,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--model", default=None, help="model id (gemini default: gemini-flash-latest)")
     parser.add_argument("--base-url", default=None, help="API base URL (a proxy, or a local OpenAI-compatible server)")
     parser.add_argument("--timeout", type=float, default=None, metavar="S", help="seconds per VLM attempt (default 60)")
+    parser.add_argument(
+        "--retries", type=int, default=None, metavar="N",
+        help="retries of a failed VLM call (timeouts, 429, 5xx, connection errors) after the first "
+        "attempt, with exponential backoff (default 4)",
+    )
     parser.add_argument("--max-steps", type=int, default=40, metavar="N", help="step budget (default 40, as the paper)")
     parser.add_argument("--seed", type=int, default=0, help="seeds the start pose and the policies (default 0)")
     parser.add_argument("--no-slide", action="store_true", help="stop at contact instead of sliding along obstacles")
@@ -57,6 +62,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_command(args: argparse.Namespace) -> int:
     from ..errors import UserError
     from ..vlm.registry import default_backend_name, make_backend
+    from ..vlm.retry import RetryPolicy
     from .goals import resolve_goal
     from .records import check_out_dir
     from .setup import build_agent, build_env, resolve_scene
@@ -65,6 +71,8 @@ def run_command(args: argparse.Namespace) -> int:
         raise UserError("--max-steps must be at least 1")
     if args.timeout is not None and args.timeout <= 0:
         raise UserError("--timeout must be positive")
+    if args.retries is not None and args.retries < 0:
+        raise UserError("--retries must be 0 or more")
     check_out_dir(args.out)
     scene = resolve_scene(args.scene)
     goal = resolve_goal(scene, args.goal)
@@ -73,6 +81,7 @@ def run_command(args: argparse.Namespace) -> int:
         model=args.model,
         base_url=args.base_url,
         timeout_s=args.timeout,
+        retry=RetryPolicy(max_attempts=args.retries + 1) if args.retries is not None else None,
         seed=args.seed,
     )
     env = build_env(scene, allow_slide=not args.no_slide)

@@ -34,6 +34,7 @@ class EpisodeResult:
     collisions: int = 0
     vlm_calls: int = 0
     vlm_errors: int = 0  # calls the backend reported failed (timeouts, HTTP errors, blocked)
+    vlm_error_kinds: dict[str, int] = field(default_factory=dict)  # vlm_errors by kind (ERROR_KINDS)
     invalid_steps: int = 0  # steps whose action answer could not be used (fallback taken)
     input_tokens: int = 0
     output_tokens: int = 0
@@ -165,6 +166,7 @@ def _run(env, agent, backend, goal, max_steps, writer, seed, start, save_images,
         collisions=totals.collisions,
         vlm_calls=totals.vlm_calls,
         vlm_errors=totals.vlm_errors,
+        vlm_error_kinds=dict(sorted(totals.error_kinds.items())),
         invalid_steps=totals.invalid_steps,
         input_tokens=totals.input_tokens,
         output_tokens=totals.output_tokens,
@@ -202,6 +204,7 @@ class _Totals:
     cost_usd: float = 0.0
     image_bytes: int = 0
     models: set[str] = field(default_factory=set)
+    error_kinds: dict[str, int] = field(default_factory=dict)
 
     def add(self, usage: dict[str, Any], collided: bool, travelled: float) -> None:
         self.path_length += travelled
@@ -211,6 +214,8 @@ class _Totals:
         self.invalid_steps += int(usage["invalid"])
         self.cost_usd += float(usage["cost_usd"])
         self.models.update(m for m in usage["models"] if m)
+        for kind, count in usage["vlm_error_kinds"].items():
+            self.error_kinds[kind] = self.error_kinds.get(kind, 0) + count
 
 
 # -- reading the method's records ----------------------------------------------------------------
@@ -224,9 +229,15 @@ def step_usage(decision: Any) -> dict[str, Any]:
     calls = list(getattr(record, "calls", None) or [])
     sent = [image for call in calls for image in call.images if image.get("encoding") == "jpeg"]
     fallback = getattr(record, "fallback", "fallback:none")
+    kinds: dict[str, int] = {}
+    for call in calls:
+        if call.error:
+            kind = getattr(call, "error_kind", None) or "unknown"
+            kinds[kind] = kinds.get(kind, 0) + 1
     return {
         "vlm_calls": len(calls),
         "vlm_errors": sum(1 for call in calls if call.error),
+        "vlm_error_kinds": kinds,
         "input_tokens": sum(call.input_tokens for call in calls),
         "output_tokens": sum(call.output_tokens for call in calls),
         "cost_usd": math.fsum(call.cost_usd for call in calls),
