@@ -34,7 +34,9 @@ def _key_value(key: str, value: str) -> re.Pattern:
     )
 
 
-_INTEGER = r"[-+]?[0-9]{1,9}(?![0-9]|\.[0-9])"  # not the start of a longer number or a decimal
+# Not the start of a longer number, a decimal, an exponent (1e309) or a hex/octal/binary literal
+# (0x10): reading "1" out of "1e309" would turn an out-of-range answer into a valid action.
+_INTEGER = r"[-+]?[0-9]{1,9}(?![0-9]|\.[0-9]|[eE][-+]?[0-9]|[xXoObB][0-9a-fA-F])"
 _ACTION_KV = _key_value("action", _INTEGER)
 _DONE_KV = _key_value("done", _INTEGER + r"|(?:yes|no|true|false)\b")
 _TRUE_WORDS = {"1", "yes", "true", "y"}
