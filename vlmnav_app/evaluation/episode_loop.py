@@ -144,16 +144,20 @@ def _run(episode, settings, resources, seed, on_steps, progress) -> None:
         progress["subtasks"].append(values)
 
 
+def failed_subtasks(episode: Episode) -> list[dict[str, Any]]:
+    """The subtask records of an episode that raised: every subtask failed."""
+    return [
+        {"goal_kind": g.kind, "category": g.category, "instance_id": g.instance_id, "success": 0.0, "spl": 0.0,
+         "stopped": False, "steps": 0, "error": True}
+        for g in episode.goals
+    ]
+
+
 def _episode_record(episode, index, settings, seed, status, error, progress, wall_time_s) -> dict[str, Any]:
     subtasks = progress["subtasks"]
     if status != "ok":
-        # Every subtask fails; what had been measured stays visible for debugging.
-        partial = subtasks
-        subtasks = [
-            {"goal_kind": g.kind, "category": g.category, "instance_id": g.instance_id, "success": 0.0, "spl": 0.0,
-             "stopped": False, "steps": 0, "error": True}
-            for g in episode.goals
-        ]
+        partial = subtasks  # what had been measured stays visible for debugging
+        subtasks = failed_subtasks(episode)
     totals = {
         name: (math.fsum if name == "cost_usd" else sum)(s.get(name, 0) for s in (progress["subtasks"]))
         for name in ("steps", "collisions", "vlm_calls", "invalid_answers", "vlm_errors", "input_tokens",

@@ -85,7 +85,6 @@ class EvalResult:
     run_dir: Path
     summary: dict[str, Any]
     table: str
-    interrupted: bool = False
 
 
 # ------------------------------------------------------------------------------- one process
@@ -136,14 +135,11 @@ def _run_in_worker(episode_id: str) -> dict[str, Any]:
 
 
 def _crash_record(episode_set: EpisodeSet, episode_id: str, message: str) -> dict[str, Any]:
+    from .episode_loop import failed_subtasks
+
     index, episode = next((i, e) for i, e in enumerate(episode_set.episodes) if e.id == episode_id)
-    subtasks = [
-        {"goal_kind": g.kind, "category": g.category, "instance_id": g.instance_id, "success": 0.0, "spl": 0.0,
-         "stopped": False, "steps": 0, "error": True}
-        for g in episode.goals
-    ]
     return {"episode_id": episode_id, "index": index, "scene": episode.scene, "status": "error", "error": message,
-            "success": 0.0, "spl": 0.0, "subtasks": subtasks, "steps": 0, "wall_time_s": 0.0}
+            "success": 0.0, "spl": 0.0, "subtasks": failed_subtasks(episode), "steps": 0, "wall_time_s": 0.0}
 
 
 class _Progress:
@@ -237,7 +233,7 @@ def evaluate(
                   "run the same command again to resume", file=sys.stderr)
     if interrupted:
         raise KeyboardInterrupt
-    return EvalResult(run_dir=run.path, summary=summary, table=table, interrupted=interrupted)
+    return EvalResult(run_dir=run.path, summary=summary, table=table)
 
 
 def _run_in_pool(settings, path, run, episode_set, todo, workers, finish) -> None:
