@@ -25,7 +25,7 @@ import viser
 from vlmnav_app.errors import UserError
 
 from . import goals
-from .panels import MODE_LABELS, ChoiceOptions, Panels, status_markdown
+from .panels import MODE_LABELS, ChoiceOptions, Panels
 from .recording import Recorder
 from .scene_view import SceneView
 from .session import EpisodeSession
@@ -389,8 +389,7 @@ class ConsoleApp:
     def _show_transient_status(self, status: str, message: str) -> None:
         """Called by the session mid-job (thinking, moving): update the headline only."""
         if status in ("thinking", "moving"):
-            view = self.session.view()
-            self.panels.show_status(status_markdown(view))
+            self.panels.show_transient(status, message)
 
     def _on_busy(self, busy: bool) -> None:
         if not self._running.is_set():

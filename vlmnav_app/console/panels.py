@@ -7,7 +7,7 @@ widgets do is wired in `app.py`.
 from __future__ import annotations
 
 import html
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
@@ -53,6 +53,7 @@ class Panels:
                  example_goals: Sequence[str]):
         self.server = server
         self.settings = settings
+        self._last_view: ViewState | None = None
         gui = server.gui
         width = settings.sidebar_image_width
         blank = placeholder(width, width * 9 // 16, "waiting for the first step")
@@ -140,12 +141,16 @@ class Panels:
         self.run.color = "orange" if running else "green"
         self.run.icon = viser.Icon.PLAYER_PAUSE if running else viser.Icon.PLAYER_PLAY
 
-    def show_status(self, text: str) -> None:
-        self.status.content = text
+    def show_transient(self, status: str, message: str) -> None:
+        """Mid-step status (thinking, moving): only the status text changes, from the last
+        drawn view (no images are rebuilt)."""
+        if self._last_view is not None:
+            self.status.content = status_markdown(replace(self._last_view, status=status, message=message))
 
     def draw(self, view: ViewState) -> None:
         """Everything that changes per step. Call inside `server.atomic()`."""
         width = self.settings.sidebar_image_width
+        self._last_view = view
         self.status.content = status_markdown(view)
         if view.annotated_image is not None:
             self.annotated.image = fit_width(view.annotated_image, width)
@@ -178,7 +183,9 @@ def status_markdown(view: ViewState) -> str:
     }[view.status]
     if view.status == "stopped" and view.success is not None:
         headline = "Stopped: SUCCESS" if view.success else "Stopped: FAILURE"
-    distance = "n/a" if view.distance_to_goal is None else f"{view.distance_to_goal:.2f} m"
+    distance = "n/a (goal not located)" if view.distance_to_goal is None else f"{view.distance_to_goal:.2f} m"
+    if view.in_region and view.status != "stopped":
+        distance += " (inside the success region: Stop here (K) ends with success)"
     lines = [
         f"### {headline}",
         f"Goal: **{html.escape(view.goal_label) or 'none'}**  ",
@@ -193,12 +200,17 @@ def status_markdown(view: ViewState) -> str:
 def suggestion_markdown(view: ViewState) -> str:
     if not view.candidates:
         return ""
-    offered = ", ".join(str(c.number) for c in view.candidates)
-    if view.vlm_choice is None:
-        vlm = "VLM: no usable answer" if view.answer else "VLM not asked"
+    offered = ", ".join(str(c.number) for c in sorted(view.candidates, key=lambda c: c.number))
+    if not view.vlm_asked:
+        vlm = "the VLM has not been asked yet"
+    elif view.vlm_choice == -1:
+        vlm = "the VLM says **STOP**"
+    elif view.vlm_choice is None:
+        vlm = "the VLM gave no usable answer"
     else:
-        vlm = f"VLM chose **{view.vlm_choice}**"
-    return f"Actions offered: {offered} · {vlm}"
+        vlm = f"the VLM chose **{view.vlm_choice}**"
+    last = f"  \nLast step: {html.escape(view.parsed)}" if view.parsed and not view.vlm_asked else ""
+    return f"Actions offered: {offered} · {vlm}{last}"
 
 
 def pipeline_markdown(view: ViewState) -> str:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import statistics
+import time
 from pathlib import Path
 
 from .browser import headless_chromium, wait_connected
@@ -28,6 +29,7 @@ def measure(steps: int = 20, scene: str | None = None) -> dict:
     app = ConsoleApp(ConsoleSettings(port=0, vlm="oracle", scene=scene, mode="auto", max_steps=10_000),
                      server=quiet_server("127.0.0.1", 0))
     latencies, frame_bytes = [], []
+    camera = f"{app.session.env.camera.width}x{app.session.env.camera.height}"
     try:
         with headless_chromium() as page:
             received: list[int] = []
@@ -37,7 +39,7 @@ def measure(steps: int = 20, scene: str | None = None) -> dict:
             step_button = page.get_by_role("button", name="Step", exact=True)
             step_button.wait_for()
             page.wait_for_timeout(1500)  # let the initial scene replay finish
-            for _ in range(steps):
+            while len(latencies) < steps:
                 if app.session.counters.done:
                     app.new_episode().result()
                     page.wait_for_timeout(800)
@@ -45,16 +47,10 @@ def measure(steps: int = 20, scene: str | None = None) -> dict:
                 clicks_before = page.evaluate("window.__clicks.length")
                 bytes_before = len(received)
                 step_button.click()
-                page.wait_for_function(
-                    """([n, labels]) => {
-                        const seen = new Set(window.__imgChanges.slice(n).map(c => c.label));
-                        return labels.every(l => seen.has(l));
-                    }""",
-                    arg=[changes_before, [ANNOTATED_LABEL, MAP_LABEL]],
-                    timeout=30_000,
-                )
-                page.wait_for_function("() => !Array.from(document.querySelectorAll('button')).find("
-                                       "b => b.innerText.trim() === 'Step' && b.disabled)", timeout=30_000)
+                _wait_idle(app)
+                if app.session.counters.done:
+                    continue  # the stop step shows no new view: not a timed step
+                _wait_images(page, changes_before, app)
                 page.wait_for_timeout(150)  # trailing messages of the same step
                 times = page.evaluate(
                     """([n, c, labels]) => {
@@ -68,17 +64,41 @@ def measure(steps: int = 20, scene: str | None = None) -> dict:
                 frame_bytes.append(sum(received[bytes_before:]))
     finally:
         app.close()
-    camera = app.session.env.camera if app.session.env is not None else None
     return {
         "steps": steps,
         "scene": app.session.scene_name,
-        "camera": f"{camera.width}x{camera.height}" if camera else "default",
+        "camera": camera,
         "click_to_images_ms_median": statistics.median(latencies),
         "click_to_images_ms_p90": _percentile(latencies, 0.9),
         "click_to_images_ms_all": [round(v, 1) for v in latencies],
         "bytes_per_step_median": statistics.median(frame_bytes),
         "bytes_per_step_all": frame_bytes,
     }
+
+
+def _wait_idle(app, timeout_s: float = 60.0) -> None:
+    """Until the console has started and finished the clicked step."""
+    deadline = time.monotonic() + timeout_s
+    time.sleep(0.05)
+    while (app.worker.busy or app.session.status in ("thinking", "moving")) and time.monotonic() < deadline:
+        time.sleep(0.01)
+
+
+def _wait_images(page, changes_before: int, app) -> None:
+    try:
+        page.wait_for_function(
+            """([n, labels]) => {
+                const seen = new Set(window.__imgChanges.slice(n).map(c => c.label));
+                return labels.every(l => seen.has(l));
+            }""",
+            arg=[changes_before, [ANNOTATED_LABEL, MAP_LABEL]],
+            timeout=30_000,
+        )
+    except Exception:
+        changes = page.evaluate("window.__imgChanges").__getitem__(slice(changes_before, None))
+        raise RuntimeError(f"images did not update after a Step click: saw {changes}; "
+                           f"episode step {app.session.counters.steps}, status {app.session.status}, "
+                           f"done {app.session.counters.done}") from None
 
 
 def _size(payload) -> int:

@@ -17,6 +17,7 @@ import viser.transforms as vtf
 
 from vlmnav_app.scenes.schema import Scene
 
+from .images import fit_width
 from .view_state import CandidateView
 
 AGENT_COLOR = (40, 110, 220)
@@ -26,6 +27,7 @@ VLM_CHOICE_COLOR = (250, 190, 20)
 GOAL_COLOR = (20, 200, 90)
 ROOM_LIGHT_HEIGHT = 2.4  # metres, just under the top of the walls
 ROOM_LIGHT_INTENSITY = 8.0  # with the default decay 2: about 1 on a wall 2.8 m away
+FRUSTUM_IMAGE_WIDTH = 192  # pixels
 FLOOR_Z = 0.04  # draw floor overlays just above the floor so they are not z-fighting
 
 
@@ -33,6 +35,16 @@ FLOOR_Z = 0.04  # draw floor overlays just above the floor so they are not z-fig
 class AgentShape:
     radius: float = 0.17
     height: float = 1.5
+
+
+def _floor_segment(pose: tuple[float, float, float], candidate: CandidateView) -> np.ndarray:
+    """(2, 3) start and end on the floor of a candidate's arrow (turn-around: 0.5 m back)."""
+    x, y, yaw = pose
+    heading = yaw + candidate.theta
+    length = candidate.r if candidate.r > 0 else 0.5
+    direction = np.array([math.cos(heading), math.sin(heading), 0.0])
+    origin = np.array([x, y, FLOOR_Z])
+    return np.stack([origin + 0.2 * direction, origin + length * direction])
 
 
 def scene_mesh(scene: Scene):
@@ -48,7 +60,8 @@ class SceneView:
     def __init__(self, server: viser.ViserServer, agent: AgentShape = AgentShape()):
         self.server = server
         self.agent_shape = agent
-        self._candidate_nodes: list = []
+        self._arrows = None
+        self._labels: list = []
         self._goal_nodes: list = []
         self._scene_node = None
         self._trajectory = None
@@ -104,6 +117,8 @@ class SceneView:
         self._heading.wxyz = vtf.SO3.from_z_radians(yaw).wxyz
         wxyz = vtf.SO3.from_matrix(cam_to_world[:3, :3]).wxyz
         position = cam_to_world[:3, 3]
+        if image is not None:
+            image = fit_width(image, FRUSTUM_IMAGE_WIDTH)  # a small texture: it is 0.45 m wide
         if self._frustum is None:
             self._frustum = self.server.scene.add_camera_frustum(
                 "/agent/camera", fov=vfov, aspect=aspect, scale=0.45, color=AGENT_COLOR,
@@ -115,52 +130,63 @@ class SceneView:
                 self._frustum.image = image
 
     def show_trajectory(self, points: Sequence[tuple[float, float]]) -> None:
-        if self._trajectory is not None:
-            self._trajectory.remove()
-            self._trajectory = None
+        """The path so far as floor line segments (one node, updated in place)."""
         if len(points) < 2:
+            if self._trajectory is not None:
+                self._trajectory.visible = False
             return
         xyz = np.array([[px, py, FLOOR_Z] for px, py in points], dtype=np.float32)
         segments = np.stack([xyz[:-1], xyz[1:]], axis=1)
-        self._trajectory = self.server.scene.add_line_segments(
-            "/trajectory", points=segments, colors=TRAJECTORY_COLOR, thickness=0.04,
-        )
+        if self._trajectory is None:
+            self._trajectory = self.server.scene.add_line_segments(
+                "/trajectory", points=segments, colors=TRAJECTORY_COLOR, thickness=0.04,
+            )
+        else:
+            self._trajectory.points = segments
+            self._trajectory.colors = np.tile(np.array(TRAJECTORY_COLOR, np.uint8), (len(segments), 2, 1))
+            self._trajectory.visible = True
 
     # -- candidates ------------------------------------------------------------------------
 
     def clear_candidates(self) -> None:
-        for node in self._candidate_nodes:
-            node.remove()
-        self._candidate_nodes = []
+        self.show_candidates((0.0, 0.0, 0.0), (), None)
 
     def show_candidates(self, pose: tuple[float, float, float], candidates: Sequence[CandidateView],
                         vlm_action: CandidateView | None) -> None:
         """Arrows on the floor from the agent to each candidate's endpoint (turn-around: a
-        short arrow backwards), red, the VLM's choice yellow. A VLM choice that is not among
-        the candidates (PIVOT's final samples) gets its own yellow arrow labelled "VLM"."""
-        self.clear_candidates()
-        for candidate in candidates:
-            color = VLM_CHOICE_COLOR if candidate == vlm_action else CANDIDATE_COLOR
-            self._add_arrow(pose, candidate, color, str(candidate.number))
+        short arrow backwards), red, the VLM's choice yellow, each with its number. A VLM choice
+        that is not among the candidates (PIVOT's final samples) gets its own yellow arrow
+        labelled "VLM". One arrows node and a pool of labels, updated in place each step (fewer
+        scene messages than removing and re-adding nodes)."""
+        shown = [(c, VLM_CHOICE_COLOR if c == vlm_action else CANDIDATE_COLOR, str(c.number)) for c in candidates]
         if vlm_action is not None and vlm_action not in candidates:
-            self._add_arrow(pose, vlm_action, VLM_CHOICE_COLOR, "VLM")
-
-    def _add_arrow(self, pose, candidate: CandidateView, color, label: str) -> None:
-        x, y, yaw = pose
-        heading = yaw + candidate.theta
-        length = candidate.r if candidate.r > 0 else 0.5
-        direction = np.array([math.cos(heading), math.sin(heading), 0.0])
-        start = np.array([x, y, FLOOR_Z]) + 0.2 * direction
-        end = np.array([x, y, FLOOR_Z]) + length * direction
-        name = f"/candidates/{label}"
-        self._candidate_nodes.append(self.server.scene.add_arrows(
-            f"{name}/arrow", points=np.array([[start, end]]), colors=color,
-            shaft_radius=0.03, head_radius=0.08, head_length=0.15,
-        ))
-        self._candidate_nodes.append(self.server.scene.add_label(
-            f"{name}/label", label, position=end + np.array([0, 0, 0.15]),
-            anchor="center-center", font_screen_scale=1.4,
-        ))
+            shown.append((vlm_action, VLM_CHOICE_COLOR, "VLM"))
+        if not shown:
+            if self._arrows is not None:
+                self._arrows.visible = False
+            for label in self._labels:
+                label.visible = False
+            return
+        segments = np.array([_floor_segment(pose, c) for c, _, _ in shown], dtype=np.float32)
+        colors = np.array([color for _, color, _ in shown], dtype=np.uint8)
+        if self._arrows is None:
+            self._arrows = self.server.scene.add_arrows(
+                "/candidates/arrows", points=segments, colors=colors,
+                shaft_radius=0.03, head_radius=0.08, head_length=0.15,
+            )
+        else:
+            self._arrows.points, self._arrows.colors, self._arrows.visible = segments, colors, True
+        while len(self._labels) < len(shown):
+            self._labels.append(self.server.scene.add_label(
+                f"/candidates/label_{len(self._labels)}", "", anchor="center-center", font_screen_scale=1.4,
+            ))
+        for index, label in enumerate(self._labels):
+            if index < len(shown):
+                label.text = shown[index][2]
+                label.position = segments[index, 1] + np.array([0.0, 0.0, 0.15], np.float32)
+                label.visible = True
+            else:
+                label.visible = False
 
     # -- goal ------------------------------------------------------------------------------
 

@@ -44,6 +44,7 @@ class Pending:
     proposal: Any  # vlmnav_app.method.Proposal
     candidates: tuple[CandidateView, ...]
     distance_to_goal: float | None = None
+    in_region: bool | None = None  # inside the goal's success region (None: goal not located)
     decision: Any = None  # vlmnav_app.method.Decision
     vlm_action: CandidateView | None = None  # the VLM's choice (PIVOT: one of its final samples)
 
@@ -235,7 +236,8 @@ class EpisodeSession:
         proposal = self.agent.propose(observation)
         self.pending = Pending(observation=observation, proposal=proposal,
                                candidates=candidate_views(proposal.candidates),
-                               distance_to_goal=_finite_or_none(info.get("distance_to_goal")))
+                               distance_to_goal=_finite_or_none(info.get("distance_to_goal")),
+                               in_region=info.get("in_success_region"))
 
     def ask_vlm(self) -> None:
         """Ask the VLM about the pending proposal (no-op when already asked)."""
@@ -347,7 +349,8 @@ class EpisodeSession:
         region = info.get("in_success_region")
         counters.success = bool(stopped and region) if region is not None else None
         self.pending = Pending(observation=observation, proposal=self.pending.proposal, candidates=(),
-                               distance_to_goal=_finite_or_none(info.get("distance_to_goal")))
+                               distance_to_goal=_finite_or_none(info.get("distance_to_goal")),
+                               in_region=region)
         verdict = {True: "SUCCESS", False: "failure", None: "goal not located, success unknown"}[counters.success]
         reason = "stop called" if stopped else f"step budget ({self.settings.max_steps}) used up"
         self._set_status("stopped", f"{reason}: {verdict}")
@@ -409,8 +412,10 @@ class EpisodeSession:
                 candidates=pending.candidates,
                 vlm_choice=pending.vlm_choice if show_vlm else None,
                 vlm_action=pending.vlm_action if show_vlm else None,
+                vlm_asked=show_vlm and decision is not None,
                 awaiting_human=self.mode != "auto" and not self.counters.done,
                 distance_to_goal=pending.distance_to_goal,
+                in_region=pending.in_region,
                 collisions=self.counters.collisions,
                 success=self.counters.success,
                 goal_label=self.goal.label() if self.goal else "",
@@ -493,15 +498,23 @@ def suggestion_text(pending: Pending) -> str:
 
 
 def pipeline_images(pending: Pending) -> dict[str, np.ndarray]:
-    """Depth (colourised), floor mask, initial rays, top-down grid, final proposals."""
-    images = pending.proposal.pipeline_images()
-    out = {"depth": colorize_depth(pending.observation.depth)}
-    for key, source in (("navigability", "navigability"), ("initial_rays", "rays"), ("grid", "grid")):
-        if source in images:
-            out[key] = images[source]
-    decision = pending.decision
-    out["final_proposals"] = (decision.annotated_chosen if decision is not None and decision.annotated_chosen
-                              is not None else pending.proposal.annotated)
+    """Depth (colourised), floor mask, initial rays, top-down grid, final proposals.
+
+    Built from the proposal's navigability with the method's own drawing functions rather than
+    `Proposal.pipeline_images()`, which also renders an explored map (20 ms) that the agent
+    view already shows."""
+    from vlmnav_app.method import projection
+
+    observation, proposal, decision = pending.observation, pending.proposal, pending.decision
+    out = {"depth": colorize_depth(observation.depth)}
+    nav = proposal.navigability
+    if nav is not None:
+        out["navigability"] = projection.floor_overlay(observation.rgb, nav.floor_mask)
+        out["initial_rays"] = projection.draw_rays(out["navigability"], nav.ray_pixels)
+        if nav.grid is not None:
+            out["grid"] = nav.grid.image()
+    chosen = decision.annotated_chosen if decision is not None else None
+    out["final_proposals"] = chosen if chosen is not None else proposal.annotated
     return out
 
 

@@ -29,7 +29,9 @@ class ConsoleSettings:
     max_steps: int = 40  # ObjectNav budget of the VLMnav code
     run_rate_hz: float = 1.0  # continuous run: at most this many steps per second
     jpeg_quality: int = 80  # images sent to the browser
-    sidebar_image_width: int = 480  # sidebar images are downscaled to this width before sending
+    # Sidebar images are downscaled to this width before sending; the default camera's width
+    # (512 px), so the agent's images go as they are.
+    sidebar_image_width: int = 512
 
 
 @dataclass(frozen=True)

@@ -37,8 +37,10 @@ class ViewState:
     candidates: tuple[CandidateView, ...] = ()
     vlm_choice: int | None = None  # a number, -1 for STOP, None when not asked or unusable
     vlm_action: CandidateView | None = None  # the VLM's pick (PIVOT: from its own final samples)
+    vlm_asked: bool = False  # the VLM has answered about the current candidates (and it is shown)
     awaiting_human: bool = False
     distance_to_goal: float | None = None
+    in_region: bool | None = None
     collisions: int = 0
     success: bool | None = None
     goal_label: str = ""
