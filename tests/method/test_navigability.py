@@ -16,10 +16,10 @@ def nav_for(scene, mode, pose=Pose2D(0, 0, 0), **settings):
     return compute_navigability(S.render(scene, pose), NavigabilitySettings(mode=mode, **settings))
 
 
-def r_at(nav, degrees):
+def r_at(nav, degrees, safe=False):
     index = int(np.argmin(np.abs(nav.thetas - math.radians(degrees))))
     assert nav.usable[index]
-    return float(nav.r[index])
+    return float((nav.safe if safe else nav.r)[index])
 
 
 @pytest.mark.parametrize("mode", MODES)
@@ -46,8 +46,10 @@ def test_footprint_keeps_the_body_off_the_walls_where_rays_do_not():
     ray, footprint = nav_for(S.corridor(half_width=half), "ray"), nav_for(S.corridor(half_width=half), "footprint")
     for degrees in (20, -20, 30, -30):
         body_limit = (half - clearance) / math.sin(math.radians(abs(degrees)))
-        assert r_at(footprint, degrees) <= body_limit + 0.05
-        assert r_at(ray, degrees) > body_limit + 0.2  # one-pixel rays run to the wall itself
+        assert r_at(footprint, degrees, safe=True) <= body_limit + 0.05
+        assert r_at(ray, degrees, safe=True) > body_limit + 0.2  # one-pixel rays run to the wall itself
+        # footprint's r is what a ray would measure there: the body's limit plus its clearance
+        assert r_at(footprint, degrees) == pytest.approx(r_at(footprint, degrees, safe=True) + clearance)
 
 
 @pytest.mark.parametrize("mode", MODES)
@@ -61,21 +63,22 @@ def test_room_corner_bounds_every_direction_by_its_walls(mode):
 
 def test_open_floor_footprint_is_free_to_its_range():
     nav = nav_for(S.open_floor(), "footprint")
-    ahead = nav.r[nav.usable & (np.abs(nav.thetas) < math.radians(45))]
+    ahead = nav.safe[nav.usable & (np.abs(nav.thetas) < math.radians(45))]
     assert np.allclose(ahead, NavigabilitySettings().max_range_m)
+    assert np.array_equal(nav_for(S.open_floor(), "ray").safe, nav_for(S.open_floor(), "ray").r, equal_nan=True)
 
 
 def test_obstacle_ahead_blocks_footprint_before_the_body_touches_it():
     box = S.Box((1.5, -0.3, 0.0), (2.0, 0.3, 0.5), "box")
     nav = nav_for(S.Scene([box]), "footprint")
-    assert 1.0 < r_at(nav, 0) <= 1.5 - 0.17
-    assert r_at(nav, 40) > 3.0
+    assert 1.0 < r_at(nav, 0, safe=True) <= 1.5 - 0.17
+    assert r_at(nav, 40, safe=True) > 3.0
 
 
 def test_low_obstacle_is_floor_for_rays_but_an_obstacle_for_footprint():
     step = S.Box((1.0, -0.5, 0.0), (1.4, 0.5, 0.1), "step")  # 10 cm: inside the paper's band
     assert r_at(nav_for(S.Scene([step]), "ray"), 0) > 3.0
-    assert r_at(nav_for(S.Scene([step]), "footprint"), 0) < 1.0
+    assert r_at(nav_for(S.Scene([step]), "footprint"), 0, safe=True) < 1.0 - 0.17
 
 
 def test_floor_seg_uses_the_instance_mask_not_depth():

@@ -62,25 +62,47 @@ def pixel_rays(intrinsics: CameraIntrinsics, stride: int = 1) -> np.ndarray:
     return _pixel_rays(k.width, k.height, k.fx, k.fy, k.cx, k.cy, int(stride))
 
 
+@lru_cache(maxsize=16)
+def _coefficients(intrinsics: CameraIntrinsics, stride: int, rotation: tuple[float, ...]) -> np.ndarray:
+    """rays @ R^T for a rotation (cached: the camera's mounting, hence the rotation into the
+    ego frame or the height row, is the same every step)."""
+    matrix = np.array(rotation, dtype=np.float32).reshape(-1, 3)
+    out = pixel_rays(intrinsics, stride) @ matrix.T
+    out.setflags(write=False)
+    return out
+
+
+def _rotation_key(rows: np.ndarray) -> tuple[float, ...]:
+    return tuple(float(v) for v in np.round(np.asarray(rows, dtype=float), 9).ravel())
+
+
+def ray_coefficients(intrinsics: CameraIntrinsics, stride: int, transform: np.ndarray) -> np.ndarray:
+    """(3, h, w) planes c such that a pixel's point in `transform`'s frame is t + depth * c."""
+    return _planes(intrinsics, int(stride), _rotation_key(transform[:3, :3]))
+
+
+@lru_cache(maxsize=16)
+def _planes(intrinsics: CameraIntrinsics, stride: int, rotation: tuple[float, ...]) -> np.ndarray:
+    out = np.ascontiguousarray(np.moveaxis(_coefficients(intrinsics, stride, rotation), -1, 0))
+    out.setflags(write=False)
+    return out
+
+
 def backproject(
     depth: np.ndarray, intrinsics: CameraIntrinsics, transform: np.ndarray, stride: int = 1
 ) -> np.ndarray:
     """Depth (H, W) -> points (h, w, 3) in the frame `transform` maps the camera to (e.g.
     cam_to_world or camera_to_ego), for every `stride`-th pixel. Non-finite depth gives
     non-finite points."""
-    rays = pixel_rays(intrinsics, stride)
     z = np.asarray(depth[::stride, ::stride], dtype=np.float32)
-    rotation = np.asarray(transform[:3, :3], dtype=np.float32)
-    coefficients = rays @ rotation.T  # (h, w, 3): point = t + z * coefficient
+    coefficients = _coefficients(intrinsics, int(stride), _rotation_key(transform[:3, :3]))  # point = t + z c
     with np.errstate(invalid="ignore", over="ignore"):  # inf depth x 0 coefficient -> NaN
         return coefficients * z[..., None] + np.asarray(transform[:3, 3], dtype=np.float32)
 
 
 def heights(depth: np.ndarray, intrinsics: CameraIntrinsics, cam_to_world: np.ndarray) -> np.ndarray:
     """World height z of every pixel's back-projected point (H, W); NaN/inf where depth is."""
-    rays = pixel_rays(intrinsics)
-    row = np.asarray(cam_to_world[2, :3], dtype=np.float32)
-    coefficient = rays @ row
+    coefficient = _coefficients(intrinsics, 1, _rotation_key(cam_to_world[2:3, :3]))[..., 0]
     with np.errstate(invalid="ignore", over="ignore"):
         return coefficient * np.asarray(depth, dtype=np.float32) + np.float32(cam_to_world[2, 3])
 

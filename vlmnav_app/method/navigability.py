@@ -21,8 +21,9 @@ Three modes (settings.NavigabilityMode):
   ~40 deg). Cells holding obstacle points (non-floor points lower than the agent) are never free;
   other unseen space is not free. r is how far the agent's centre can go along theta while
   keeping `agent_radius + clearance_margin` from every non-free cell (a start already closer
-  than that may move as long as it does not get closer). Proposed moves are then clipped to
-  2/3 r, so they collide almost never (measured in docs/METHOD.md).
+  than that may move as long as it does not get closer): that is `r_safe`, and r = r_safe + the
+  clearance is what a ray would measure. Proposed moves are min(2/3 r, r_safe, 1.7 m), so they
+  collide almost never (measured in docs/METHOD.md).
 """
 
 from __future__ import annotations
@@ -66,8 +67,14 @@ class TopDownGrid:
 
 @dataclass(frozen=True)
 class Navigability:
-    """Free distance per direction. r is NaN where the direction is unusable (its floor point
-    2 m away is out of view)."""
+    """Free distance per direction; NaN where the direction is unusable (its floor point 2 m away
+    is out of view).
+
+    r has the paper's meaning in every mode: how far along theta the first obstacle is (what the
+    explored map paints with and the proposer clips to 2/3). r_safe is how far the agent's centre
+    can go without its body touching anything: r itself for "ray" / "floor-seg" (they cannot
+    tell), the body-aware distance for "footprint", whose r is then r_safe plus the clearance
+    kept (radius + margin) - the distance a ray would report in the same place."""
 
     mode: str
     thetas: np.ndarray  # (n,) radians, + = left, ascending
@@ -75,11 +82,16 @@ class Navigability:
     usable: np.ndarray  # (n,) bool
     floor_mask: np.ndarray  # (H, W) bool
     ray_pixels: np.ndarray  # (n, 2, 2): (start, end) pixel (u, v) of each ray; NaN if unusable
+    r_safe: np.ndarray | None = None  # (n,) metres; None means r
     grid: TopDownGrid | None = field(default=None, repr=False)
 
-    def usable_actions(self) -> list[tuple[float, float]]:
-        """A_initial: (theta, r) of the usable directions."""
-        return [(float(t), float(r)) for t, r, ok in zip(self.thetas, self.r, self.usable) if ok]
+    @property
+    def safe(self) -> np.ndarray:
+        return self.r if self.r_safe is None else self.r_safe
+
+    def usable_actions(self) -> list[tuple[float, float, float]]:
+        """A_initial: (theta, r, r_safe) of the usable directions."""
+        return [(float(t), float(r), float(s)) for t, r, s, ok in zip(self.thetas, self.r, self.safe, self.usable) if ok]
 
 
 def compute_navigability(obs: Observation, settings: NavigabilitySettings, step: int = 0) -> Navigability:
@@ -93,17 +105,18 @@ def compute_navigability(obs: Observation, settings: NavigabilitySettings, step:
     else:
         floor = floor_mask_from_depth(depth, obs, settings)
     start = geometry.foot_pixel(obs.pose, obs.intrinsics, obs.cam_to_world)
-    grid = None
+    grid, r_safe = None, None
     if settings.mode == "footprint":
         grid = footprint_grid(depth, obs, settings, floor)
-        r = footprint_distances(grid, thetas, settings)
+        r_safe = np.where(usable, footprint_distances(grid, thetas, settings), np.nan)
+        r = r_safe + settings.agent_radius + settings.clearance_margin
     else:
         r = ray_distances(obs, depth, floor, start, probe_pixels, usable, settings)
     r = np.where(usable, r, np.nan)
     ends, _ = geometry.floor_point_pixel(obs.pose, thetas, np.nan_to_num(r), obs.intrinsics, obs.cam_to_world)
     ray_pixels = np.stack([np.broadcast_to(start, ends.shape), ends], axis=1)
     ray_pixels[~usable] = np.nan
-    return Navigability(settings.mode, thetas, r, usable, floor, ray_pixels, grid)
+    return Navigability(settings.mode, thetas, r, usable, floor, ray_pixels, r_safe, grid)
 
 
 def direction_thetas(hfov_rad: float, settings: NavigabilitySettings) -> np.ndarray:
@@ -329,14 +342,18 @@ def footprint_grid(depth: np.ndarray, obs: Observation, settings: NavigabilitySe
 
     stride = pixel_stride(obs.intrinsics.width, settings)
     to_ego = geometry.camera_to_ego(obs.pose, obs.cam_to_world)
-    points = geometry.backproject(depth, obs.intrinsics, to_ego, stride).reshape(-1, 3)
-    with np.errstate(invalid="ignore"):
-        points = points[np.isfinite(points).all(axis=1)]
-        low, high = floor_band(settings)
-        z = points[:, 2]
-        points = points[~((z > low) & (z < high)) & (z < settings.agent_height)]
-        i = np.floor((points[:, 0] - layout.x_min) / cell).astype(np.int64)
-        j = np.floor((points[:, 1] - layout.y_min) / cell).astype(np.int64)
+    coefficients = geometry.ray_coefficients(obs.intrinsics, stride, to_ego)  # (3, h, w)
+    z_cam = np.asarray(depth[::stride, ::stride], dtype=np.float32)
+    low, high = floor_band(settings)
+    with np.errstate(invalid="ignore", over="ignore"):
+        z = coefficients[2] * z_cam + np.float32(to_ego[2, 3])
+        # NaN/inf depth gives NaN/inf heights, which fail these comparisons
+        obstacle_pixels = (z < settings.agent_height) & ~((z > low) & (z < high)) & np.isfinite(z_cam)
+        depth_o = z_cam[obstacle_pixels]
+        x = coefficients[0][obstacle_pixels] * depth_o + np.float32(to_ego[0, 3])
+        y = coefficients[1][obstacle_pixels] * depth_o + np.float32(to_ego[1, 3])
+    i = np.floor((x - layout.x_min) / cell).astype(np.int64)
+    j = np.floor((y - layout.y_min) / cell).astype(np.int64)
     inside = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
     counts = np.bincount(i[inside] * ny + j[inside], minlength=nx * ny).reshape(nx, ny)
     obstacle = counts >= settings.obstacle_min_points

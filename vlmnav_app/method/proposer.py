@@ -1,7 +1,8 @@
 """The action proposer (paper section 3.2): A_initial -> A_final, and the numbered candidates.
 
 A_final is built in this order:
-1. every action is clipped, r <- min(2/3 r, r_max); actions of `min_length` or less are dropped;
+1. every action is clipped, r <- min(2/3 r, r_safe, r_max) (r_safe: the body-aware free
+   distance of "footprint" navigability, else r); actions of `min_length` or less are dropped;
 2. unexplored actions, longest first, each kept only if at least theta_delta from every kept one;
 3. explored actions, longest first, each kept only if at least theta_Delta from every kept one
    (theta_delta when no unexplored action exists, as the public code does);
@@ -41,6 +42,7 @@ class InitialAction:
     theta: float
     r: float
     unexplored: bool = False
+    r_safe: float | None = None  # how far the body can go; None: r
 
 
 @dataclass(frozen=True)
@@ -53,8 +55,9 @@ class ProposedMove:
     r_free: float  # the unclipped free distance it came from
 
 
-def clip_length(r: float, settings: ProposerSettings) -> float:
-    return min(settings.clip_fraction * r, settings.r_max)
+def clip_length(r: float, settings: ProposerSettings, r_safe: float | None = None) -> float:
+    length = min(settings.clip_fraction * r, settings.r_max)
+    return length if r_safe is None else min(length, r_safe)
 
 
 def angular_gap(a: float, b: float) -> float:
@@ -65,7 +68,7 @@ def angular_gap(a: float, b: float) -> float:
 def propose_moves(initial: Sequence[InitialAction], settings: ProposerSettings) -> list[ProposedMove]:
     """A_initial -> A_final, sorted left to right (theta descending)."""
     clipped = [
-        ProposedMove(a.theta, clip_length(a.r, settings), a.unexplored and settings.explore_bias, a.r)
+        ProposedMove(a.theta, clip_length(a.r, settings, a.r_safe), a.unexplored and settings.explore_bias, a.r)
         for a in initial
         if math.isfinite(a.r)
     ]

@@ -30,8 +30,8 @@ class VLMnavAgent(ArrowAgent):
         usable = nav.usable
         patch = self.map.paint(obs.pose, nav.thetas[usable], nav.r[usable])
         initial = [
-            InitialAction(float(t), float(r), self.map.is_unexplored(obs.pose, float(t), float(r), patch))
-            for t, r in zip(nav.thetas[usable], nav.r[usable])
+            InitialAction(float(t), float(r), self.map.is_unexplored(obs.pose, float(t), float(r), patch), float(safe))
+            for t, r, safe in zip(nav.thetas[usable], nav.r[usable], nav.safe[usable])
         ]
         timings["map"] = (time.perf_counter() - started) * 1000.0
 
@@ -49,17 +49,19 @@ class VLMnavAgent(ArrowAgent):
         navigable = stop.after_first_yes == "fixed_navigable"
         moves = []
         for theta in confirmation_directions(obs.intrinsics.hfov_rad, stop):
-            r_free = free_distance_at(nav, theta)
+            r_free, r_safe = free_distance_at(nav, theta, nav.r), free_distance_at(nav, theta, nav.safe)
             length = confirmation_length(r_free, stop, navigable, self.settings.proposer.clip_fraction)
-            if length is not None:
+            if length is not None and navigable:
+                length = min(length, r_safe)
+            if length is not None and length >= (stop.min_move_m if navigable else 0.0):
                 moves.append(ProposedMove(theta, length, False, r_free))
         return moves
 
 
-def free_distance_at(nav: Navigability, theta: float) -> float:
-    """The free distance toward `theta`: the smaller of the two nearest usable directions' r
+def free_distance_at(nav: Navigability, theta: float, values: np.ndarray) -> float:
+    """`values` (r or r_safe) toward `theta`: the smaller of the two nearest usable directions'
     (NaN when no usable direction lies within two direction spacings)."""
-    thetas, r = nav.thetas[nav.usable], nav.r[nav.usable]
+    thetas, r = nav.thetas[nav.usable], values[nav.usable]
     if len(thetas) == 0:
         return math.nan
     spacing = (nav.thetas[-1] - nav.thetas[0]) / max(len(nav.thetas) - 1, 1)
