@@ -101,10 +101,12 @@ def test_depth_noise_is_seeded_and_changes_the_depth():
     assert corrupt_depth(depth, NavigabilitySettings(), 0) is depth
 
 
-def test_dropout_reduces_ray_distances_but_footprint_survives_mild_noise():
+def test_depth_noise_needs_a_taller_floor_band_for_footprint():
     clean = nav_for(S.corridor(), "footprint")
     noisy = nav_for(S.corridor(), "footprint", depth_noise_std=0.01)
-    assert abs(r_at(noisy, 0) - r_at(clean, 0)) < 1.0
+    assert r_at(noisy, 0) < r_at(clean, 0) - 1.0  # noisy floor points read as obstacles
+    tolerant = nav_for(S.corridor(), "footprint", depth_noise_std=0.01, footprint_floor_max_height=0.08)
+    assert abs(r_at(tolerant, 0) - r_at(clean, 0)) < 1.0
 
 
 def test_outputs_for_the_pipeline_view():

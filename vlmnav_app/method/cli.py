@@ -21,7 +21,7 @@ def register(subparsers) -> None:
         "projection, prompts, JPEG encoding of the images sent, decide with an instant offline "
         "policy, commit - on synthetic observations of a demo room. Prints a table of medians.",
     )
-    parser.add_argument("--resolutions", default="640x360,640x480,1280x720,1920x1080", help="comma-separated WxH list (default: %(default)s)")
+    parser.add_argument("--resolutions", default="512x288,640x360,640x480,1280x720,1920x1080", help="comma-separated WxH list (default: %(default)s)")
     parser.add_argument("--steps", type=int, default=30, help="timed steps per resolution (default: %(default)s)")
     parser.add_argument("--method", choices=METHODS, default="vlmnav", help="agent (default: %(default)s)")
     parser.add_argument("--mode", choices=MODES, default="footprint", help="navigability mode for vlmnav (default: %(default)s)")

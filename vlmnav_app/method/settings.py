@@ -43,8 +43,8 @@ class NavigabilitySettings:
     agent_height: float = 1.5  # points higher than this cannot hit the agent
     # Footprint: a point higher than this is an obstacle even inside the paper's floor band (which
     # reaches 0.16 m, so lamp bases and low plinths pass as floor); the simulator's body is
-    # blocked by anything taller than 3 cm. Raise it with depth noise.
-    footprint_floor_max_height: float = 0.05
+    # blocked by anything on the floor (3 cm lamp bases too). Raise it with depth noise.
+    footprint_floor_max_height: float = 0.02
     clearance_margin: float = 0.03  # added to the radius: covers the grid's quantisation
     grid_cell_m: float = 0.05
     max_range_m: float = 5.0  # footprint r is capped here (the code's rays have no maximum)
