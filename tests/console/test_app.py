@@ -220,3 +220,64 @@ def test_a_taken_port_is_refused_with_a_clear_message(make_app):
     app = make_app()
     with pytest.raises(UserError, match="already in use"):
         serve_forever(ConsoleSettings(port=app.server.get_port(), vlm="oracle"))
+
+
+def test_example_goal_image_is_located_and_revealed(make_app):
+    from vlmnav_app.console.goals import example_goals
+
+    app = make_app()
+    example = example_goals()[0]
+    done(app.use_example_goal(example.name))
+    goal = app.session.goal
+    assert goal.kind == "image" and goal.instance_id == example.instance_id and goal.image.ndim == 3
+    assert app.session.scene_name == example.scene
+    assert app.session.view().distance_to_goal is not None, "an example goal is located: distance known"
+    app.set_reveal_goal(True)
+    assert len(app.scene_view._goal_nodes) == 2  # one box and one label for the single instance
+    app.set_reveal_goal(False)
+    assert app.scene_view._goal_nodes == []
+
+
+def test_every_method_steps_in_suggest_mode(make_app):
+    app = make_app(mode="suggest")
+    for method in ("wo_nav", "prompt_only", "pivot"):
+        done(app.new_episode(method=method))
+        assert app.session.agent.name == method
+        pending = app.session.pending
+        assert pending.decision is not None, f"{method}: suggest mode asks the VLM at once"
+        done(app.accept())
+        assert app.session.counters.steps == 1
+    view = app.session.view()
+    assert view.vlm_action is not None or view.vlm_choice in (None, -1)
+
+
+def test_recording_toggle_starts_a_recorder(make_app, tmp_path):
+    app = make_app(mode="suggest")
+    app.panels.record_dir.value = str(tmp_path / "from-ui")
+    done(app.set_recording(True))
+    done(app.accept())
+    rows, _ = read_jsonl(tmp_path / "from-ui" / DECISIONS_FILE)
+    assert len(rows) == 1 and rows[0]["human_choice"] == rows[0]["vlm_choice"]
+    done(app.set_recording(False))
+    done(app.accept())
+    rows, _ = read_jsonl(tmp_path / "from-ui" / DECISIONS_FILE)
+    assert len(rows) == 1, "recording off: nothing more is written"
+
+
+def test_gemini_is_the_default_with_a_key_and_the_key_never_reaches_the_page(make_app, monkeypatch):
+    from vlmnav_app.vlm.testing import FakeVLMServer, Reply
+
+    key = "AIza-test-key-must-not-leak-123"
+    monkeypatch.setenv("GEMINI_API_KEY", key)
+    with FakeVLMServer(responder=lambda request: Reply(text="I see a hallway. {'action': 1}")) as fake:
+        app = make_app(vlm=None, base_url=fake.url, mode="suggest")
+        assert app.session.backend_name == "gemini"
+        assert "gemini" in app.session.backend_label and "oracle" not in app.session.backend_label
+        view = app.session.view()
+        assert view.vlm_choice == 1 and "hallway" in view.answer
+        assert view.tokens is not None and view.tokens[0] > 0
+        done(app.accept())
+        texts = [view.prompt, view.answer, view.parsed, app.panels.status.content, app.panels.answer.content,
+                 app.panels.prompt.content, app.panels.pipeline_facts.content, app.panels.backend_note.content]
+        assert all(key not in text for text in texts)
+        assert fake.requests and all(key not in request.path for request in fake.requests)

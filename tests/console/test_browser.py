@@ -134,6 +134,14 @@ def test_console_in_headless_chromium(make_app, tmp_path, output_dir):
         idle(app)
         page.get_by_text("Goal image").first.wait_for()
 
+        # A second tab watches the same episode: same step counter, same goal.
+        second = page.context.browser.new_page()
+        second.goto(page.url)
+        wait_connected(second)
+        steps = app.session.counters.steps
+        second.get_by_text(f"Step {steps}/").first.wait_for()
+        assert f"Step {steps}/" in page.inner_text("body")
+
         page.wait_for_timeout(500)
         screenshot = tmp_path / "console.png"
         page.screenshot(path=str(screenshot))

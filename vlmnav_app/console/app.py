@@ -58,7 +58,6 @@ class ConsoleApp:
         self._configure_theme()
         recorder = Recorder(settings.record_dir) if settings.record_dir else None
         self.session = EpisodeSession(settings, recorder)
-        self.session.on_status = self._show_transient_status
         self.session.load()
         self.worker = Worker(on_busy=self._on_busy)
         self._running = threading.Event()
@@ -74,6 +73,7 @@ class ConsoleApp:
             backends=_backend_choices(self.session.backend_name), backend_label=self.session.backend_label,
             example_goals=tuple(self._examples),
         )
+        self.session.on_status = self._show_transient_status
         self.panels.scene.value = self.session.scene_name
         self.panels.backend.value = self.session.backend_name
         self._wire()
@@ -213,8 +213,6 @@ class ConsoleApp:
         self.panels.goal_image.visible = goal.image is not None
         if goal.image is not None:
             self.panels.goal_image.image = goal.image
-        if self.session.mode == "suggest":
-            self.session.prepare_suggestion()
         self._refresh_goal()
         unlocated = not goals.goal_instances(self.session.scene, goal)
         if unlocated and self.session.backend is not None and getattr(self.session.backend, "privileged", False):
@@ -236,21 +234,13 @@ class ConsoleApp:
                 self.panels.backend_note.content = f"Backend: **{self.session.backend_label}**"
             else:
                 self.session.new_episode()
-            if self.session.mode == "suggest":
-                self.session.prepare_suggestion()
             self._refresh_goal()
 
         return self._submit(job)
 
     def reset(self) -> Future | None:
         self.pause()
-
-        def job() -> None:
-            self.session.reset()
-            if self.session.mode == "suggest":
-                self.session.prepare_suggestion()
-
-        return self._submit(job)
+        return self._submit(self.session.reset)
 
     def set_recording(self, on: bool) -> Future | None:
         def job() -> None:

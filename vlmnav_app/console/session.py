@@ -216,6 +216,9 @@ class EpisodeSession:
         message = "" if located else "goal not located in this scene: distance and success are unknown"
         self.status, self.message = ("idle" if self.mode == "auto" else "awaiting_human"), message
         self._propose(observation, info)
+        if self.mode == "suggest":
+            self.ask_vlm()
+            self.message = " · ".join(m for m in (message, self.message) if m)
 
     def _finish_episode(self, outcome: str) -> None:
         """One summary line per episode that took at least one step (when recording)."""
