@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import io
 import math
+import re
 import zlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -96,6 +97,17 @@ class _SceneContext:
         if key not in self.fields:
             self.fields[key] = self.env.goal_field(goal)
         return self.fields[key]
+
+
+def image_stem(scene: str) -> str:
+    """A file-name-safe stem for a scene's goal images. A bundled name stays as it is; a path
+    ("../flats/a.json", "/abs/a.json") must not put '/' or '..' into the image's path (that wrote
+    outside the output folder), so it becomes its file stem plus a digest of the whole path (two
+    a.json in different folders must not overwrite each other's images)."""
+    if re.fullmatch(r"[A-Za-z0-9_-]+", scene):
+        return scene
+    stem = re.sub(r"[^A-Za-z0-9_-]+", "_", Path(scene).stem).strip("_") or "scene"
+    return f"{stem}-{zlib.crc32(scene.encode()):08x}"
 
 
 def _open_scene(name: str, settings: GenerateSettings) -> _SceneContext:
@@ -306,7 +318,7 @@ def _goat_episode(ctx: _SceneContext, settings: GenerateSettings, number: int, i
             goals.append(GoalSpec(kind="description", category=obj.category, instance_id=obj.id, text=obj.description))
         else:
             data, view, fraction = views[obj.id]
-            relative = f"{image_dir}/{ctx.name}-{obj.id}.jpg"
+            relative = f"{image_dir}/{image_stem(ctx.name)}-{obj.id}.jpg"
             images[relative] = data
             goals.append(
                 GoalSpec(kind="image", category=obj.category, instance_id=obj.id, image=relative,
