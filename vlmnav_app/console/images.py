@@ -48,3 +48,34 @@ def colorize_depth(depth: np.ndarray, max_depth_m: float = 6.0) -> np.ndarray:
     rgb = cv2.applyColorMap(scaled, cv2.COLORMAP_TURBO)[:, :, ::-1]
     rgb[~valid | (depth > max_depth_m)] = 0
     return np.ascontiguousarray(rgb)
+
+
+def caption(image: np.ndarray, text: str) -> np.ndarray:
+    """A copy with `text` on a dark band along the top edge."""
+    out = as_rgb(image).copy()
+    scale = max(0.35, out.shape[1] / 700)
+    (_, text_h), baseline = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+    band = text_h + baseline + 6
+    out[:band] = (out[:band] * 0.35).astype(np.uint8)
+    cv2.putText(out, text, (5, band - baseline - 3), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
+    return out
+
+
+def mosaic(tiles: list[tuple[str, np.ndarray]], columns: int = 2, tile_width: int = 320) -> np.ndarray:
+    """Captioned tiles of equal width in a grid (row-major); each tile keeps its aspect
+    ratio and rows are as tall as their tallest tile (the rest is white)."""
+    scaled = []
+    for text, image in tiles:
+        image = as_rgb(image)
+        height = max(1, round(image.shape[0] * tile_width / image.shape[1]))
+        resized = cv2.resize(image, (tile_width, height), interpolation=cv2.INTER_AREA)
+        scaled.append(caption(resized, text))
+    rows = []
+    for start in range(0, len(scaled), columns):
+        row = scaled[start:start + columns]
+        height = max(tile.shape[0] for tile in row)
+        canvas = np.full((height, tile_width * columns, 3), 255, np.uint8)
+        for index, tile in enumerate(row):
+            canvas[: tile.shape[0], index * tile_width:(index + 1) * tile_width] = tile
+        rows.append(canvas)
+    return np.vstack(rows) if rows else placeholder(tile_width * columns, tile_width // 2, "no stages")

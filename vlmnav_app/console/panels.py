@@ -13,19 +13,20 @@ from typing import Sequence
 import numpy as np
 import viser
 
-from .images import fit_width, placeholder
+from .images import fit_width, mosaic, placeholder
 from .settings import MODES, ConsoleSettings
 from .view_state import ViewState
 
 MODE_LABELS = {"auto": "Auto (VLM acts)", "suggest": "Suggest (VLM proposes, you decide)",
                "manual": "Manual (you pick)"}
-PIPELINE_IMAGES = (
-    ("depth", "1. Depth (colourised, near = red)"),
-    ("navigability", "2. Navigability: floor mask (blue)"),
-    ("initial_rays", "3. All initial rays (A_initial)"),
-    ("grid", "3b. Top-down free space (footprint navigability)"),
-    ("final_proposals", "4. Final proposals as the VLM sees them (choice in green)"),
+# The pipeline's stages, in order, as captioned tiles of one mosaic image.
+PIPELINE_STAGES = (
+    ("depth", "1 depth (near = red)"),
+    ("navigability", "2 floor mask (blue)"),
+    ("initial_rays", "3 initial rays A_initial"),
+    ("final_proposals", "4 final proposals (choice green)"),
 )
+PIPELINE_TILE_WIDTH = 320
 MAX_CANDIDATE_BUTTONS = 10
 
 
@@ -69,10 +70,10 @@ class Panels:
                                      label="Explored map (top-down)", format="jpeg",
                                      jpeg_quality=settings.jpeg_quality)
         with self.view_panel.add_tab("Pipeline", icon=viser.Icon.SCHOOL):
-            self.pipeline_images = {
-                key: gui.add_image(blank, label=label, format="jpeg", jpeg_quality=settings.jpeg_quality)
-                for key, label in PIPELINE_IMAGES
-            }
+            self.pipeline = gui.add_image(blank, label="Pipeline stages (last step)", format="jpeg",
+                                          jpeg_quality=settings.jpeg_quality)
+            self.grid = gui.add_image(blank, label="Top-down free space (footprint navigability)",
+                                      format="jpeg", jpeg_quality=settings.jpeg_quality, visible=False)
             self.pipeline_facts = gui.add_markdown("")
             with gui.add_folder("Prompt sent to the VLM", expand_by_default=False):
                 self.prompt = gui.add_markdown("")
@@ -156,11 +157,12 @@ class Panels:
             self.annotated.image = fit_width(view.annotated_image, width)
         if view.map_image is not None:
             self.map.image = fit_width(view.map_image, width)
-        for key, handle in self.pipeline_images.items():
-            image = view.pipeline_images.get(key)
-            handle.visible = image is not None  # stages a method does not have are hidden
-            if image is not None:
-                handle.image = fit_width(image, width)
+        tiles = [(text, view.pipeline_images[key]) for key, text in PIPELINE_STAGES if key in view.pipeline_images]
+        self.pipeline.image = mosaic(tiles, columns=2, tile_width=PIPELINE_TILE_WIDTH)
+        grid = view.pipeline_images.get("grid")
+        self.grid.visible = grid is not None  # only the footprint navigability has a grid
+        if grid is not None:
+            self.grid.image = fit_width(grid, width)
         self.pipeline_facts.content = pipeline_markdown(view)
         self.prompt.content = code_block(view.prompt or "(no prompt yet)")
         self.answer.content = code_block(view.answer or "(no answer yet)")
@@ -202,7 +204,7 @@ def suggestion_markdown(view: ViewState) -> str:
         return ""
     offered = ", ".join(str(c.number) for c in sorted(view.candidates, key=lambda c: c.number))
     if not view.vlm_asked:
-        vlm = "the VLM has not been asked yet"
+        vlm = "pick a number (keys 0-9)" if view.awaiting_human else "Step (N) lets the VLM pick"
     elif view.vlm_choice == -1:
         vlm = "the VLM says **STOP**"
     elif view.vlm_choice is None:
@@ -210,7 +212,8 @@ def suggestion_markdown(view: ViewState) -> str:
     else:
         vlm = f"the VLM chose **{view.vlm_choice}**"
     last = f"  \nLast step: {html.escape(view.parsed)}" if view.parsed and not view.vlm_asked else ""
-    return f"Actions offered: {offered} · {vlm}{last}"
+    agreement = f"  \nHuman vs VLM so far: {view.agreement}" if view.agreement and "no decisions" not in view.agreement else ""
+    return f"Actions offered: {offered} · {vlm}{last}{agreement}"
 
 
 def pipeline_markdown(view: ViewState) -> str:

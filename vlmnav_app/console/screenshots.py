@@ -1,0 +1,91 @@
+"""Regenerate the console screenshots in docs/ (headless Chromium, the oracle, a bundled scene).
+
+    python -m vlmnav_app.console.screenshots [OUT_DIR]     # default: docs/
+
+console_auto.png      auto mode mid-episode, goal revealed in the 3D view
+console_suggest.png   suggest mode after a human override, the next suggestion highlighted
+console_pipeline.png  the Pipeline tab: depth, floor mask, rays, grid, final proposals, prompt, answer
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .browser import headless_chromium, wait_connected
+from .settings import ConsoleSettings
+
+VIEWPORT = (1600, 900)
+
+
+def _close_notifications(page) -> None:
+    """Software WebGL warnings and the like: not part of what a user with a GPU sees."""
+    for button in page.locator(".mantine-Notification-closeButton").all():
+        try:
+            button.click(timeout=2000)
+        except Exception:
+            pass
+
+
+def _settle(page, app, ms: int = 1200) -> None:
+    while app.worker.busy:
+        page.wait_for_timeout(50)
+    page.wait_for_timeout(ms)
+
+
+def take(out_dir: Path, seed: int = 0) -> list[Path]:
+    from .app import ConsoleApp, quiet_server
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    app = ConsoleApp(ConsoleSettings(port=0, vlm="oracle", seed=seed), server=quiet_server("127.0.0.1", 0))
+    written = []
+    try:
+        with headless_chromium(viewport=VIEWPORT) as page:
+            page.goto(f"http://127.0.0.1:{app.server.get_port()}")
+            wait_connected(page)
+            step = page.get_by_role("button", name="Step", exact=True)
+            step.wait_for()
+            for _ in range(2):
+                step.click()
+                _settle(page, app, 300)
+            page.get_by_role("tab", name="Goal").click()
+            page.get_by_text("Reveal goal in 3D view").click()
+            page.get_by_role("tab", name="Control").click()
+            _close_notifications(page)
+            _settle(page, app)
+            written.append(out_dir / "console_auto.png")
+            page.screenshot(path=str(written[-1]))
+
+            page.get_by_label("Mode", exact=True).first.click()
+            page.get_by_role("option", name="Suggest (VLM proposes, you decide)").click()
+            _settle(page, app, 300)
+            pending = app.session.pending
+            other = next((c.number for c in pending.candidates if c.number != pending.vlm_choice), None)
+            if other is not None:
+                page.get_by_role("button", name=str(other), exact=True).click()
+                _settle(page, app, 300)
+            _close_notifications(page)
+            _settle(page, app)
+            written.append(out_dir / "console_suggest.png")
+            page.screenshot(path=str(written[-1]))
+
+            page.get_by_role("tab", name="Pipeline").click()
+            page.get_by_text("Raw VLM answer").first.wait_for()
+            _settle(page, app)
+            written.append(out_dir / "console_pipeline.png")
+            page.screenshot(path=str(written[-1]))
+    finally:
+        app.close()
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    out_dir = Path(argv[0]) if argv else Path(__file__).resolve().parents[2] / "docs"
+    for path in take(out_dir):
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
