@@ -17,7 +17,7 @@ from typing import Any, Callable
 from ..types import PolarAction, Pose2D
 from .episode_set import Episode
 from .measures import MeasureSet, StepEvent, SubtaskStart
-from .resources import WorkerResources, episode_seed, make_agent, make_backend
+from .resources import WorkerResources, code_digest, episode_seed, make_agent, make_backend
 from .settings import EvalSettings
 
 StepSink = Callable[[list[dict[str, Any]]], None]
@@ -170,6 +170,7 @@ def _episode_record(episode, index, settings, seed, status, error, progress, wal
         "status": status,
         "error": error,
         "seed": seed,
+        "code": code_digest(),
         "success": math.fsum(s["success"] for s in subtasks) / len(subtasks),
         "spl": math.fsum(s["spl"] for s in subtasks) / len(subtasks),
         "subtasks": subtasks,

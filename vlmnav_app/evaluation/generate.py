@@ -12,8 +12,8 @@ GOAT: per scene, `per_scene` episodes of 5-10 subtasks, each modality at least o
 name a category present in the scene (any instance counts); description goals single out one
 instance with the scene's own description of it; image goals show one instance, rendered by the
 simulator from a navigable pose 0.5-2 m from its footprint, in front of it and facing it: of 24
-such views the one where the instance covers most of the image (centred, at least
-`min_mask_fraction`) is kept. Consecutive subtasks aim at different
+such views, the one showing the object's whole width and covering most of the image (up to
+30 %; at least 8 %, centred) is kept. Consecutive subtasks aim at different
 objects whose regions lie at least `min_hop_m` apart (geodesic), so no subtask starts solved.
 """
 
@@ -51,6 +51,8 @@ class GenerateSettings:
     min_hop_m: float = 1.5  # GOAT: geodesic between consecutive subtasks' regions
     image_distance_m: tuple[float, float] = (0.5, 2.0)  # image goals: view distance to the footprint
     min_mask_fraction: float = 0.08  # image goals: share of the image the instance must cover
+    enough_mask_fraction: float = 0.3  # image goals: more coverage than this is not preferred
+    image_size: tuple[int, int] = (640, 360)  # image goals' camera: fixed, whatever the sim's default
     view_candidates: int = 24  # image goals: view poses rendered per instance (the best is kept)
     jpeg_quality: int = 85
     success_distance_m: float = 1.0  # the regions generation measures distances to
@@ -190,8 +192,11 @@ def _render_view(ctx: _SceneContext, obj, settings: GenerateSettings, rng: np.ra
 
     Candidates: navigable cells 0.5-2 m from the footprint, in front of the object (its local +y
     within 75 deg of the direction to the camera; any side if none is), facing its centre. Of up
-    to `view_candidates` of them (in seeded order), the framed view where the instance covers
-    the largest share of the image wins, if that share reaches `min_mask_fraction`.
+    to `view_candidates` of them (in seeded order), a view qualifies when the instance covers at
+    least `min_mask_fraction` of the image with its centre in the middle two thirds; the best
+    qualifying view shows the object's whole width (not cut by the left or right border) and
+    covers the most of the image, counting coverage only up to `enough_mask_fraction` (a
+    wardrobe filling the frame says less than one seen whole). Ties: the first in seeded order.
     """
     grid = ctx.env.occupancy
     xs, ys = grid.cell_centers()
@@ -211,21 +216,32 @@ def _render_view(ctx: _SceneContext, obj, settings: GenerateSettings, rng: np.ra
     candidates = in_front or in_range
     if not candidates:
         return None
+    from ..sim.camera import CameraConfig
+
     world = ctx.env.world
+    camera = CameraConfig(width=settings.image_size[0], height=settings.image_size[1])  # 131 deg, 1.5 m, 25 deg down
     body = world.body_of_owner[obj.id]
     best = None
     for i in rng.permutation(len(candidates))[: settings.view_candidates]:
         x, y = candidates[i]
         pose = Pose2D(x, y, math.atan2(obj.position[1] - y, obj.position[0] - x))
-        obs = world.render(pose)
+        obs = world.render(pose, camera)
         mask = obs.instance_mask == body
         fraction = float(mask.mean())
-        if _well_framed(mask) and (best is None or fraction > best[2]):
-            best = (obs, pose, fraction)
-    if best is None or best[2] < settings.min_mask_fraction:
+        if fraction < settings.min_mask_fraction or not _well_framed(mask):
+            continue
+        score = (not _cut_at_the_sides(mask), min(fraction, settings.enough_mask_fraction))
+        if best is None or score > best[0]:
+            best = (score, obs, pose, fraction)
+    if best is None:
         return None
-    obs, pose, fraction = best
+    _, obs, pose, fraction = best
     return _jpeg(obs.rgb, settings.jpeg_quality), pose, fraction
+
+
+def _cut_at_the_sides(mask: np.ndarray) -> bool:
+    """The instance touches the left or right image border (only part of its width is seen)."""
+    return bool(mask[:, 0].any() or mask[:, -1].any())
 
 
 def _well_framed(mask: np.ndarray) -> bool:
@@ -373,7 +389,9 @@ def generate_episode_set(settings: GenerateSettings, image_dir: str = "images") 
     if settings.task == "goat":
         generator.update({"subtasks": list(settings.subtasks), "min_hop_m": settings.min_hop_m,
                           "image_distance_m": list(settings.image_distance_m),
-                          "min_mask_fraction": settings.min_mask_fraction})
+                          "min_mask_fraction": settings.min_mask_fraction,
+                          "enough_mask_fraction": settings.enough_mask_fraction,
+                          "view_candidates": settings.view_candidates, "image_size": list(settings.image_size)})
     episode_set = EpisodeSet(name=settings.name or "episodes", task=settings.task, episodes=tuple(episodes),  # type: ignore[arg-type]
                              scene_digests=digests, generator=generator)
     return episode_set, images

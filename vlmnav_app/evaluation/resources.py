@@ -7,6 +7,7 @@ each worker process builds its own (pybullet runs one world per client, per proc
 from __future__ import annotations
 
 import zlib
+from functools import lru_cache
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,20 @@ from .settings import EvalSettings
 def episode_seed(base_seed: int, episode_id: str) -> int:
     """A per-episode seed that does not depend on the order (or the process) episodes run in."""
     return zlib.crc32(f"{base_seed}:{episode_id}".encode()) & 0x7FFFFFFF
+
+
+@lru_cache(maxsize=1)
+def code_digest() -> str:
+    """A digest of this installation's Python sources: episodes run by different code carry
+    different digests, so a resumed run that mixes code versions can say so."""
+    import hashlib
+
+    package = Path(__file__).resolve().parent.parent
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:12]
 
 
 def resolve_scene(name: str, base_dir: Path | None = None):

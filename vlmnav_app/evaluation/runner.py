@@ -69,8 +69,10 @@ def run_fingerprint(settings: EvalSettings) -> str:
 
 def run_config(settings: EvalSettings, path: Path, digest: str) -> dict[str, Any]:
     from .. import __version__
+    from .resources import code_digest
 
     return {
+        "code_digest": code_digest(),
         "fingerprint": fingerprint(settings, digest),
         "result_settings": settings.result_settings(),
         "settings": settings.to_json(),
@@ -221,6 +223,10 @@ def evaluate(
     finally:
         bar.close()
     summary = summarize(selected_records(), selected=len(selected_ids))
+    if len(summary["code_versions"]) > 1:
+        notes = [*notes, f"these episodes ran with {len(summary['code_versions'])} different versions of the code "
+                 "(the run was resumed after a change); rerun into a new --out for comparable numbers"]
+        print(f"note: {notes[-1]}", file=sys.stderr)
     summary.update({"label": settings.label(), "task": settings.task, "notes": notes})
     run.write_json("summary.json", summary)
     table = results_table(settings.task, [(settings.label(), summary)])

@@ -52,8 +52,9 @@ def append_lines(path: Path, lines: Iterable[str]) -> None:
         os.close(fd)
 
 
-def read_lines(path: Path) -> list[dict[str, Any]]:
+def read_lines(path: str | os.PathLike) -> list[dict[str, Any]]:
     """Complete JSON lines of a file; a partly written (or garbled) line is skipped."""
+    path = Path(path)
     if not path.exists():
         return []
     records = []

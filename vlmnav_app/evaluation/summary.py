@@ -69,6 +69,7 @@ def summarize(records: Iterable[dict[str, Any]], *, selected: int | None = None)
             "mean_final_distance_m": _mean(
                 [float(s["final_distance_m"]) for s in subtasks if _finite(s.get("final_distance_m"))]
             ),
+            "code_versions": sorted({r["code"] for r in records if r.get("code")}),
             "failed_episodes": [
                 {"episode_id": r.get("episode_id"), "error": r.get("error")} for r in records if r.get("status") != "ok"
             ][:20],
