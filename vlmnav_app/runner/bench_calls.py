@@ -1,7 +1,7 @@
 """Measure VLM calls and image bytes per step for each method, from the runner's own records.
 
     python -m vlmnav_app.runner.bench_calls [--scenes compact_flat,family_flat] [--steps 8]
-        [--resolutions 640x360,1920x1080] [--max-sides 1024,0]
+        [--resolutions 512x288,1920x1080] [--max-sides 1024,0]
 
 Every call goes through the real google-genai SDK to a loopback fake Gemini server that answers
 in the method's format (first valid action, never done, first k PIVOT labels), so the bytes
@@ -66,7 +66,7 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenes", default="compact_flat,family_flat")
     parser.add_argument("--steps", type=int, default=8)
-    parser.add_argument("--resolutions", default="640x360,1920x1080")
+    parser.add_argument("--resolutions", default="512x288,1920x1080")
     parser.add_argument("--max-sides", default="1024,0")
     args = parser.parse_args(argv)
     print("| camera | max side | method | steps | VLM calls / step | images / step | KB / image (median) | KB / step (median) |")
