@@ -82,106 +82,127 @@ def run_episode(
     """Run one episode from `env.reset(seed, start, goal)`; write records to `out_dir` if given."""
     writer = EpisodeWriter(out_dir) if out_dir is not None else None
     try:
-        return _run(env, agent, backend, goal, max_steps, writer, seed, start, save_images, dict(metadata or {}), on_step)
+        episode = _Episode(env, agent, backend, goal, writer, save_images, dict(metadata or {}), on_step)
+        episode.start(seed, start)
+        try:
+            for index in range(max_steps):
+                if episode.step(index):
+                    break
+        except Exception as exc:  # noqa: BLE001 - the episode ends, its records stay; the caller decides
+            episode.crashed(exc)
+        return episode.finish(max_steps)
     finally:
         if writer is not None:
             writer.close()
 
 
-def _run(env, agent, backend, goal, max_steps, writer, seed, start, save_images, metadata, on_step) -> EpisodeResult:
-    started = time.monotonic()
-    totals = _Totals()
-    obs, info = env.reset(seed=seed, start=start, goal=goal)
-    pose: Pose2D = info["pose"]
-    field_ = env.goal_field(goal)
-    if hasattr(backend, "set_goal_field"):
-        backend.set_goal_field(field_)
-    if hasattr(backend, "reset"):
-        backend.reset(seed)
-    agent.reset(goal)
-    shortest = float(field_.distance(pose.x, pose.y))
-    metadata.setdefault("goal", _goal_json(goal))
-    metadata.setdefault("seed", seed)
-    metadata.setdefault("start", _pose_json(pose))
-    metadata.setdefault("allow_slide", getattr(env, "allow_slide", None))
-    end_reason, error, steps = "max_steps", None, 0
-    success = False
-    try:
-        for index in range(max_steps):
-            step_started = time.monotonic()
-            proposal = agent.propose(obs)
-            decision = agent.decide(proposal)
-            action: PolarAction = agent.commit(proposal, decision)
-            pose_before = pose
-            collided, travelled = False, 0.0
-            if not action.stop:
-                obs, _reward, _terminated, _truncated, info = env.step(action)
-                pose = info["pose"]
-                collided, travelled = bool(info.get("collided")), float(info.get("distance_travelled", 0.0))
-            steps = index + 1
-            in_region = bool(field_.in_region(pose.x, pose.y))
-            usage = step_usage(decision)
-            totals.add(usage, collided, travelled)
-            record = {
-                "schema": STEP_SCHEMA,
-                "type": "step",
-                "step": index,
-                "pose_before": _pose_json(pose_before),
-                "pose": _pose_json(pose),
-                "action": {"theta": action.theta, "r": action.r, "stop": action.stop},
-                "collided": collided,
-                "distance_travelled_m": travelled,
-                "path_length_m": totals.path_length,
-                "distance_to_goal_m": float(field_.distance(pose.x, pose.y)),
-                "in_success_region": in_region,
-                **usage,
-                "wall_time_s": time.monotonic() - step_started,
-            }
-            if writer is not None and save_images:
-                image = step_image(proposal, decision)
-                if image is not None:
-                    record["image"] = writer.write_image(index, image)
-            record["record"] = _record_json(decision)
-            if writer is not None:
-                writer.write_line(record)
-            if on_step is not None:
-                on_step(record)
-            if action.stop:
-                end_reason, success = "stop", in_region
-                break
-    except Exception as exc:  # noqa: BLE001 - the episode ends, its records stay; the caller decides
-        end_reason = "error"
-        error = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}".strip()
-        metadata["traceback"] = traceback.format_exc(limit=8)[-4000:]
-    final = float(field_.distance(pose.x, pose.y))
-    result = EpisodeResult(
-        success=success,
-        end_reason=end_reason,
-        steps=steps,
-        max_steps=max_steps,
-        shortest_path_m=shortest,
-        path_length_m=totals.path_length,
-        spl=_spl(success, shortest, totals.path_length),
-        final_distance_m=final,
-        collisions=totals.collisions,
-        vlm_calls=totals.vlm_calls,
-        vlm_errors=totals.vlm_errors,
-        vlm_error_kinds=dict(sorted(totals.error_kinds.items())),
-        invalid_steps=totals.invalid_steps,
-        input_tokens=totals.input_tokens,
-        output_tokens=totals.output_tokens,
-        cost_usd=totals.cost_usd,
-        image_bytes=totals.image_bytes,
-        backend=backend_label(backend),
-        model=", ".join(sorted(totals.models)),
-        wall_time_s=time.monotonic() - started,
-        error=error,
-        out_dir=str(writer.dir) if writer is not None else None,
-        metadata=metadata,
-    )
-    if writer is not None:
-        writer.write_line({"schema": EPISODE_SCHEMA, "type": "episode", **result.to_json()})
-    return result
+class _Episode:
+    """The state of one running episode; `step` does one agent step and records it."""
+
+    def __init__(self, env, agent, backend, goal, writer, save_images, metadata, on_step):
+        self.env, self.agent, self.backend, self.goal = env, agent, backend, goal
+        self.writer, self.save_images, self.metadata, self.on_step = writer, save_images, metadata, on_step
+        self.totals = _Totals()
+        self.started = time.monotonic()
+        self.end_reason, self.error, self.steps, self.success = "max_steps", None, 0, False
+
+    def start(self, seed: int, start: Pose2D | None) -> None:
+        self.obs, info = self.env.reset(seed=seed, start=start, goal=self.goal)
+        self.pose: Pose2D = info["pose"]
+        self.field = self.env.goal_field(self.goal)
+        if hasattr(self.backend, "set_goal_field"):  # the oracle
+            self.backend.set_goal_field(self.field)
+        if hasattr(self.backend, "reset"):  # seeded policies restart per episode
+            self.backend.reset(seed)
+        self.agent.reset(self.goal)
+        self.shortest = float(self.field.distance(self.pose.x, self.pose.y))
+        self.metadata.setdefault("goal", _goal_json(self.goal))
+        self.metadata.setdefault("seed", seed)
+        self.metadata.setdefault("start", _pose_json(self.pose))
+        self.metadata.setdefault("allow_slide", getattr(self.env, "allow_slide", None))
+
+    def step(self, index: int) -> bool:
+        """One agent step; True when it was a stop (the episode is over)."""
+        step_started = time.monotonic()
+        proposal = self.agent.propose(self.obs)
+        decision = self.agent.decide(proposal)
+        action: PolarAction = self.agent.commit(proposal, decision)
+        pose_before = self.pose
+        collided, travelled = False, 0.0
+        if not action.stop:  # a stop does not move; the env is not stepped (no extra render)
+            self.obs, _reward, _terminated, _truncated, info = self.env.step(action)
+            self.pose = info["pose"]
+            collided, travelled = bool(info.get("collided")), float(info.get("distance_travelled", 0.0))
+        self.steps = index + 1
+        in_region = bool(self.field.in_region(self.pose.x, self.pose.y))
+        usage = step_usage(decision)
+        self.totals.add(usage, collided, travelled)
+        record = {
+            "schema": STEP_SCHEMA,
+            "type": "step",
+            "step": index,
+            "pose_before": _pose_json(pose_before),
+            "pose": _pose_json(self.pose),
+            "action": {"theta": action.theta, "r": action.r, "stop": action.stop},
+            "collided": collided,
+            "distance_travelled_m": travelled,
+            "path_length_m": self.totals.path_length,
+            "distance_to_goal_m": float(self.field.distance(self.pose.x, self.pose.y)),
+            "in_success_region": in_region,
+            **usage,
+            "wall_time_s": time.monotonic() - step_started,
+        }
+        self._emit(index, record, proposal, decision)
+        if action.stop:
+            self.end_reason, self.success = "stop", in_region
+        return action.stop
+
+    def _emit(self, index: int, record: dict[str, Any], proposal: Any, decision: Any) -> None:
+        if self.writer is not None and self.save_images:
+            image = step_image(proposal, decision)
+            if image is not None:
+                record["image"] = self.writer.write_image(index, image)  # before the line naming it
+        record["record"] = _record_json(decision)
+        if self.writer is not None:
+            self.writer.write_line(record)
+        if self.on_step is not None:
+            self.on_step(record)
+
+    def crashed(self, exc: Exception) -> None:
+        self.end_reason = "error"
+        self.error = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}".strip()
+        self.metadata["traceback"] = traceback.format_exc(limit=8)[-4000:]
+
+    def finish(self, max_steps: int) -> EpisodeResult:
+        totals = self.totals
+        result = EpisodeResult(
+            success=self.success,
+            end_reason=self.end_reason,
+            steps=self.steps,
+            max_steps=max_steps,
+            shortest_path_m=self.shortest,
+            path_length_m=totals.path_length,
+            spl=_spl(self.success, self.shortest, totals.path_length),
+            final_distance_m=float(self.field.distance(self.pose.x, self.pose.y)),
+            collisions=totals.collisions,
+            vlm_calls=totals.vlm_calls,
+            vlm_errors=totals.vlm_errors,
+            vlm_error_kinds=dict(sorted(totals.error_kinds.items())),
+            invalid_steps=totals.invalid_steps,
+            input_tokens=totals.input_tokens,
+            output_tokens=totals.output_tokens,
+            cost_usd=totals.cost_usd,
+            image_bytes=totals.image_bytes,
+            backend=backend_label(self.backend),
+            model=", ".join(sorted(totals.models)),
+            wall_time_s=time.monotonic() - self.started,
+            error=self.error,
+            out_dir=str(self.writer.dir) if self.writer is not None else None,
+            metadata=self.metadata,
+        )
+        if self.writer is not None:
+            self.writer.write_line({"schema": EPISODE_SCHEMA, "type": "episode", **result.to_json()})
+        return result
 
 
 def _spl(success: bool, shortest: float, travelled: float) -> float:
