@@ -71,4 +71,4 @@ def test_history_text():
     text = prompts.history_text([prompts.describe_action(2, 0.2, 1.2), prompts.describe_action(0, 3.14, 0.0, turn_around=True)])
     assert "Images 1-2 are your 2 most recent views" in text
     assert "image 1 (2 steps ago): action 2 (turned 11 degrees left, moved 1.2 m)" in text
-    assert "image 2 (1 steps ago): action 0 (turned around)" in text
+    assert "image 2 (1 step ago): action 0 (turned around)" in text

@@ -95,7 +95,7 @@ HISTORY = (
     "Images {first}-{last} are your {count} most recent views, oldest first, each with the action "
     "you took from it:\n{lines}"
 )
-HISTORY_LINE = "- image {index} ({age} steps ago): {action}\n"
+HISTORY_LINE = "- image {index} ({age} ago): {action}\n"
 
 
 @dataclass(frozen=True)
@@ -214,7 +214,8 @@ def history_text(entries: Sequence[str]) -> str:
     if not entries:
         return ""
     count = len(entries)
-    lines = "".join(HISTORY_LINE.format(index=i + 1, age=count - i, action=text) for i, text in enumerate(entries))
+    ages = [f"{count - i} step{'s' if count - i > 1 else ''}" for i in range(count)]
+    lines = "".join(HISTORY_LINE.format(index=i + 1, age=ages[i], action=text) for i, text in enumerate(entries))
     return HISTORY.format(first=1, last=count, count=count, lines=lines)
 
 
