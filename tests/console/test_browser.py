@@ -81,9 +81,11 @@ def test_console_in_headless_chromium(make_app, tmp_path, output_dir):
         category = next(o.category for o in app.session.scene.objects if o.category != app.session.goal.category)
         open_tab(page, "Goal")
         goal_box = text_input(page, "Goal")
-        goal_box.fill(category + " 2")  # the digit typed in a text box must not choose action 2
+        goal_box.click()
+        goal_box.press_sequentially("1 n")  # real key presses: hotkeys must not fire in a text box
+        page.wait_for_timeout(500)
         goal_box.fill(category)
-        assert app.session.counters.steps == 0 and app.session.goal.category != category
+        assert app.session.counters.steps == 0 and not app.worker.busy and app.session.goal.category != category
         page.get_by_role("button", name="Set goal").click()
         wait_until(lambda: app.session.goal.category == category, "the goal to be set")
         idle(app)

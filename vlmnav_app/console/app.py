@@ -53,18 +53,21 @@ HOTKEYS: tuple[tuple[str, str, str], ...] = (
 class ConsoleApp:
     def __init__(self, settings: ConsoleSettings, server: viser.ViserServer | None = None):
         self.settings = settings
-        self.server = server or quiet_server(settings.host, settings.port)
         self.upload_limits = UploadLimits()
-        self._configure_theme()
+        # Everything that can fail on bad settings (scene, backend key, record directory) before
+        # a server starts listening.
         recorder = Recorder(settings.record_dir) if settings.record_dir else None
         self.session = EpisodeSession(settings, recorder)
         self.session.load()
+        self.server = server or quiet_server(settings.host, settings.port)
+        self._configure_theme()
         self.worker = Worker(on_busy=self._on_busy)
         self._running = threading.Event()
         self._run_thread: threading.Thread | None = None
         self.follow = False
         self.reveal_goal = False
         self._mode_requested: Mode = settings.mode
+        self.job_times_ms: list[tuple[float, float]] = []
         self.scene_view = SceneView(self.server)
         self.scene_view.show_scene(self.session.scene)
         self._examples = {e.name: e for e in goals.example_goals()}
@@ -247,8 +250,8 @@ class ConsoleApp:
             if not on:
                 self.session.recording = False  # keep the recorder: toggling back on continues its files
                 return
-            if self.session.recorder is None:
-                directory = Path(self.panels.record_dir.value or "recordings").expanduser()
+            directory = Path(self.panels.record_dir.value or "recordings").expanduser().resolve()
+            if self.session.recorder is None or self.session.recorder.directory != directory:
                 self.session.set_recorder(Recorder(directory))
             self.session.recording = True
             self.notify_all("Recording", f"Decisions go to {self.session.recorder.directory}")
@@ -321,6 +324,7 @@ class ConsoleApp:
 
         def job() -> bool:
             ok = True
+            started, cpu_started = time.perf_counter(), time.thread_time()
             try:
                 action()
             except UserError as error:
@@ -331,6 +335,9 @@ class ConsoleApp:
                 log.error("console job failed:\n%s", traceback.format_exc())
                 self.notify_all("Internal error", f"{type(error).__name__}: {error}".splitlines()[0], color="red")
             self.publish()
+            # The last 100 jobs' wall and worker-thread CPU times, for `vlmnav-app console-perf`.
+            self.job_times_ms.append((1000 * (time.perf_counter() - started), 1000 * (time.thread_time() - cpu_started)))
+            del self.job_times_ms[:-100]
             return ok
 
         future = self.worker.try_submit(job, announce=announce)

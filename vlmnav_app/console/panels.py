@@ -59,17 +59,18 @@ class Panels:
         width = settings.sidebar_image_width
         blank = placeholder(width, width * 9 // 16, "waiting for the first step")
 
+        # Icons are few on purpose: viser 1.1.1 re-reads its icon archive for each one (~0.1 s).
         # Left panel: what the agent sees, and the pipeline.
         self.view_panel = gui.add_panel()
         self.view_panel.dock_left()
         self.view_panel.set_width(width + 40)
-        with self.view_panel.add_tab("Agent view", icon=viser.Icon.EYE):
+        with self.view_panel.add_tab("Agent view"):
             self.annotated = gui.add_image(blank, label="What the VLM sees (annotated)", format="jpeg",
                                            jpeg_quality=settings.jpeg_quality)
             self.map = gui.add_image(placeholder(width, width, "explored map"),
                                      label="Explored map (top-down)", format="jpeg",
                                      jpeg_quality=settings.jpeg_quality)
-        with self.view_panel.add_tab("Pipeline", icon=viser.Icon.SCHOOL):
+        with self.view_panel.add_tab("Pipeline"):
             self.pipeline = gui.add_image(blank, label="Pipeline stages (last step)", format="jpeg",
                                           jpeg_quality=settings.jpeg_quality)
             self.grid = gui.add_image(blank, label="Top-down free space (footprint navigability)",
@@ -86,7 +87,7 @@ class Panels:
         self.status = gui.add_markdown("**Starting...**")
         self.backend_note = gui.add_markdown(f"Backend: **{html.escape(backend_label)}**")
         tabs = gui.add_tab_group()
-        with tabs.add_tab("Control", icon=viser.Icon.PLAYER_PLAY):
+        with tabs.add_tab("Control"):
             self.mode = gui.add_dropdown("Mode", tuple(MODE_LABELS[m] for m in MODES),
                                          initial_value=MODE_LABELS[settings.mode])
             self.step = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT, hint="One action (hotkey N)")
@@ -104,10 +105,10 @@ class Panels:
                 self.teleop_forward = gui.add_button("Forward (I)")
                 self.turn_around = gui.add_button("Turn around (U)")
                 self.stop_here = gui.add_button("Stop here: declare arrival (K)", color="red")
-        with tabs.add_tab("Goal", icon=viser.Icon.TARGET):
+        with tabs.add_tab("Goal"):
             self.goal_text = gui.add_text("Goal", "", hint="A category (sofa, toilet, tv, plant, chair, bed) "
                                           "or a description of one object; then press Set goal")
-            self.set_goal = gui.add_button("Set goal", icon=viser.Icon.FLAG)
+            self.set_goal = gui.add_button("Set goal")
             self.upload = gui.add_upload_button("Upload goal image (PNG/JPEG, <= 10 MB)",
                                                 icon=viser.Icon.UPLOAD, mime_type="image/png,image/jpeg")
             self.example_goal = gui.add_dropdown("Example goal image", tuple(example_goals) or ("(none)",))
@@ -115,15 +116,15 @@ class Panels:
             self.goal_image = gui.add_image(placeholder(240, 180, "no goal image"), label="Goal image",
                                             format="jpeg", visible=False)
             self.reveal_goal = gui.add_checkbox("Reveal goal in 3D view", False)
-        with tabs.add_tab("Episode", icon=viser.Icon.HOME):
+        with tabs.add_tab("Episode"):
             self.scene = gui.add_dropdown("Scene", tuple(scenes), initial_value=scenes[0])
             self.method = gui.add_dropdown("Method", tuple(methods), initial_value=settings.method)
             self.backend = gui.add_dropdown("Backend", tuple(backends))
-            self.new_episode = gui.add_button("New episode", icon=viser.Icon.REFRESH,
+            self.new_episode = gui.add_button("New episode",
                                               hint="Load the chosen scene/method/backend, new random start")
-            self.reset = gui.add_button("Reset", icon=viser.Icon.ARROW_BACK_UP, hint="Same start, same goal")
+            self.reset = gui.add_button("Reset", hint="Same start, same goal")
             self.follow = gui.add_checkbox("Follow agent (3D camera)", False)
-        with tabs.add_tab("Record", icon=viser.Icon.DEVICE_FLOPPY):
+        with tabs.add_tab("Record"):
             self.recording = gui.add_checkbox("Record decisions", settings.record_dir is not None)
             self.record_dir = gui.add_text("Record directory", str(settings.record_dir or "recordings"))
             self.agreement = gui.add_markdown("No decisions recorded yet.")

@@ -28,7 +28,7 @@ def measure(steps: int = 20, scene: str | None = None) -> dict:
 
     app = ConsoleApp(ConsoleSettings(port=0, vlm="oracle", scene=scene, mode="auto", max_steps=10_000),
                      server=quiet_server("127.0.0.1", 0))
-    latencies, frame_bytes = [], []
+    latencies, frame_bytes, server_ms, server_cpu_ms = [], [], [], []
     camera = f"{app.session.env.camera.width}x{app.session.env.camera.height}"
     try:
         with headless_chromium() as page:
@@ -61,6 +61,8 @@ def measure(steps: int = 20, scene: str | None = None) -> dict:
                     [changes_before, clicks_before, [ANNOTATED_LABEL, MAP_LABEL]],
                 )
                 latencies.append(times[1] - times[0])
+                server_ms.append(app.job_times_ms[-1][0])
+                server_cpu_ms.append(app.job_times_ms[-1][1])
                 frame_bytes.append(sum(received[bytes_before:]))
     finally:
         app.close()
@@ -71,6 +73,8 @@ def measure(steps: int = 20, scene: str | None = None) -> dict:
         "click_to_images_ms_median": statistics.median(latencies),
         "click_to_images_ms_p90": _percentile(latencies, 0.9),
         "click_to_images_ms_all": [round(v, 1) for v in latencies],
+        "server_job_ms_median": statistics.median(server_ms),
+        "server_job_cpu_ms_median": statistics.median(server_cpu_ms),
         "bytes_per_step_median": statistics.median(frame_bytes),
         "bytes_per_step_all": frame_bytes,
     }
@@ -115,6 +119,8 @@ def main(steps: int = 20, scene: str | None = None, json_path: Path | None = Non
     print(f"console perf: {figures['steps']} steps, scene {figures['scene']}, camera {figures['camera']}, oracle")
     print(f"  Step click -> both images updated: median {figures['click_to_images_ms_median']:.0f} ms, "
           f"p90 {figures['click_to_images_ms_p90']:.0f} ms")
+    print(f"  of which the server's step job (sim + method + drawing): median {figures['server_job_ms_median']:.0f} ms"
+          f" wall, {figures['server_job_cpu_ms_median']:.0f} ms CPU of the worker thread")
     print(f"  websocket bytes received per step: median {figures['bytes_per_step_median'] / 1024:.1f} KiB")
     if json_path:
         json_path.write_text(json.dumps(figures, indent=2))

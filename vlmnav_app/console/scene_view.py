@@ -7,6 +7,7 @@ Everything goes into `server.scene`, which all tabs share; a late tab gets it re
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -47,8 +48,10 @@ def _floor_segment(pose: tuple[float, float, float], candidate: CandidateView) -
     return np.stack([origin + 0.2 * direction, origin + length * direction])
 
 
+@functools.lru_cache(maxsize=4)
 def scene_mesh(scene: Scene):
-    """One coloured trimesh of every part of the scene (the same parts the simulator uses)."""
+    """One coloured trimesh of every part of the scene (the same parts the simulator uses).
+    Cached: scenes are immutable and building the mesh takes ~0.5 s."""
     from vlmnav_app.scenes.meshes import scene_mesh as build
 
     return build(scene)
