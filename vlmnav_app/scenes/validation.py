@@ -30,6 +30,9 @@ MIN_ROOM_SIDE_M = 0.8
 # while 10 km would ask for gigabytes. Walls may reach a little past the rooms (outer walls do).
 MAX_SCENE_SIDE_M = 100.0
 WALL_MARGIN_M = 5.0
+# Generous limits that keep the geometry's arithmetic finite (a 1e300 m thick wall overflowed).
+MAX_WALL_THICKNESS_M = 2.0
+MAX_HEIGHT_M = 20.0
 
 
 def validate_scene(scene: Scene, settings: ReachabilitySettings = ReachabilitySettings()) -> None:
@@ -91,6 +94,10 @@ def _check_extent(scene: Scene, source: str) -> None:
             f"the rooms span {x1 - x0:.4g} x {y1 - y0:.4g} m; a scene may span at most {MAX_SCENE_SIDE_M:g} m per side",
         )
     for i, wall in enumerate(scene.walls):
+        if wall.thickness > MAX_WALL_THICKNESS_M:
+            raise SceneError(source, f"walls[{i}].thickness", f"{wall.thickness:.4g} m; a wall is at most {MAX_WALL_THICKNESS_M:g} m thick")
+        if wall.height > MAX_HEIGHT_M:
+            raise SceneError(source, f"walls[{i}].height", f"{wall.height:.4g} m; a wall is at most {MAX_HEIGHT_M:g} m high")
         for key, (x, y) in (("start", wall.start), ("end", wall.end)):
             if not (x0 - WALL_MARGIN_M <= x <= x1 + WALL_MARGIN_M and y0 - WALL_MARGIN_M <= y <= y1 + WALL_MARGIN_M):
                 raise SceneError(
@@ -98,6 +105,9 @@ def _check_extent(scene: Scene, source: str) -> None:
                     f"[{x:.4g}, {y:.4g}] lies more than {WALL_MARGIN_M:g} m outside the rooms "
                     f"(they span [{x0:g}, {y0:g}, {x1:g}, {y1:g}])",
                 )
+    for i, obj in enumerate(scene.objects):
+        if obj.size[2] > MAX_HEIGHT_M:
+            raise SceneError(source, f"objects[{i}].size[2]", f"{obj.size[2]:.4g} m; an object is at most {MAX_HEIGHT_M:g} m high")
 
 
 def _check_walls(scene: Scene, source: str) -> None:
