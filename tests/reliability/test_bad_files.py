@@ -9,6 +9,7 @@ import copy
 import json
 import re
 import subprocess
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -78,6 +79,7 @@ SCENE_CASES = {
     "unknown-field": (_scene_text(_set(["objects", 1, "colour"], [1, 2, 3])).encode(), "objects[1].colour"),
     "huge-numbers": (_scene_text(_set(["rooms", 1, "bounds"], [4, 0, 1e300, 1e300])).encode(), "rooms[1].bounds"),
     "wall-far-away": (_scene_text(_set(["walls", 0, "end"], [0, 1e12])).encode(), "walls[0].end"),
+    "wall-1e300-thick": (_scene_text(_set(["walls", 0, "thickness"], 1e300)).encode(), "walls[0].thickness"),
     "nan": (_scene_text(_set(["rooms", 0, "bounds", 0], float("nan"))).encode(), "rooms[0].bounds[0]"),
     "infinity": (_scene_text(_set(["objects", 0, "position", 0], float("inf"))).encode(), "objects[0].position[0]"),
     "huge-integer": (_scene_text().replace('"yaw_deg": 0', f'"yaw_deg": {HUGE_INTEGER}').encode(), None),
@@ -121,7 +123,7 @@ CASES = [(command, case) for command, (kind, _) in COMMANDS.items()
          for case in (SCENE_CASES if kind == "scene" else EPISODE_CASES)]
 # In a fresh interpreter too (what a user sees), for the inputs that used to escape as tracebacks;
 # the full matrix runs in-process through the same `main`, which is much cheaper.
-SUBPROCESS_CASES = [(command, case) for command in COMMANDS for case in ("deeply-nested", "wrong-type")]
+SUBPROCESS_CASES = [(command, case) for command in COMMANDS for case in ("deeply-nested",)]
 
 
 @pytest.fixture(scope="module")
@@ -158,7 +160,10 @@ def test_malformed_file_gives_one_line_naming_file_and_field(files, command, cas
     for name in ("GEMINI_API_KEY", "GOOGLE_API_KEY", "OPENAI_API_KEY"):
         monkeypatch.delenv(name, raising=False)
     path, out, argv = _arguments(files, command, case, "in-process")
-    returncode = main(argv)
+    with warnings.catch_warnings(record=True) as caught:  # a warning would print more lines
+        warnings.simplefilter("always")
+        returncode = main(argv)
+    assert [str(w.message) for w in caught if not issubclass(w.category, DeprecationWarning)] == []
     captured = capsys.readouterr()
     _check(command, case, path, out, subprocess.CompletedProcess(argv, returncode, captured.out, captured.err))
 

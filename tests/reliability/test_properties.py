@@ -3,7 +3,7 @@
 Parser: it never raises; it calls an answer valid only when the number is among the valid ones;
 and wherever a well-formed answer for a valid number is the last one in a text, it finds that
 number. Scene loader: on arbitrary JSON values and on mutated valid scenes, it returns a Scene or
-raises SceneError with a one-line message - nothing else.
+raises SceneError with a one-line message - nothing else, not even a numpy overflow warning.
 
 Bounded: a fixed number of examples each, derandomized (the same examples on every run, so CI
 does not flake), no example database written. The parser's deadline is generous (its work is
@@ -19,6 +19,7 @@ import json
 import math
 from datetime import timedelta
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -161,6 +162,7 @@ def assert_scene_or_scene_error(value) -> None:
     assert isinstance(scene, Scene)
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # an overflow warning is an unhandled case too
 @LOADER
 @given(value=st.one_of(JSON_VALUES, SCENE_LIKE))
 def test_loader_on_arbitrary_json_returns_a_scene_or_one_scene_error(value):
@@ -195,6 +197,7 @@ def _mutate(scene: dict, path: tuple, how: str, value, factor: float) -> None:
         parent[key] = parent[key] * factor
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 @LOADER
 @given(
     mutations=st.lists(st.tuples(st.sampled_from(BASE_PATHS), MUTATIONS, JSON_VALUES), min_size=1, max_size=3),
