@@ -251,9 +251,15 @@ def test_every_method_steps_in_suggest_mode(make_app):
     assert view.vlm_action is not None or view.vlm_choice in (None, -1)
 
 
-def test_recording_toggle_starts_a_recorder(make_app, tmp_path):
+def test_recording_toggle_starts_a_recorder(make_app, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     app = make_app(mode="suggest")
-    app.panels.record_dir.value = str(tmp_path / "from-ui")
+    for outside in ("/etc/vlmnav", "../elsewhere"):
+        app.panels.record_dir.value = outside
+        with pytest.raises(UserError, match="must be inside"):
+            app.set_recording(True)
+    assert app.session.recorder is None
+    app.panels.record_dir.value = "from-ui"
     done(app.set_recording(True))
     done(app.accept())
     rows, _ = read_jsonl(tmp_path / "from-ui" / DECISIONS_FILE)

@@ -23,6 +23,7 @@ from typing import Callable
 import viser
 
 from vlmnav_app.errors import UserError
+from vlmnav_app.types import Goal
 
 from . import goals
 from .panels import MODE_LABELS, ChoiceOptions, Panels
@@ -117,7 +118,7 @@ class ConsoleApp:
         p.reveal_goal.on_update(lambda e: self.set_reveal_goal(e.target.value))
         p.follow.on_update(lambda e: self.set_follow(e.target.value))
         p.new_episode.on_click(lambda e: self._from_ui(e, lambda: self.new_episode(
-            scene=p.scene.value, method=p.method.value, backend=p.backend.value)))
+            scene=p.scene.value, method=p.method.value, backend=p.backend.value, model=p.model.value.strip())))
         p.reset.on_click(lambda e: self._from_ui(e, self.reset))
         p.recording.on_update(lambda e: self._from_ui(e, lambda: self.set_recording(e.target.value)))
 
@@ -185,7 +186,7 @@ class ConsoleApp:
                 self.session.prepare_suggestion()
 
         self.panels.mode.value = MODE_LABELS[mode]
-        return self._submit(job)
+        return self._submit(job, queue=True)
 
     def set_goal_text(self, text: str) -> Future | None:
         goal = goals.resolve_goal_text(self.session.scene, text)
@@ -193,8 +194,6 @@ class ConsoleApp:
 
     def upload_goal(self, content: bytes) -> Future | None:
         image = decode_goal_image(content, self.upload_limits)  # raises UploadError: nothing changes
-        from vlmnav_app.types import Goal
-
         return self._submit(lambda: self._set_goal(Goal(kind="image", image=image)))
 
     def use_example_goal(self, name: str) -> Future | None:
@@ -223,15 +222,18 @@ class ConsoleApp:
                             "The oracle needs a goal it can locate; distance and success are unknown.")
 
     def new_episode(self, scene: str | None = None, method: str | None = None,
-                    backend: str | None = None) -> Future | None:
+                    backend: str | None = None, model: str | None = None) -> Future | None:
+        """A new random start; with a scene, method, backend or model that differs from the
+        current one, those are loaded first (a failure changes nothing)."""
         self.pause()
 
         def job() -> None:
-            changed = (scene and scene != self.session.scene_name) or (method and method != self.session.method) \
-                or (backend and backend != self.session.backend_name)
+            session = self.session
+            changed = (scene and scene != session.scene_name) or (method and method != session.method) \
+                or (backend and backend != session.backend_name) or (model is not None and model != session.model_id)
             if changed:
-                old_scene = self.session.scene_name
-                self.session.load(scene=scene, method=method, backend=backend)
+                old_scene = session.scene_name
+                session.load(scene=scene, method=method, backend=backend, model=model)
                 if self.session.scene_name != old_scene:
                     self.scene_view.show_scene(self.session.scene)
                 self.panels.backend_note.content = f"Backend: **{self.session.backend_label}**"
@@ -246,17 +248,32 @@ class ConsoleApp:
         return self._submit(self.session.reset)
 
     def set_recording(self, on: bool) -> Future | None:
+        """Recording on/off. The directory comes from the Record tab's text box; a browser may
+        only choose a directory inside the server's working directory (or the one given with
+        --record): the page has no login, so it must not pick arbitrary places to write."""
+        directory = self._record_directory() if on else None
+
         def job() -> None:
             if not on:
                 self.session.recording = False  # keep the recorder: toggling back on continues its files
                 return
-            directory = Path(self.panels.record_dir.value or "recordings").expanduser().resolve()
             if self.session.recorder is None or self.session.recorder.directory != directory:
                 self.session.set_recorder(Recorder(directory))
             self.session.recording = True
             self.notify_all("Recording", f"Decisions go to {self.session.recorder.directory}")
 
-        return self._submit(job, announce=False)
+        return self._submit(job, announce=False, queue=True)
+
+    def _record_directory(self) -> Path:
+        text = (self.panels.record_dir.value or "recordings").strip()
+        directory = Path(text).expanduser()
+        base = Path.cwd().resolve()
+        directory = (directory if directory.is_absolute() else base / directory).resolve()
+        allowed = [base] + ([self.settings.record_dir.resolve()] if self.settings.record_dir else [])
+        if not any(directory == root or root in directory.parents for root in allowed):
+            raise UserError(f"the record directory must be inside {base} (start the console with "
+                            "--record DIR for another place)")
+        return directory
 
     def set_follow(self, on: bool) -> None:
         self.follow = on
@@ -318,7 +335,7 @@ class ConsoleApp:
 
     # -- jobs ------------------------------------------------------------------------------
 
-    def _submit(self, action: Callable[[], object], *, announce: bool = True) -> Future | None:
+    def _submit(self, action: Callable[[], object], *, announce: bool = True, queue: bool = False) -> Future | None:
         """Run `action` then publish, on the worker. Returns a future resolving to True when
         the action succeeded, False when it raised (the user was told); None when busy."""
 
@@ -340,7 +357,7 @@ class ConsoleApp:
             del self.job_times_ms[:-100]
             return ok
 
-        future = self.worker.try_submit(job, announce=announce)
+        future = self.worker.try_submit(job, announce=announce, queue=queue)
         if future is None:
             self.notify_all("Busy", "Another action is still running; try again in a moment.", color="gray")
         return future

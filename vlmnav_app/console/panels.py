@@ -120,8 +120,10 @@ class Panels:
             self.scene = gui.add_dropdown("Scene", tuple(scenes), initial_value=scenes[0])
             self.method = gui.add_dropdown("Method", tuple(methods), initial_value=settings.method)
             self.backend = gui.add_dropdown("Backend", tuple(backends))
+            self.model = gui.add_text("Model id", settings.model or "",
+                                      hint="Empty: the backend's default (gemini-flash-latest for Gemini)")
             self.new_episode = gui.add_button("New episode",
-                                              hint="Load the chosen scene/method/backend, new random start")
+                                              hint="Load the chosen scene/method/backend/model, new random start")
             self.reset = gui.add_button("Reset", hint="Same start, same goal")
             self.follow = gui.add_checkbox("Follow agent (3D camera)", False)
         with tabs.add_tab("Record"):

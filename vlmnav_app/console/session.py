@@ -110,6 +110,7 @@ class EpisodeSession:
         self.scene_name = ""
         self.method = settings.method
         self.backend_name = ""
+        self.model_id = settings.model or ""  # "" = the backend's default
         self.on_status: Callable[[Status, str], None] | None = None  # set by the app
 
     # -- loading ---------------------------------------------------------------------------
@@ -128,7 +129,8 @@ class EpisodeSession:
             raise UserError(f"unknown method {method!r}; choose one of: {', '.join(METHODS)}")
         with self.lock:
             backend_name = backend or self.backend_name or self.settings.vlm or default_backend_name()
-            new_backend = make_backend(backend_name, model=model or self.settings.model,
+            model_id = self.model_id if model is None else model
+            new_backend = make_backend(backend_name, model=model_id or None,
                                        base_url=base_url or self.settings.base_url)
             new_scene = load_named(scene or self.scene_name or self.settings.scene or list_scenes()[0])
             new_env = NavEnv(new_scene)
@@ -137,6 +139,7 @@ class EpisodeSession:
                 self.env.close()
             self.scene, self.scene_name, self.env = new_scene, new_scene.name, new_env
             self.backend, self.backend_name, self.method = new_backend, backend_name, method
+            self.model_id = model_id
             self.agent = make_agent(method, MethodSettings(), new_backend)
             self.goal = self._goal_for_scene()
             self.new_episode()

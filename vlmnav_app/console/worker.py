@@ -20,20 +20,21 @@ class Worker:
     def __init__(self, on_busy: Callable[[bool], None] | None = None):
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="console-worker")
         self._lock = threading.Lock()
-        self._busy = False
+        self._jobs = 0  # submitted and not finished
         self._on_busy = on_busy
 
     @property
     def busy(self) -> bool:
-        return self._busy
+        return self._jobs > 0
 
-    def try_submit(self, job: Callable[[], Any], *, announce: bool = True) -> Future | None:
+    def try_submit(self, job: Callable[[], Any], *, announce: bool = True, queue: bool = False) -> Future | None:
         """Run `job` on the worker thread, or return None when a job is already running.
-        `announce` calls on_busy(True/False) around it (buttons disabled while it runs)."""
+        `queue=True` waits behind the running job instead (for settings such as the mode,
+        which must not be lost). `announce` calls on_busy(True/False) around it."""
         with self._lock:
-            if self._busy:
+            if self._jobs and not queue:
                 return None
-            self._busy = True
+            self._jobs += 1
         return self._executor.submit(self._run, job, announce)
 
     def _run(self, job: Callable[[], Any], announce: bool) -> Any:
@@ -43,8 +44,9 @@ class Worker:
             return job()
         finally:
             with self._lock:
-                self._busy = False
-            if announce and self._on_busy:
+                self._jobs -= 1
+                idle = self._jobs == 0
+            if announce and idle and self._on_busy:
                 self._on_busy(False)
 
     def shutdown(self) -> None:
