@@ -138,8 +138,15 @@ def parse_sweep(data: Any, source: str) -> SweepConfig:
     )
 
 
+MAX_SWEEP_BYTES = 1_000_000  # a sweep file is a few lines
+
+
 def load_sweep(path: str | Path) -> SweepConfig:
     path = Path(path)
+    if path.exists() and not path.is_file():  # a directory, or a device that never ends (/dev/zero)
+        raise UserError(f"{path}: not a regular file")
+    if path.is_file() and path.stat().st_size > MAX_SWEEP_BYTES:
+        raise UserError(f"{path}: larger than {MAX_SWEEP_BYTES // 1_000_000} MB (not a sweep file)")
     try:
         raw = path.read_bytes()
     except OSError:
