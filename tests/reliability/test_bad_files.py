@@ -69,6 +69,7 @@ COMMON = {
     "missing": (None, None),
     "deeply-nested": (b"[" * DEEP + b"]" * DEEP, None),
     "top-level-list": (b"[1, 2, 3]", None),
+    "device": ("/dev/zero", None),  # a symlink to a device that never ends: must not be read
 }
 
 SCENE_CASES = {
@@ -107,6 +108,8 @@ def _write(folder: Path, name: str, content) -> Path:
     path = folder / f"{name}.json"
     if content == "dir":
         path.mkdir()
+    elif content == "/dev/zero":
+        path.symlink_to("/dev/zero")
     elif content is not None:
         path.write_bytes(content)
     return path
@@ -118,9 +121,10 @@ COMMANDS = {
     "episodes validate": ("episodes", lambda f, out: ["episodes", "validate", str(f)]),
     "eval --episode-file": ("episodes", lambda f, out: ["eval", "--method", "vlmnav", "--vlm", "oracle", "--quiet",
                                                         "--episode-file", str(f), "--out", str(out)]),
+    "sweep": ("sweep", lambda f, out: ["sweep", str(f), "--out", str(out), "--quiet"]),
 }
-CASES = [(command, case) for command, (kind, _) in COMMANDS.items()
-         for case in (SCENE_CASES if kind == "scene" else EPISODE_CASES)]
+CASES_OF = {"scene": SCENE_CASES, "episodes": EPISODE_CASES, "sweep": COMMON}
+CASES = [(command, case) for command, (kind, _) in COMMANDS.items() for case in CASES_OF[kind]]
 # In a fresh interpreter too (what a user sees), for the inputs that used to escape as tracebacks;
 # the full matrix runs in-process through the same `main`, which is much cheaper.
 SUBPROCESS_CASES = [(command, case) for command in COMMANDS for case in ("deeply-nested",)]
@@ -129,12 +133,13 @@ SUBPROCESS_CASES = [(command, case) for command in COMMANDS for case in ("deeply
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     root = tmp_path_factory.mktemp("bad-files")
-    folders = {"scene": root / "scenes", "episodes": root / "episodes"}
+    folders = {"scene": root / "scenes", "episodes": root / "episodes", "sweep": root / "sweeps"}
     for folder in folders.values():
         folder.mkdir()
     (folders["episodes"] / "broken-scene.json").write_text('{"rooms": [')
     made = {("scene", n): _write(folders["scene"], n, c) for n, (c, _) in SCENE_CASES.items()}
     made |= {("episodes", n): _write(folders["episodes"], n, c) for n, (c, _) in EPISODE_CASES.items()}
+    made |= {("sweep", n): _write(folders["sweep"], n, c) for n, (c, _) in COMMON.items()}
     return root, made
 
 
@@ -147,8 +152,7 @@ def _arguments(files, command: str, case: str, where: str) -> tuple[Path, Path, 
 
 
 def _check(command: str, case: str, path: Path, out: Path, process) -> None:
-    kind = COMMANDS[command][0]
-    field = (SCENE_CASES if kind == "scene" else EPISODE_CASES)[case][1]
+    field = CASES_OF[COMMANDS[command][0]][case][1]
     line = assert_one_line_error(process, str(path))
     if field is not None:
         assert field in line, (field, line)
