@@ -114,8 +114,10 @@ class RunDirectory:
     def _check_same_config(self, config_path: Path, config: dict[str, Any]) -> None:
         try:
             stored = json.loads(config_path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError):
-            raise UserError(f"{config_path}: unreadable; use another --out") from None
+        except (OSError, ValueError, RecursionError):  # ValueError: bad JSON or not UTF-8
+            stored = None
+        if not isinstance(stored, dict):
+            raise UserError(f"{config_path}: unreadable; use another --out")
         if stored.get("fingerprint") == config.get("fingerprint"):
             return
         difference = _first_difference(stored.get("result_settings", {}), config.get("result_settings", {}))
