@@ -185,3 +185,16 @@ def subprocess_outcomes(files):
 @pytest.mark.parametrize("command, case", SUBPROCESS_CASES)
 def test_malformed_file_in_a_fresh_interpreter(subprocess_outcomes, command, case):
     _check(command, case, *subprocess_outcomes[(command, case)])
+
+
+@pytest.mark.parametrize("content", [b"garbage", b"[1, 2]", bytes(range(256)), b"[" * DEEP + b"]" * DEEP],
+                         ids=["not-json", "a-list", "binary", "deeply-nested"])
+def test_a_corrupt_run_directory_is_refused_in_one_line(tmp_path, content, capsys):
+    """`eval --out DIR` on a DIR whose config.json was damaged: refused, and nothing changed."""
+    (tmp_path / "config.json").write_bytes(content)
+    argv = ["eval", "--method", "vlmnav", "--vlm", "oracle", "--episodes", "1", "--quiet", "--out", str(tmp_path)]
+    returncode = main(argv)
+    captured = capsys.readouterr()
+    assert_one_line_error(subprocess.CompletedProcess(argv, returncode, captured.out, captured.err), "config.json")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["config.json"]
+    assert (tmp_path / "config.json").read_bytes() == content
