@@ -19,7 +19,20 @@ import numpy as np
 
 from vlmnav_app.vlm.protocol import Usage, VLMResponse
 
+from .parsing import MAX_CHARS
+
 FALLBACK_NONE = "fallback:none"
+# A record keeps at most the part of an answer the parser reads (its last MAX_CHARS): a server
+# that sends megabytes must not fill the disk at a line per step, and re-parsing the kept text
+# gives the same result.
+MAX_RAW_TEXT_CHARS = MAX_CHARS
+
+
+def kept_text(text: str) -> str:
+    """`text`, or its last MAX_RAW_TEXT_CHARS characters after a note of how many were dropped."""
+    if len(text) <= MAX_RAW_TEXT_CHARS:
+        return text
+    return f"[first {len(text) - MAX_RAW_TEXT_CHARS} characters not kept] " + text[-MAX_RAW_TEXT_CHARS:]
 
 
 def array_digest(image: np.ndarray) -> dict:
@@ -76,7 +89,7 @@ class CallRecord:
             system=system,
             image_roles=list(image_roles),
             images=sent,
-            raw_text=response.text or "",
+            raw_text=kept_text(response.text or ""),
             latency_s=float(response.latency_s),
             input_tokens=int(response.usage.input_tokens),
             output_tokens=int(response.usage.output_tokens),
