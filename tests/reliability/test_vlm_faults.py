@@ -20,6 +20,7 @@ from vlmnav_app.evaluation.settings import EvalSettings
 from vlmnav_app.evaluation.store import read_lines
 from vlmnav_app.method import make_agent
 from vlmnav_app.method.parsing import CALL_FAILED, NO_ANSWER, OUT_OF_RANGE
+from vlmnav_app.method.records import MAX_RAW_TEXT_CHARS
 from vlmnav_app.method.settings import MethodSettings
 from vlmnav_app.runner import run_episode
 from vlmnav_app.runner.goals import resolve_goal
@@ -40,6 +41,11 @@ GARBAGE = "\ud800\x00\u202e{'action': \u0663} \uff21\uff23\uff34\uff29\uff2f\uff
 def long_valid_answer(request) -> Reply:
     """100 KB of reasoning, then a well-formed answer."""
     return Reply(text="I look around. " * 6_700 + "{'action': %s}" % first_valid_action(request))
+
+
+def huge_valid_answer(request) -> Reply:
+    """5 MB, then a well-formed answer: used, but the record keeps only what the parser read."""
+    return Reply(text="x" * 5_000_000 + " {'action': %s}" % first_valid_action(request))
 
 
 @dataclass(frozen=True)
@@ -91,6 +97,7 @@ def fault_table(protocol: str) -> list[Fault]:
         *refusals,
         Fault("answer cut by the token limit", (Reply(text="The sofa is left, so {'action': ", finish_reason=cut),), None, NO_ANSWER),
         Fault("100 KB answer, well-formed at the end", (long_valid_answer,)),
+        Fault("5 MB answer, well-formed at the end", (huge_valid_answer,)),
         Fault("100 KB of brackets", (Reply(text="{[(" * 34_000),), None, NO_ANSWER),
         Fault("action 99 (out of range)", (Reply(text="{'action': 99}"),), None, OUT_OF_RANGE),
         Fault("action -1 (out of range)", (Reply(text="{'action': -1}"),), None, OUT_OF_RANGE),
@@ -145,6 +152,7 @@ def test_every_fault_is_recorded_as_what_it_was_and_the_episode_goes_on(protocol
         if fault.error_kind:
             assert action["error"] and action["error_kind"] in ERROR_KINDS
             assert any(error.startswith("action: ") for error in record["errors"])
+        assert len(action["raw_text"]) <= MAX_RAW_TEXT_CHARS + 100, fault.name
         # whatever happened, what was executed is one of the offered moves (or nothing)
         executed = record["executed"]["number"]
         assert executed is None or executed in record["valid_actions"], fault.name
