@@ -127,6 +127,12 @@ CASES_OF = {"scene": SCENE_CASES, "episodes": EPISODE_CASES, "sweep": COMMON}
 CASES = [(command, case) for command, (kind, _) in COMMANDS.items() for case in CASES_OF[kind]]
 # In a fresh interpreter too (what a user sees), for the inputs that used to escape as tracebacks;
 # the full matrix runs in-process through the same `main`, which is much cheaper.
+def case_id(item) -> str:
+    """A node id without spaces: ('eval --episode-file', 'nan') -> 'eval_episode-file:nan'."""
+    command, case = item
+    return f"{command.replace(' --', '_').replace(' ', '_')}:{case}"
+
+
 SUBPROCESS_CASES = [(command, case) for command in COMMANDS for case in ("deeply-nested",)]
 
 
@@ -159,7 +165,7 @@ def _check(command: str, case: str, path: Path, out: Path, process) -> None:
     assert not out.exists(), f"{out} was created for a failed run"
 
 
-@pytest.mark.parametrize("command, case", CASES)
+@pytest.mark.parametrize("command, case", CASES, ids=[case_id(c) for c in CASES])
 def test_malformed_file_gives_one_line_naming_file_and_field(files, command, case, capsys, monkeypatch):
     for name in ("GEMINI_API_KEY", "GOOGLE_API_KEY", "OPENAI_API_KEY"):
         monkeypatch.delenv(name, raising=False)
@@ -182,7 +188,7 @@ def subprocess_outcomes(files):
         return dict(pool.map(run, SUBPROCESS_CASES))
 
 
-@pytest.mark.parametrize("command, case", SUBPROCESS_CASES)
+@pytest.mark.parametrize("command, case", SUBPROCESS_CASES, ids=[case_id(c) for c in SUBPROCESS_CASES])
 def test_malformed_file_in_a_fresh_interpreter(subprocess_outcomes, command, case):
     _check(command, case, *subprocess_outcomes[(command, case)])
 

@@ -39,7 +39,7 @@ def _episode_set(scenes: list[str], ids: list[str]) -> str:
                        "episodes": episodes})
 
 
-GENERATE = "episodes generate, scene given as ../path"
+GENERATE = "generate-goat-scene-as-path"
 
 
 def _generate_goat(work: Path, scene: str, out: Path) -> subprocess.CompletedProcess:
@@ -77,12 +77,12 @@ def tree(tmp_path_factory):
     before = {p for p in root.rglob("*") if p.is_file()}
 
     runs = {
-        "episode, relative names": (["episode", "--scene", UP + "scenes/relative.json", "--goal", UP + "ESCAPED-goal sofa",
+        "episode-relative": (["episode", "--scene", UP + "scenes/relative.json", "--goal", UP + "ESCAPED-goal sofa",
                                      "--vlm", "oracle", "--max-steps", "2", "--out", "run-1"], "run-1"),
-        "episode, absolute names": (["episode", "--scene", str(root / "scenes" / "absolute.json"),
+        "episode-absolute": (["episode", "--scene", str(root / "scenes" / "absolute.json"),
                                      "--goal", f"{root}/ESCAPED-goal/../sofa", "--vlm", "oracle", "--max-steps", "2",
                                      "--out", "run-2"], "run-2"),
-        "eval, ids and scenes as paths": (["eval", "--method", "vlmnav", "--vlm", "oracle", "--max-steps", "2", "--quiet",
+        "eval-ids-and-scenes-as-paths": (["eval", "--method", "vlmnav", "--vlm", "oracle", "--max-steps", "2", "--quiet",
                                            "--width", str(SMALL_WIDTH), "--height", str(SMALL_HEIGHT),
                                            "--episode-file", str(root / "sets" / "set.json"), "--out", "run-3"], "run-3"),
     }
@@ -98,7 +98,7 @@ def tree(tmp_path_factory):
     return root, results, created
 
 
-@pytest.mark.parametrize("name", ["episode, relative names", "episode, absolute names", "eval, ids and scenes as paths",
+@pytest.mark.parametrize("name", ["episode-relative", "episode-absolute", "eval-ids-and-scenes-as-paths",
                                   GENERATE])
 def test_the_run_succeeds_and_writes_inside_its_output_directory(tree, name):
     root, results, created = tree
