@@ -99,7 +99,7 @@ EPISODE_CASES = {
     "infinity": (re.sub(r'"x": [-0-9.]+', '"x": 1e400', _episode_set(), count=1).encode(), "episodes[0].start.x"),
     "huge-integer": (_episode_set().replace('"version": 1', f'"version": {HUGE_INTEGER}').encode(), None),
     "unknown-scene": (_episode_set(_set(["episodes", 0, "scene"], "no_such_flat")).encode(), "episodes[0].scene"),
-    "broken-scene": (_episode_set(_set(["episodes", 0, "scene"], "broken-scene.json")).encode(), "episodes[0].scene"),
+    "broken-scene": (_episode_set(_set(["episodes", 0, "scene"], "truncated-scene.json")).encode(), "episodes[0].scene"),
     "unknown-category": (_episode_set(_set(["episodes", 0, "goals", 0, "category"], "piano")).encode(),
                          "episodes[0].goals[0].category"),
 }
@@ -142,7 +142,7 @@ def files(tmp_path_factory):
     folders = {"scene": root / "scenes", "episodes": root / "episodes", "sweep": root / "sweeps"}
     for folder in folders.values():
         folder.mkdir()
-    (folders["episodes"] / "broken-scene.json").write_text('{"rooms": [')
+    (folders["episodes"] / "truncated-scene.json").write_text('{"rooms": [')
     made = {("scene", n): _write(folders["scene"], n, c) for n, (c, _) in SCENE_CASES.items()}
     made |= {("episodes", n): _write(folders["episodes"], n, c) for n, (c, _) in EPISODE_CASES.items()}
     made |= {("sweep", n): _write(folders["sweep"], n, c) for n, (c, _) in COMMON.items()}
