@@ -117,6 +117,15 @@ def test_console_in_headless_chromium(make_app, tmp_path, output_dir):
         rows, _ = read_jsonl(tmp_path / "rec" / DECISIONS_FILE)
         assert rows and rows[-1]["human_choice"] == other and rows[-1]["vlm_choice"] == pending.vlm_choice
 
+        # Y accepts the next suggestion (a hotkey; recorded as an agreement).
+        if not app.session.counters.done:
+            steps_before = app.session.counters.steps
+            page.keyboard.press("y")
+            wait_until(lambda: app.session.counters.steps == steps_before + 1, "Y to accept the suggestion")
+            idle(app)
+            rows, _ = read_jsonl(tmp_path / "rec" / DECISIONS_FILE)
+            assert rows[-1]["agreed"] is True
+
         # A hotkey (J: teleop turn left) with the focus on the page, not in a text box.
         page.mouse.click(800, 600)
         yaw_before = app.session.view().pose[2]

@@ -43,6 +43,8 @@ HOTKEYS: tuple[tuple[str, str, str], ...] = (
     ("N", "Step (one action)", "step"),
     ("P", "Run / Pause", "toggle_run"),
     ("enter", "Accept the VLM's choice", "accept"),
+    # Enter is ignored while a button or tab has the focus (the browser activates it): Y works always.
+    ("Y", "Accept the VLM's choice (yes)", "accept"),
     ("J", "Teleop: turn left", "teleop_left"),
     ("L", "Teleop: turn right", "teleop_right"),
     ("I", "Teleop: forward", "teleop_forward"),

@@ -7,6 +7,7 @@ widgets do is wired in `app.py`.
 from __future__ import annotations
 
 import html
+import math
 from dataclasses import dataclass, replace
 from typing import Sequence
 
@@ -97,7 +98,7 @@ class Panels:
                                        initial_value=settings.run_rate_hz)
             self.suggestion = gui.add_markdown("")
             self.choices = gui.add_button_group("Choose action (0-9)", ("-",))
-            self.accept = gui.add_button("Accept VLM's choice (Enter)", icon=viser.Icon.CHECK, disabled=True)
+            self.accept = gui.add_button("Accept VLM's choice (Enter / Y)", icon=viser.Icon.CHECK, disabled=True)
             self.ask_vlm_in_manual = gui.add_checkbox("Manual: still ask the VLM (for comparison)", True)
             with gui.add_folder("Teleop (not a VLM action)", expand_by_default=False):
                 self.teleop_left = gui.add_button("Turn left (J)")
@@ -212,6 +213,9 @@ def suggestion_markdown(view: ViewState) -> str:
         vlm = "the VLM says **STOP**"
     elif view.vlm_choice is None:
         vlm = "the VLM gave no usable answer"
+    elif view.vlm_action is not None and view.vlm_action not in view.candidates:
+        vlm = (f"the VLM chose its own final sample {view.vlm_choice} (heading "
+               f"{math.degrees(view.vlm_action.theta):+.0f} deg, the yellow VLM arrow)")
     else:
         vlm = f"the VLM chose **{view.vlm_choice}**"
     last = f"  \nLast step: {html.escape(view.parsed)}" if view.parsed and not view.vlm_asked else ""

@@ -402,8 +402,11 @@ class EpisodeSession:
             show_vlm = self.mode != "manual"  # manual mode: the VLM's choice is not shown first
             decision = pending.decision
             annotated = pending.proposal.annotated
-            if show_vlm and decision is not None and decision.annotated_chosen is not None:
-                annotated = decision.annotated_chosen
+            same_pool = pending.vlm_action is None or pending.vlm_action in pending.candidates
+            if show_vlm and same_pool and decision is not None and decision.annotated_chosen is not None:
+                annotated = decision.annotated_chosen  # the VLM's choice in green
+            # (PIVOT's choice is among its own final samples: those are in the pipeline view;
+            # the agent view keeps the numbers the human can pick.)
             return ViewState(
                 status=self.status,
                 message=self.message,
@@ -494,13 +497,13 @@ def exchange(proposal, decision) -> LastExchange:
 def suggestion_text(pending: Pending) -> str:
     choice = pending.vlm_choice
     if choice == STOP:
-        return "the VLM wants to STOP here: Enter accepts, or pick a number to keep going"
+        return "the VLM wants to STOP here: Enter / Y accepts, or pick a number to keep going"
     if choice is None:
         return "the VLM gave no usable answer: pick a number"
     if pending.vlm_action is not None and pending.vlm_action not in pending.candidates:
         return (f"the VLM chose a point of its own final samples (heading "
-                f"{math.degrees(pending.vlm_action.theta):+.0f} deg): Enter accepts it")
-    return f"the VLM suggests {choice}: Enter accepts, or pick another number"
+                f"{math.degrees(pending.vlm_action.theta):+.0f} deg): Enter / Y accepts it")
+    return f"the VLM suggests {choice}: Enter / Y accepts, or pick another number"
 
 
 def pipeline_images(pending: Pending) -> dict[str, np.ndarray]:
@@ -512,9 +515,10 @@ def pipeline_images(pending: Pending) -> dict[str, np.ndarray]:
     from vlmnav_app.method import projection
 
     observation, proposal, decision = pending.observation, pending.proposal, pending.decision
-    out = {"depth": colorize_depth(observation.depth)}
+    out = {}
     nav = proposal.navigability
-    if nav is not None:
+    if nav is not None:  # methods that use depth (PIVOT and prompt-only do not)
+        out["depth"] = colorize_depth(observation.depth)
         out["navigability"] = projection.floor_overlay(observation.rgb, nav.floor_mask)
         out["initial_rays"] = projection.draw_rays(out["navigability"], nav.ray_pixels)
         if nav.grid is not None:
