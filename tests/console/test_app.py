@@ -169,6 +169,7 @@ def test_run_and_pause(make_app):
     app = make_app()
     app.panels.rate.value = 5.0
     app.run()
+    assert app.panels.step.disabled and app.panels.run.label == "Pause"
     deadline = time.monotonic() + TIMEOUT
     while app.session.counters.steps < 2 and time.monotonic() < deadline and not app.session.counters.done:
         time.sleep(0.05)
@@ -178,7 +179,7 @@ def test_run_and_pause(make_app):
     assert steps >= 2 or app.session.counters.done
     time.sleep(0.6)
     assert app.session.counters.steps == steps, "paused: no more steps"
-    assert not app.running
+    assert not app.running and not app.panels.step.disabled and app.panels.run.label == "Run"
 
 
 def test_stop_here_ends_the_episode_and_new_episode_restarts(make_app):

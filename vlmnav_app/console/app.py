@@ -308,12 +308,16 @@ class ConsoleApp:
             return
         self._running.set()
         self.panels.set_running(True)
+        self.panels.set_busy(True)  # only Pause (and the mode) stay active while running
         self._run_thread = threading.Thread(target=self._run_loop, name="console-run", daemon=True)
         self._run_thread.start()
 
     def pause(self) -> None:
+        was_running = self._running.is_set()
         self._running.clear()
         self.panels.set_running(False)
+        if was_running and not self.worker.busy:
+            self.panels.set_busy(False)
 
     @property
     def running(self) -> bool:
@@ -330,10 +334,11 @@ class ConsoleApp:
             if not ok or self.session.counters.done:
                 break
             period = 1.0 / max(0.05, float(self.panels.rate.value))
-            remaining = period - (time.monotonic() - started)
-            if remaining > 0:
-                time.sleep(remaining)
-        self.pause()
+            while self._running.is_set() and time.monotonic() - started < period:
+                time.sleep(0.02)  # short naps: Pause takes effect at once
+        self._running.clear()
+        self.panels.set_running(False)
+        self.panels.set_busy(False)  # the last step has finished: buttons back on
 
     # -- jobs ------------------------------------------------------------------------------
 
