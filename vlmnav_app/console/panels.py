@@ -11,7 +11,6 @@ import math
 from dataclasses import dataclass, replace
 from typing import Sequence
 
-import numpy as np
 import viser
 
 from .images import fit_width, mosaic, placeholder
