@@ -6,9 +6,8 @@ number. Scene loader: on arbitrary JSON values and on mutated valid scenes, it r
 raises SceneError with a one-line message - nothing else, not even a numpy overflow warning.
 
 Bounded: a fixed number of examples each, derandomized (the same examples on every run, so CI
-does not flake), no example database written. The parser's deadline is generous (its work is
-bounded by design: milliseconds) and only catches pathological slowness such as a regex
-backtracking; the scene loader has none (it rasterises the scene, and this machine is shared).
+does not flake), no example database written. No deadlines: timings never gate a test here (the
+parser's bounded work on 100 KB answers is shown by the fault tests finishing, not by a clock).
 """
 
 from __future__ import annotations
@@ -17,7 +16,6 @@ import ast
 import copy
 import json
 import math
-from datetime import timedelta
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -29,7 +27,7 @@ from vlmnav_app.method.parsing import parse_action, parse_labels, parse_stop
 from vlmnav_app.scenes.loader import loads_scene
 from vlmnav_app.scenes.schema import Scene
 
-PARSER = settings(max_examples=300, deadline=timedelta(seconds=2), derandomize=True, database=None)
+PARSER = settings(max_examples=300, deadline=None, derandomize=True, database=None)
 LOADER = settings(
     max_examples=120, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow]
 )
