@@ -26,6 +26,7 @@ from vlmnav_app.errors import UserError
 from vlmnav_app.types import Goal
 
 from . import goals
+from .access import TOKEN_PARAM, TokenGuard, is_loopback
 from .panels import MODE_LABELS, ChoiceOptions, Panels
 from .recording import Recorder
 from .scene_view import SceneView
@@ -63,6 +64,8 @@ class ConsoleApp:
         self.session = EpisodeSession(settings, recorder)
         self.session.load()
         self.server = server or quiet_server(settings.host, settings.port)
+        if settings.token:  # before any state exists to be sent to a client
+            TokenGuard(settings.token, self.server.get_port()).install(self.server)
         self._configure_theme()
         self.worker = Worker(on_busy=self._on_busy)
         self._running = threading.Event()
@@ -469,7 +472,11 @@ def serve_forever(settings: ConsoleSettings, port_fallback: bool = False) -> int
     shown_host = "127.0.0.1" if settings.host in ("0.0.0.0", "") else settings.host
     if settings.port not in (0, port):
         print(f"note: port {settings.port} was taken; using {port}")
-    print(f"VLMnav console: http://{shown_host}:{port}")
+    query = f"/?{TOKEN_PARAM}={settings.token}" if settings.token else ""
+    print(f"VLMnav console: http://{shown_host}:{port}{query}")
+    if not is_loopback(settings.host):
+        print(f"  listening on {settings.host}: from another machine use this machine's address "
+              "with the same path; the page, the scene and the controls need the token")
     print(f"  scene {app.session.scene_name} · method {app.session.method} · backend {app.session.backend_label}")
     if app.session.recorder is not None:
         print(f"  recording decisions to {app.session.recorder.directory}")

@@ -59,8 +59,8 @@ def chromium_path() -> str | None:
 
 
 @contextmanager
-def headless_chromium(viewport=(1600, 900)) -> Iterator:
-    """A Playwright page in headless Debian Chromium, instrumented with INSTRUMENT_JS."""
+def headless_browser() -> Iterator:
+    """A Playwright Browser (headless Debian Chromium); open pages with `new_page(browser)`."""
     from playwright.sync_api import sync_playwright
 
     executable = chromium_path()
@@ -69,11 +69,24 @@ def headless_chromium(viewport=(1600, 900)) -> Iterator:
     with sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=executable, args=list(CHROMIUM_ARGS))
         try:
-            page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
-            page.add_init_script(INSTRUMENT_JS)
-            yield page
+            yield browser
         finally:
             browser.close()
+
+
+def new_page(browser, viewport=(1600, 900)):
+    """A page in a fresh browser context (its own cookies), instrumented with INSTRUMENT_JS."""
+    context = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]})
+    page = context.new_page()
+    page.add_init_script(INSTRUMENT_JS)
+    return page
+
+
+@contextmanager
+def headless_chromium(viewport=(1600, 900)) -> Iterator:
+    """A Playwright page in headless Debian Chromium, instrumented with INSTRUMENT_JS."""
+    with headless_browser() as browser:
+        yield new_page(browser, viewport)
 
 
 def wait_connected(page, timeout_ms: float = 60_000) -> None:

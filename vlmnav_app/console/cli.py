@@ -26,8 +26,11 @@ def _register_serve(subparsers) -> None:
         "Open the printed URL in a browser.",
     )
     parser.add_argument("--host", default=DEFAULTS.host,
-                        help="address to bind (default %(default)s; the console has no login, "
-                        "bind other addresses only on trusted networks)")
+                        help="address to bind (default %(default)s). Any other address (0.0.0.0: "
+                        "every interface) needs an access token")
+    parser.add_argument("--token", help="access token every browser must present (the printed URL "
+                        "carries it as ?token=...); default $VLMNAV_TOKEN; required for a "
+                        "non-loopback --host")
     parser.add_argument("--port", type=int, default=DEFAULTS.port,
                         help="port (default %(default)s; 0 picks a free one)")
     parser.add_argument("--scene", help="bundled scene name or a scene JSON file (default: the first bundled scene)")
@@ -75,10 +78,20 @@ def _register_perf(subparsers) -> None:
 
 
 def _serve(args: argparse.Namespace) -> int:
+    import os
+    import sys
+
+    from .access import TOKEN_ENV, is_loopback, resolve_token
+
+    token = resolve_token(args.host, args.token, os.environ)  # a missing one: exit 2 before any import
+    if not is_loopback(args.host):
+        print(f"warning: --host {args.host} makes the console reachable from other machines; "
+              f"only browsers with the access token (--token or {TOKEN_ENV}) get in", file=sys.stderr)
     from .app import serve_forever
 
     settings = ConsoleSettings(
         host=args.host,
+        token=token,
         port=args.port,
         scene=args.scene,
         method=args.method,

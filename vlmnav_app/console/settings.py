@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
@@ -17,6 +17,8 @@ class ConsoleSettings:
     (first bundled scene, best available backend)."""
 
     host: str = "127.0.0.1"  # never 0.0.0.0 by default: viser has no authentication
+    # Access token every browser must present (access.py); required for a non-loopback host.
+    token: str | None = field(default=None, repr=False)
     port: int = 8080
     scene: str | None = None
     method: str = "vlmnav"

@@ -1,0 +1,153 @@
+"""An access token for a console that other machines can reach.
+
+viser has no authentication: every websocket client receives the whole scene and GUI state
+(and may press every button). Bound to loopback that is the local user only; bound to any
+other address (`--host 0.0.0.0`) the console refuses to start without a token, and then every
+HTTP request and every websocket handshake must present it:
+
+- the page is opened as `http://HOST:PORT/?token=TOKEN`; that response sets an HttpOnly,
+  SameSite=Strict cookie holding the token (viser's page connects its websocket to the same
+  address without the query string, so the cookie is what the handshake carries);
+- a request without the token (or its cookie) gets `401 access token required` and nothing
+  else: the page itself is not served and a websocket handshake is refused before viser sees
+  the connection, so no scene or GUI message is ever sent to it.
+
+viser 1.1.1 offers no hook for the HTTP handshake, so the guard wraps the `process_request` of
+the websockets server viser started (found by its listening port); a connect callback at
+viser's connection layer closes any connection without the token as a second line (and covers
+the moment between the server starting and the guard being installed). If either piece cannot
+be found (another viser version), the console refuses to start rather than run unguarded.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import gc
+import hmac
+import inspect
+import ipaddress
+import re
+from http import HTTPStatus
+from http.cookies import SimpleCookie
+from typing import Mapping
+from urllib.parse import parse_qs, urlsplit
+
+from vlmnav_app.errors import UserError
+
+TOKEN_ENV = "VLMNAV_TOKEN"
+TOKEN_PARAM = "token"
+MIN_TOKEN_LENGTH = 8
+# Characters that need no escaping in a URL query or a cookie value.
+TOKEN_PATTERN = re.compile(r"[A-Za-z0-9._~-]+")
+DENIED_TEXT = ("access token required: open the address the console printed at start-up "
+               "(it ends in ?token=...)\n")
+CLOSE_CODE = 4401  # websocket close code for "no token" (4000-4999: application codes)
+
+
+def is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False  # a host name other than localhost: it may resolve to anything
+
+
+def resolve_token(host: str, token: str | None, environ: Mapping[str, str]) -> str | None:
+    """The token to enforce: --token, else $VLMNAV_TOKEN, else None. A non-loopback host
+    without one is refused (UserError); a token must be URL-safe and long enough."""
+    token = token if token is not None else environ.get(TOKEN_ENV)
+    token = token.strip() if token is not None else None
+    if not token:
+        if is_loopback(host):
+            return None
+        raise UserError(
+            f"--host {host} makes the console reachable from other machines and it has no login: "
+            f"pass --token TOKEN or set {TOKEN_ENV} (for example: python -c "
+            "\"import secrets; print(secrets.token_urlsafe(16))\")"
+        )
+    if len(token) < MIN_TOKEN_LENGTH or not TOKEN_PATTERN.fullmatch(token):
+        raise UserError(f"the access token must be at least {MIN_TOKEN_LENGTH} characters of "
+                        "A-Z a-z 0-9 . _ ~ - (it goes into a URL and a cookie)")
+    return token
+
+
+class TokenGuard:
+    """Checks every HTTP request and websocket handshake of one viser server for the token."""
+
+    def __init__(self, token: str, port: int):
+        self._token = token.encode()
+        # Cookies are per host, not per port: a port-specific name keeps two consoles apart.
+        self.cookie_name = f"vlmnav_token_{port}"
+
+    def _matches(self, candidate: str | None) -> bool:
+        return candidate is not None and hmac.compare_digest(candidate.encode(), self._token)
+
+    def token_in_query(self, path: str) -> bool:
+        values = parse_qs(urlsplit(path).query).get(TOKEN_PARAM, [])
+        return any(self._matches(value) for value in values)
+
+    def token_in_cookie(self, cookie_header: str | None) -> bool:
+        if not cookie_header:
+            return False
+        cookies = SimpleCookie()
+        try:
+            cookies.load(cookie_header)
+        except Exception:  # a malformed Cookie header is simply no token
+            return False
+        morsel = cookies.get(self.cookie_name)
+        return morsel is not None and self._matches(morsel.value)
+
+    def allows(self, request) -> bool:
+        """`request`: a websockets Request (path with query, headers)."""
+        return self.token_in_query(request.path) or self.token_in_cookie(request.headers.get("Cookie"))
+
+    def cookie(self) -> str:
+        return f"{self.cookie_name}={self._token.decode()}; Path=/; HttpOnly; SameSite=Strict"
+
+    # -- installing it into a running viser server ------------------------------------------
+
+    def install(self, viser_server) -> None:
+        websock = viser_server._websock_server
+        live = getattr(websock, "_live_connections", None)
+        if live is None or not hasattr(websock, "on_client_connect"):
+            raise RuntimeError("cannot enforce the access token with this viser version")
+        ws_server = _websockets_server(viser_server.get_port())
+        original = ws_server.process_request
+
+        async def process_request(connection, request):
+            if not self.allows(request):
+                return connection.respond(HTTPStatus.UNAUTHORIZED, DENIED_TEXT)
+            response = original(connection, request) if original is not None else None
+            if inspect.isawaitable(response):
+                response = await response
+            if response is not None and self.token_in_query(request.path):
+                response.headers["Set-Cookie"] = self.cookie()
+            return response
+
+        ws_server.process_request = process_request
+
+        async def on_connect(client_connection) -> None:
+            connection = live.get(client_connection.client_id)
+            if connection is None or not self.allows(connection.request):
+                if connection is not None:
+                    await connection.close(CLOSE_CODE, "access token required")
+
+        websock.on_client_connect(on_connect)
+        # Anyone who connected before the guard was in place is checked now.
+        loop = websock._background_event_loop
+        for connection in tuple(live.values()):
+            if not self.allows(connection.request):
+                asyncio.run_coroutine_threadsafe(connection.close(CLOSE_CODE, "access token required"), loop)
+
+
+def _websockets_server(port: int):
+    """The websockets Server listening on `port` (viser keeps it in a local variable)."""
+    from websockets.asyncio.server import Server
+
+    for candidate in gc.get_objects():
+        # type() rather than isinstance(): no object's __class__ hook runs during the scan.
+        if issubclass(type(candidate), Server) and getattr(candidate, "server", None) is not None:
+            if any(sock.getsockname()[1] == port for sock in candidate.server.sockets or ()):
+                return candidate
+    raise RuntimeError("cannot enforce the access token: viser's websocket server was not found")
