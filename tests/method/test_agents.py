@@ -206,11 +206,101 @@ def test_turn_around_cooldown():
 def test_stuck_agent_is_always_offered_turn_around():
     wall = S.Scene([S.wall_x(0.45, -3, 3)])
     agent = agent_with(ScriptedPolicy(action_text="{'action': 0}"))
-    for _ in range(2):
-        proposal = agent.propose(S.render(wall, Pose2D(0, 0, 0)))
-        assert proposal.valid_actions == (0,)
-        assert "Valid actions: 0." in proposal.action_prompt
-        agent.commit(proposal, agent.decide(proposal))
+    proposal = agent.propose(S.render(wall, Pose2D(0, 0, 0)))
+    assert proposal.valid_actions == (0,)
+    assert "Valid actions: 0." in proposal.action_prompt
+    agent.commit(proposal, agent.decide(proposal))
+    # stuck again right after turning around: turn-around is still offered (with side turns)
+    proposal = agent.propose(S.render(wall, Pose2D(0, 0, 0)))
+    assert proposal.valid_actions == (0, 1, 2)
+
+
+# Walls 0.45 m ahead and 0.45 m behind, open to both sides: no move on either facing, because the
+# floor is seen only from ~0.4 m ahead. Turn-around alone flips between the two facings forever.
+BOXED = S.Scene([S.wall_x(0.45, -4, 4), S.wall_x(-0.45, -4, 4)])
+
+
+def _next_pose(pose: Pose2D, action) -> Pose2D:
+    return Pose2D(pose.x + action.r * math.cos(pose.yaw + action.theta), pose.y + action.r * math.sin(pose.yaw + action.theta), pose.yaw + action.theta)
+
+
+def _run_boxed(settings, answers):
+    script = iter(answers)
+    agent = agent_with(ScriptedPolicy(action_fn=lambda context: f"{{'action': {next(script)}}}"), settings=settings)
+    pose, offered, kinds = Pose2D(0, 0, 0), [], []
+    for _ in answers:
+        proposal = agent.propose(S.render(BOXED, pose))
+        offered.append(proposal.valid_actions)
+        action = agent.commit(proposal, agent.decide(proposal))
+        kinds.append(agent.last_record.executed["kind"])
+        pose = _next_pose(pose, action)
+    return agent.propose(S.render(BOXED, pose)), offered, kinds
+
+
+def test_boxed_in_on_both_facings_no_longer_loops():
+    final, offered, kinds = _run_boxed(MethodSettings(), [0, 1])
+    assert offered == [(0,), (0, 1, 2)]  # stuck, turned around, stuck again: side turns offered
+    assert kinds == ["turn_around", "side_turn"]
+    moves = [c for c in final.candidates if c.kind == "move"]
+    assert moves, "after the quarter turn the open side offers moves"
+    assert final.obs.pose.yaw == pytest.approx(math.pi + math.pi / 2)
+    assert all(abs(c.endpoint[0]) < 0.45 - 0.17 for c in moves)  # between the walls
+
+    # without side turns the same pose only ever offers turn-around: the loop the option removes
+    _, offered_off, _ = _run_boxed(MethodSettings().with_overrides(proposer={"side_turns": False}), [0, 0, 0])
+    assert offered_off == [(0,), (0,), (0,)]
+
+
+def test_side_turns_prompt_drawing_and_context():
+    agent = agent_with(ScriptedPolicy(action_text="{'action': 0}"))
+    first = agent.propose(S.render(BOXED, Pose2D(0, 0, 0)))
+    agent.commit(first, agent.decide(first))
+    proposal = agent.propose(S.render(BOXED, Pose2D(0, 0, math.pi)))
+    left, right = proposal.candidate(1), proposal.candidate(2)
+    assert (left.kind, right.kind) == ("side_turn", "side_turn")
+    assert left.action().theta == pytest.approx(math.pi / 2) and left.action().r == 0.0
+    assert right.action().theta == pytest.approx(-math.pi / 2)
+    text = proposal.action_prompt
+    assert "Valid actions: 0, 1, 2." in text
+    assert "Action 1, drawn near the top left corner, TURNS YOU 90 DEGREES LEFT in place" in text
+    assert "Action 2, drawn near the top right corner, TURNS YOU 90 DEGREES RIGHT in place" in text
+    context = proposal.action_context()
+    assert context.valid_actions == (0, 1, 2)
+    assert context.endpoints == {0: None, 1: None, 2: None}
+    assert context.turns == pytest.approx({0: math.pi, 1: math.pi / 2, 2: -math.pi / 2})
+    # drawn: the top corners change, and the chosen one turns green
+    raw, drawn = proposal.obs.rgb, proposal.annotated
+    h, w = raw.shape[:2]
+    top_left, top_right = (slice(0, h // 3), slice(0, w // 6)), (slice(0, h // 3), slice(w - w // 6, w))
+    assert np.any(drawn[top_left] != raw[top_left]) and np.any(drawn[top_right] != raw[top_right])
+    green = proposal.annotated_with(2)[top_right]
+    assert np.any(np.all(green == (0, 255, 0), axis=-1))
+    # an invalid answer falls back to a side turn, not back to the facing just left
+    agent.backend = ScriptedPolicy(action_text="no idea")
+    decision = agent.decide(proposal)
+    assert (decision.action, decision.fallback) == (1, "fallback:side_turn")
+
+
+def test_oracle_values_a_side_turn_by_the_heading_it_faces():
+    from vlmnav_app.vlm.oracle import OracleBackend
+    from vlmnav_app.vlm.protocol import CallContext
+
+    class PointGoal:  # straight-line distance to (0, -5): a real GoalField, obstacle-free
+        def distance(self, x, y):
+            return math.hypot(x, y + 5.0)
+
+        def in_region(self, x, y):
+            return self.distance(x, y) < 0.5
+
+    oracle = OracleBackend()
+    oracle.set_goal_field(PointGoal())
+    context = CallContext(kind="action", valid_actions=(0, 1, 2), endpoints={0: None, 1: None, 2: None},
+                          pose=(0.0, 0.0, math.pi), turns={0: math.pi, 1: math.pi / 2, 2: -math.pi / 2})
+    # facing -x, the goal is to the left (-y): turn left (1)
+    assert "{'action': 1}" in oracle.generate([], "", context=context).text
+    context = CallContext(kind="action", valid_actions=(0, 1, 2), endpoints={0: None, 1: None, 2: None},
+                          pose=(0.0, 0.0, 0.0), turns={0: math.pi, 1: math.pi / 2, 2: -math.pi / 2})
+    assert "{'action': 2}" in oracle.generate([], "", context=context).text  # facing +x: right
 
 
 def test_every_offered_number_is_drawn():

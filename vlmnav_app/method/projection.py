@@ -3,7 +3,8 @@
 As the public code, sizes are given for a 1080-pixel-high image and scale with H/1080: a red
 line from the agent's foot pixel to the endpoint's pixel, a white filled circle (green when
 chosen) with a red outline, a black number. Turn-around is a "0" circle at the left edge with a
-"TURN AROUND" label. Endpoints closer than 4% to a border are not drawn - and then not offered:
+"TURN AROUND" label; side turns (when offered) are numbered circles near the top left and top
+right corners labelled "TURN LEFT" / "TURN RIGHT". Endpoints closer than 4% to a border are not drawn - and then not offered:
 `drawable` is what the agent uses to filter candidates, so every number in the prompt is drawn.
 
 Images are RGB uint8; colours are RGB. Functions return new arrays and never modify their input.
@@ -85,6 +86,9 @@ def annotate(
         _numbered_circle(image, _int_point(candidate.pixel), str(candidate.number), style, style.text_scale, settings, candidate.number == chosen)
     if any(c.kind == "turn_around" for c in candidates):
         draw_turn_around(image, settings, chosen == 0, style)
+    for candidate in candidates:
+        if candidate.kind == "side_turn":
+            draw_side_turn(image, candidate.number, candidate.theta > 0, settings, candidate.number == chosen, style)
     return image
 
 
@@ -96,6 +100,28 @@ def draw_turn_around(image: np.ndarray, settings: ProjectionSettings, highlight:
     (tw, th) = _numbered_circle(image, centre, "0", style, text_scale, settings, highlight)
     label_origin = ((centre[0] - tw // 2) // 2, centre[1] + th // 2 + math.ceil(80 * style.scale))
     cv2.putText(image, "TURN AROUND", label_origin, FONT, text_scale * 0.75, settings.line_color, style.text_thickness, cv2.LINE_AA)
+
+
+def side_turn_centre(width: int, height: int, left: bool, settings: ProjectionSettings) -> tuple[int, int]:
+    """Where a side turn's circle is drawn: near the top corner on its side."""
+    x = math.ceil(settings.turn_center_x_fraction * width)
+    return (x if left else width - 1 - x, math.ceil(settings.side_turn_center_y_fraction * height))
+
+
+def draw_side_turn(image: np.ndarray, number: int, left: bool, settings: ProjectionSettings, highlight: bool, style: Style) -> None:
+    """A side turn's numbered circle and its "TURN LEFT" / "TURN RIGHT" label, kept inside the
+    image on its own side (drawn in place)."""
+    height, width = image.shape[:2]
+    text_scale = settings.turn_text_scale * style.scale
+    centre = side_turn_centre(width, height, left, settings)
+    (tw, th) = _numbered_circle(image, centre, str(number), style, text_scale, settings, highlight)
+    label = "TURN LEFT" if left else "TURN RIGHT"
+    label_scale = text_scale * 0.75
+    (lw, _), _ = cv2.getTextSize(label, FONT, label_scale, style.text_thickness)
+    margin = (math.ceil(settings.turn_center_x_fraction * width) - tw // 2) // 2  # as turn-around's label
+    x = margin if left else width - margin - lw
+    origin = (x, centre[1] + th // 2 + math.ceil(80 * style.scale))
+    cv2.putText(image, label, origin, FONT, label_scale, settings.line_color, style.text_thickness, cv2.LINE_AA)
 
 
 def _numbered_circle(image, centre, text, style: Style, text_scale: float, settings: ProjectionSettings, highlight: bool):

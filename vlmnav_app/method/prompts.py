@@ -32,6 +32,7 @@ ACTION = (
     "about where items are typically located within a home.\n"
     "{arrows}"
     "{turn_around}"
+    "{side_turns}"
     "Valid actions: {valid}.\n"
     "{instructions}"
     "Note you CANNOT GO THROUGH CLOSED DOORS, and you DO NOT NEED TO GO UP OR DOWN STAIRS."
@@ -46,6 +47,12 @@ TURN_AROUND_NOTE = (
     "Action 0, drawn at the left edge, TURNS YOU AROUND (180 degrees in place): choose it if "
     "the goal is likely behind you or you see no good action.\n"
 )
+# Side turns: offered only when no move is possible and the last action already turned in place.
+SIDE_TURN_NOTE = (
+    "Action {number}, drawn near the top {side} corner, TURNS YOU {degrees} DEGREES {SIDE} in place, "
+    "without moving.\n"
+)
+SIDE_TURNS_INTRO = "You just turned in place and still have no way forward, so you can also look sideways:\n"
 CHAIN_OF_THOUGHT = (
     "First, describe what you see in your sensor observation, and if you have any leads on "
     "finding {goal_short}. Second, determine which general direction you should go in. Lastly, "
@@ -149,20 +156,33 @@ def action_prompt(
     chain_of_thought: bool = True,
     layout: ImageLayout = ImageLayout(),
     history: str = "",
+    side_turns: Sequence[tuple[int, float]] = (),
 ) -> str:
-    """The action call's text for arrows drawn on the image (VLMnav and w/o nav)."""
+    """The action call's text for arrows drawn on the image (VLMnav and w/o nav). `side_turns`:
+    (number, angle in radians, + = left) of each side turn offered."""
     goal_long, goal_short = goal_phrases(goal, layout.goal)
-    valid = list(move_numbers) + ([0] if turn_around else [])
+    valid = list(move_numbers) + ([0] if turn_around else []) + [number for number, _ in side_turns]
     image_ref = _image_ref(layout)
     arrows = ARROWS.format(n=len(move_numbers), image_ref=image_ref) if move_numbers else NO_ARROWS.format(image_ref=image_ref)
     text = ACTION.format(
         goal_long=goal_long,
         arrows=arrows,
         turn_around=TURN_AROUND_NOTE if turn_around else "",
+        side_turns=side_turns_text(side_turns),
         valid=describe_valid(valid),
         instructions=_instructions(goal_short, chain_of_thought),
     )
     return history + text
+
+
+def side_turns_text(side_turns: Sequence[tuple[int, float]]) -> str:
+    if not side_turns:
+        return ""
+    notes = []
+    for number, angle in side_turns:
+        side = "left" if angle > 0 else "right"
+        notes.append(SIDE_TURN_NOTE.format(number=number, side=side, SIDE=side.upper(), degrees=f"{abs(math.degrees(angle)):.0f}"))
+    return SIDE_TURNS_INTRO + "".join(notes)
 
 
 def text_option(number: int, theta: float, r: float, turn_around: bool = False) -> str:
@@ -228,4 +248,6 @@ def describe_action(number: int | None, theta: float, r: float, turn_around: boo
         return f"{prefix} (turned around)"
     degrees = math.degrees(theta)
     turn = "no turn" if abs(degrees) < 1.0 else f"turned {abs(degrees):.0f} degrees {'left' if degrees > 0 else 'right'}"
+    if r == 0.0 and turn != "no turn":
+        return f"{prefix} ({turn} in place)"
     return f"{prefix} ({turn}, moved {r:.1f} m)"

@@ -19,6 +19,13 @@ turned around within the last `turn_around_cooldown - 1` steps, and always when 
 left. Why: the paper credits turn-around for quick room exits, which "only when stuck" (its text)
 gives up, while offering it every step lets a model oscillate (turn, turn back); the code's
 cooldown prevents that, and being stuck must never leave the model without a valid option.
+
+Side turns (ours, `side_turns`): when no move is offered and the previous action already turned
+in place, two more actions rotate +-side_turn_deg (90) in place, numbered after the moves (left
+first). Turn-around alone cannot leave a pose boxed in on both facings (the space beside and just
+in front of the body is unseen, so a wall behind and a wall ahead leave no move either way): the
+agent flipped 180 deg back and forth until the step limit. A quarter turn shows the two facings
+it never saw.
 """
 
 from __future__ import annotations
@@ -31,7 +38,7 @@ from vlmnav_app.types import PolarAction
 
 from .settings import ProposerSettings, TurnAroundPolicy
 
-CandidateKind = Literal["move", "turn_around"]
+CandidateKind = Literal["move", "turn_around", "side_turn"]
 TURN_AROUND_NUMBER = 0
 
 
@@ -107,11 +114,17 @@ def turn_around_offered(
     return steps_since_turn_around is None or steps_since_turn_around >= cooldown
 
 
+def side_turns_offered(settings: ProposerSettings, has_moves: bool, last_action_turned_in_place: bool) -> bool:
+    """Whether the two side turns are offered this step (see the module docstring)."""
+    return settings.side_turns and not has_moves and last_action_turned_in_place
+
+
 @dataclass(frozen=True)
 class Candidate:
     """One numbered option as offered to the model (and drawn on the image).
 
-    kind "move": turn by theta then move r; "turn_around": rotate pi in place. pixel is the
+    kind "move": turn by theta then move r; "turn_around": rotate pi in place; "side_turn":
+    rotate theta (+-side_turn_deg, + = left) in place. pixel is the
     drawn endpoint (None for turn-around and for text-only options), endpoint the world (x, y)
     where the move ends, explored the exploration indicator (None when not computed).
     """
@@ -129,7 +142,13 @@ class Candidate:
     def action(self) -> PolarAction:
         if self.kind == "turn_around":
             return PolarAction.turn(math.pi)
+        if self.kind == "side_turn":
+            return PolarAction.turn(self.theta)
         return PolarAction(theta=self.theta, r=self.r)
+
+    @property
+    def turns_in_place(self) -> bool:
+        return self.kind in ("turn_around", "side_turn")
 
     def to_json(self) -> dict:
         return {
@@ -148,3 +167,12 @@ class Candidate:
 
 def turn_around_candidate(label: str = "turn around") -> Candidate:
     return Candidate(TURN_AROUND_NUMBER, "turn_around", math.pi, 0.0, label=label)
+
+
+def side_turn_candidates(first_number: int, settings: ProposerSettings) -> list[Candidate]:
+    """Turn left, then turn right, by side_turn_deg in place, numbered from `first_number`."""
+    angle = settings.side_turn_rad
+    return [
+        Candidate(first_number, "side_turn", angle, 0.0, label="turn left"),
+        Candidate(first_number + 1, "side_turn", -angle, 0.0, label="turn right"),
+    ]

@@ -110,6 +110,16 @@ class ProposerSettings:
     # text); "always"; "never". See docs/METHOD.md.
     turn_around: TurnAroundPolicy = "cooldown"
     turn_around_cooldown: int = 3
+    # Side turns (ours; neither the paper nor the code has them): when no move is offered and the
+    # previous action already turned in place (turn-around or a side turn), two extra actions
+    # rotate by +-side_turn_deg in place. Without them a pose that offers no move on both facings
+    # flips 180 deg back and forth until the step limit (12 of 200 random starts, docs/METHOD.md).
+    side_turns: bool = True
+    side_turn_deg: float = 90.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.side_turn_deg < 180.0:
+            raise ValueError(f"side_turn_deg must be in (0, 180), got {self.side_turn_deg}")
 
     @property
     def theta_delta_rad(self) -> float:
@@ -118,6 +128,10 @@ class ProposerSettings:
     @property
     def theta_Delta_rad(self) -> float:
         return math.radians(self.theta_Delta_deg)
+
+    @property
+    def side_turn_rad(self) -> float:
+        return math.radians(self.side_turn_deg)
 
 
 @dataclass(frozen=True)
@@ -133,6 +147,9 @@ class ProjectionSettings:
     text_thickness: float = 3.0
     turn_text_scale: float = 3.1
     turn_center_x_fraction: float = 0.05
+    # Side turns (proposer.side_turns): circles at the left / right edge (x = turn_center_x_fraction
+    # from each border), this fraction of the height from the top, above turn-around's mid-height.
+    side_turn_center_y_fraction: float = 0.2
     line_color: tuple[int, int, int] = (255, 0, 0)  # RGB red
     circle_color: tuple[int, int, int] = (255, 255, 255)
     chosen_color: tuple[int, int, int] = (0, 255, 0)

@@ -11,7 +11,9 @@ Rules:
   distance to the goal. Turn-around (no endpoint) is valued at the geodesic distance of a probe
   point `turn_probe_m` straight behind the agent: "what the best move after turning could
   reach", approximated by one straight move back. A probe in an obstacle or off the map is
-  valued at the current pose's distance (turning makes no progress by itself). Ties: a move is
+  valued at the current pose's distance (turning makes no progress by itself). Any other action
+  that only turns (`CallContext.turns`, e.g. VLMnav's side turns) is valued the same way, with
+  the probe `turn_probe_m` along the heading it turns to. Ties: a move or a side turn is
   preferred to turning around, then the lower number.
 - stop: yes exactly when the current pose is inside the goal's success region.
 - pivot: the `pick` labels whose endpoints are closest, closest first.
@@ -107,6 +109,11 @@ class OracleBackend:
                 f"action 0 (turn around) is best: behind the agent is {values[best]:.2f} m from the "
                 f"goal by geodesic distance, better than every move ahead of {offered}."
             )
+        elif context.endpoints.get(best) is None:
+            reason = (
+                f"action {best} turns in place; {self.settings.turn_probe_m:.1f} m along the heading it "
+                f"faces is {values[best]:.2f} m from the goal by geodesic distance, the best of {offered}."
+            )
         else:
             reason = (
                 f"action {best} ends {values[best]:.2f} m from the goal by geodesic distance, "
@@ -138,10 +145,12 @@ class OracleBackend:
         endpoint = context.endpoints.get(number)
         if endpoint is not None:
             return float(field.distance(*endpoint))
-        if number != TURN_AROUND or context.pose is None:
+        turn = context.turns.get(number, math.pi if number == TURN_AROUND else None)
+        if turn is None or context.pose is None:
             return math.inf  # an action we cannot place
         x, y, yaw = context.pose
-        probe = (x - self.settings.turn_probe_m * math.cos(yaw), y - self.settings.turn_probe_m * math.sin(yaw))
+        heading = yaw + turn
+        probe = (x + self.settings.turn_probe_m * math.cos(heading), y + self.settings.turn_probe_m * math.sin(heading))
         behind = float(field.distance(*probe))
         return behind if math.isfinite(behind) else float(field.distance(x, y))
 

@@ -86,6 +86,7 @@ class CallContext:
 
     kind: which question is asked. valid_actions: the numbers the prompt allows.
     endpoints: action number -> world (x, y) where that action would end (None for turn-around).
+    turns: action number -> rotation in place (radians, + = left) of actions that only turn.
     For "pivot" calls, labels are the sample numbers and `pick` how many labels to return.
     """
 
@@ -94,6 +95,7 @@ class CallContext:
     endpoints: dict[int, tuple[float, float] | None] = field(default_factory=dict)
     pose: tuple[float, float, float] | None = None
     pick: int = 1
+    turns: dict[int, float] = field(default_factory=dict)
 
 
 @runtime_checkable

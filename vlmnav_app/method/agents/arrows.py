@@ -13,7 +13,7 @@ from vlmnav_app.types import Observation
 from .. import geometry, projection, prompts
 from ..explored_map import MapPatch
 from ..navigability import Navigability
-from ..proposer import Candidate, ProposedMove, turn_around_candidate, turn_around_offered
+from ..proposer import Candidate, ProposedMove, side_turn_candidates, side_turns_offered, turn_around_candidate, turn_around_offered
 from .base import BaseAgent, Proposal
 
 
@@ -54,6 +54,9 @@ class ArrowAgent(BaseAgent):
         policy = settings.proposer
         if turn_around_offered(policy.turn_around, self._steps_since_turn_around(), bool(candidates), policy.turn_around_cooldown):
             candidates.append(turn_around_candidate())
+        moves_offered = sum(c.kind == "move" for c in candidates)
+        if side_turns_offered(policy, moves_offered > 0, self.last_action_turned_in_place):
+            candidates.extend(side_turn_candidates(moves_offered + 1, policy))
         foot = geometry.foot_pixel(obs.pose, k, obs.cam_to_world)
 
         def redraw(chosen: int | None) -> np.ndarray:
@@ -68,8 +71,15 @@ class ArrowAgent(BaseAgent):
         layout = prompts.ImageLayout(history=len(history_images), goal_image=bool(goal_images))
         move_numbers = [c.number for c in candidates if c.kind == "move"]
         has_turn = any(c.kind == "turn_around" for c in candidates)
+        side_turns = [(c.number, c.theta) for c in candidates if c.kind == "side_turn"]
         action_prompt = prompts.action_prompt(
-            self.goal, move_numbers, has_turn, chain_of_thought=settings.prompt.chain_of_thought, layout=layout, history=history_text
+            self.goal,
+            move_numbers,
+            has_turn,
+            chain_of_thought=settings.prompt.chain_of_thought,
+            layout=layout,
+            history=history_text,
+            side_turns=side_turns,
         )
         stop_prompt, stop_images, stop_roles = self._stop_inputs(obs)
         timings["prompts"] = (time.perf_counter() - started) * 1000.0

@@ -95,6 +95,7 @@ class Proposal:
             valid_actions=self.valid_actions,
             endpoints={c.number: c.endpoint for c in self.candidates},
             pose=self.obs.pose.as_tuple(),
+            turns={c.number: (math.pi if c.kind == "turn_around" else c.theta) for c in self.candidates if c.turns_in_place},
         )
 
     def stop_context(self) -> CallContext:
@@ -162,6 +163,7 @@ class BaseAgent:
         self.goal: Goal | None = None
         self.step_index = 0
         self.last_turn_around_step: int | None = None
+        self.last_action_turned_in_place = False  # side turns are offered only after one
         self.path: list[tuple[float, float]] = []
         self.history: deque[tuple[np.ndarray, str]] = deque(maxlen=max(settings.history.frames, 0) or 1)
         self.last_proposal: Proposal | None = None
@@ -178,6 +180,7 @@ class BaseAgent:
         self.goal = goal
         self.step_index = 0
         self.last_turn_around_step = None
+        self.last_action_turned_in_place = False
         self.stop_tracker.reset()
         self.history.clear()
         self.last_proposal = self.last_decision = self.last_record = None
@@ -276,6 +279,7 @@ class BaseAgent:
             self.path.append((pose.x, pose.y))
         if candidate is not None and candidate.kind == "turn_around":
             self.last_turn_around_step = proposal.step
+        self.last_action_turned_in_place = candidate is not None and candidate.turns_in_place and not action.stop
         if self.settings.history.frames > 0:
             text = prompts.describe_action(number, action.theta, action.r, candidate is not None and candidate.kind == "turn_around", action.stop)
             self.history.append((proposal.annotated_with(number), text))
@@ -373,9 +377,12 @@ class BaseAgent:
 
 
 def choose_fallback(candidates: Sequence[Candidate], policy: str) -> tuple[int | None, str]:
-    """The named fallback for an invalid answer: (number or None for no motion, name)."""
+    """The named fallback for an invalid answer: (number or None for no motion, name). With no
+    move, a side turn comes before turn-around: side turns are offered only after an in-place
+    turn that led to no move either, and turning around again would undo it."""
     moves = [c for c in candidates if c.kind == "move"]
     turn = next((c for c in candidates if c.kind == "turn_around"), None)
+    side_turn = next((c for c in candidates if c.kind == "side_turn"), None)
 
     def longest(pool):
         return max(pool, key=lambda c: (round(c.r, 6), -abs(c.theta), -c.number))
@@ -389,6 +396,8 @@ def choose_fallback(candidates: Sequence[Candidate], policy: str) -> tuple[int |
         return longest(unexplored).number, "fallback:longest_unexplored"
     if moves:
         return longest(moves).number, "fallback:longest"
+    if side_turn is not None:
+        return side_turn.number, "fallback:side_turn"
     if turn is not None:
         return turn.number, "fallback:turn_around"
     return None, "fallback:stay"
