@@ -222,6 +222,7 @@ class EpisodeSession:
         if self.mode == "suggest":
             self.ask_vlm()
             self.message = " · ".join(m for m in (message, self.message) if m)
+            self.status = "awaiting_human"  # ask_vlm left "thinking"
 
     def _finish_episode(self, outcome: str) -> None:
         """One summary line per episode that took at least one step (when recording)."""
