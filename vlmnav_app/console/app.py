@@ -256,7 +256,11 @@ class ConsoleApp:
         """Recording on/off. The directory comes from the Record tab's text box; a browser may
         only choose a directory inside the server's working directory (or the one given with
         --record): the page has no login, so it must not pick arbitrary places to write."""
-        directory = self._record_directory() if on else None
+        try:
+            directory = self._record_directory() if on else None
+        except UserError:
+            self.panels.recording.value = self.session.recording  # the box shows what is true
+            raise
 
         def job() -> None:
             if not on:

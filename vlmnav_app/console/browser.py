@@ -54,6 +54,31 @@ INSTRUMENT_JS = """
 """
 
 
+# Installed by `watch_notifications`: every notification shown, in order, as its text (viser's
+# notifications are Mantine ones; each element is counted once, so a repeated message counts).
+NOTIFICATIONS_JS = """
+(() => {
+  window.__notifications = [];
+  const seen = new WeakSet();
+  setInterval(() => {
+    document.querySelectorAll('[class*="Notification-root"]').forEach((el) => {
+      const text = (el.innerText || '').trim();
+      if (!seen.has(el) && text) { seen.add(el); window.__notifications.push(text); }
+    });
+  }, 50);
+})();
+"""
+
+
+def watch_notifications(page) -> None:
+    """Call before `goto`; then `notifications(page)` lists every notification shown."""
+    page.add_init_script(NOTIFICATIONS_JS)
+
+
+def notifications(page) -> list[str]:
+    return page.evaluate("() => window.__notifications || []")
+
+
 def chromium_path() -> str | None:
     return shutil.which("chromium") or shutil.which("chromium-browser")
 

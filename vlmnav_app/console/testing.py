@@ -1,5 +1,5 @@
-"""`vlmnav-app serve` in a subprocess, as a user starts it, for tests that need the real CLI
-(its output, its exit status, a kill -9)."""
+"""Helpers for tests of the console: `vlmnav-app serve` in a subprocess, as a user starts it
+(its output, its exit status, a kill -9), and an in-process app on a free port."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ import signal
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 URL_LINE = re.compile(r"VLMnav console: (http://\S+)")
 
@@ -72,3 +74,19 @@ class ConsoleProcess:
                 self.process.wait(10)
         self._stdout.close()
         self._stderr.close()
+
+
+@contextmanager
+def console_app(**overrides) -> Iterator:
+    """An in-process ConsoleApp on a free loopback port (oracle, auto mode, seed 5 unless
+    overridden), closed on exit."""
+    from .app import ConsoleApp, quiet_server
+    from .settings import ConsoleSettings
+
+    values = dict(port=0, vlm="oracle", mode="auto", seed=5)
+    values.update(overrides)
+    app = ConsoleApp(ConsoleSettings(**values), server=quiet_server("127.0.0.1", 0))
+    try:
+        yield app
+    finally:
+        app.close()
