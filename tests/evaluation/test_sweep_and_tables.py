@@ -64,7 +64,7 @@ def test_a_grid_sweep_expands_to_the_product_with_labels(tmp_path):
     )
     config = load_sweep(path)
     assert [r.label for r in config.runs] == [
-        "vlmnav", "vlmnav (no slide)", "pivot", "pivot (no slide)", "random floor"]
+        "vlmnav (footprint)", "vlmnav (footprint, no slide)", "pivot", "pivot (no slide)", "random floor"]
     assert config.workers == 2 and all(r.settings.episodes == 4 for r in config.runs)
     assert config.runs[1].settings.allow_slide is False
     assert plot_axis(config) is None
@@ -75,7 +75,7 @@ def test_a_sweep_over_a_number_picks_it_as_the_plot_axis(tmp_path):
     path.write_text(json.dumps({"defaults": {"method": "vlmnav", "vlm": "oracle"}, "grid": {"hfov": [82, 100, 131]}}))
     config = load_sweep(path)
     assert plot_axis(config) == "hfov_deg"
-    assert [r.label for r in config.runs] == ["vlmnav (fov 82)", "vlmnav (fov 100)", "vlmnav (fov 131)"]
+    assert [r.label for r in config.runs] == ["vlmnav (footprint, fov 82)", "vlmnav (footprint, fov 100)", "vlmnav (footprint, fov 131)"]
 
 
 @pytest.mark.parametrize(
@@ -85,7 +85,7 @@ def test_a_sweep_over_a_number_picks_it_as_the_plot_axis(tmp_path):
         ('[defaults]\nfov = 90\n[[runs]]\nmethod = "vlmnav"\n', "defaults.fov: unknown setting"),
         ('[grid]\nmethod = []\n', "grid.method: expected a non-empty list"),
         ('name = "x"\n', "no runs"),
-        ('[[runs]]\nmethod = "vlmnav"\n[[runs]]\nmethod = "vlmnav"\n', "share the label 'vlmnav'"),
+        ('[[runs]]\nmethod = "vlmnav"\n[[runs]]\nmethod = "vlmnav"\n', "share the label 'vlmnav (footprint)'"),
         ('[grid\n', "not valid TOML"),
         ('colour = 1\n', "colour: unknown key"),
     ],

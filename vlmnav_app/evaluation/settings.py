@@ -18,6 +18,7 @@ from ..errors import UserError
 
 METHODS = ("vlmnav", "wo_nav", "prompt_only", "pivot")
 NAVIGABILITY = ("ray", "footprint", "floor-seg")
+DEFAULT_NAVIGABILITY = "footprint"  # MethodSettings' default, named in vlmnav's table rows
 DEFAULT_MAX_STEPS = {"objectnav": 40, "goat": 30}  # per subtask, as the paper's public code
 DEFAULT_SUCCESS_DISTANCE_M = 1.0  # Habitat/GOAT; the paper evaluates ObjectNav at 1.2
 
@@ -110,10 +111,10 @@ class EvalSettings:
         parts = [self.method]
         if self.vlm != "oracle":
             parts.append(self.vlm if not self.model else f"{self.vlm}:{self.model}")
+        if self.navigability or self.method == "vlmnav":
+            parts.append(self.navigability or DEFAULT_NAVIGABILITY)  # only vlmnav uses it by default
         if not self.allow_slide:
             parts.append("no slide")
-        if self.navigability:
-            parts.append(self.navigability)
         if self.hfov_deg is not None:
             parts.append(f"fov {self.hfov_deg:g}")
         if self.history:
