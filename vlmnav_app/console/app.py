@@ -27,6 +27,7 @@ from vlmnav_app.types import Goal
 
 from . import goals
 from .access import TOKEN_PARAM, TokenGuard, is_loopback
+from .quiet import import_pybullet_quietly
 from .panels import MODE_LABELS, ChoiceOptions, Panels
 from .recording import Recorder
 from .scene_view import SceneView
@@ -68,6 +69,7 @@ class ConsoleApp:
             TokenGuard(settings.token, self.server.get_port()).install(self.server)
         self._configure_theme()
         self.worker = Worker(on_busy=self._on_busy)
+        self._refusals = threading.local()  # per callback thread: did its last submit get refused
         self._running = threading.Event()
         self._run_thread: threading.Thread | None = None
         self.follow = False
@@ -371,21 +373,29 @@ class ConsoleApp:
             del self.job_times_ms[:-100]
             return ok
 
+        # None when busy: the caller says so (_from_ui tells the clicking tab only; telling every
+        # tab made five clicking tabs bury each other's controls under "Busy" notices).
         future = self.worker.try_submit(job, announce=announce, queue=queue)
-        if future is None:
-            self.notify_all("Busy", "Another action is still running; try again in a moment.", color="gray")
+        self._refusals.refused = future is None
         return future
 
     def _from_ui(self, event, call: Callable[[], object]) -> None:
         """Run a controller call from a widget or hotkey; UserErrors go to the clicking tab."""
+        client = getattr(event, "client", None)
+        self._refusals.refused = False
         try:
             call()
         except UserError as error:
-            client = getattr(event, "client", None)
-            if client is not None:
-                client.add_notification("Not done", str(error), auto_close_seconds=6.0, color="yellow")
-            else:
-                self.notify_all("Not done", str(error), color="yellow")
+            self._tell(client, "Not done", str(error), color="yellow")
+            return
+        if self._refusals.refused:
+            self._tell(client, "Busy", "Another action is still running; try again in a moment.", color="gray")
+
+    def _tell(self, client, title: str, body: str, color: str) -> None:
+        if client is not None:
+            client.add_notification(title, body, auto_close_seconds=6.0, color=color)
+        else:
+            self.notify_all(title, body, color=color)
 
     def _mode_from_ui(self, label: str) -> Future | None:
         mode = _mode_from_label(label)
@@ -471,6 +481,7 @@ def serve_forever(settings: ConsoleSettings, port_fallback: bool = False) -> int
             f"port {settings.port} on {settings.host} is already in use (another console?): "
             "pass --port N, --port 0 for any free port, or --port-fallback"
         )
+    import_pybullet_quietly()  # its banner is not the console's output
     app = ConsoleApp(settings)
     port = app.server.get_port()
     shown_host = "127.0.0.1" if settings.host in ("0.0.0.0", "") else settings.host

@@ -64,6 +64,7 @@ class Recorder:
         if not os.access(self.directory, os.W_OK):
             raise UserError(f"record directory {self.directory} is not writable")
         self.decisions_written = 0
+        self._checked_tails: set[str] = set()  # files whose last byte was checked for a torn line
 
     # -- paths -----------------------------------------------------------------------------
 
@@ -119,11 +120,28 @@ class Recorder:
             self._append(EPISODES_FILE, {"schema": EPISODE_SCHEMA, "session": self.session_id, **summary})
 
     def _append(self, file_name: str, line: Mapping[str, Any]) -> None:
-        text = json.dumps(_finite(line), ensure_ascii=False, allow_nan=False, default=_json_default)
-        with open(self._inside(file_name), "a", encoding="utf-8") as handle:
-            handle.write(text + "\n")
-            handle.flush()
-            os.fsync(handle.fileno())
+        """One write() of the whole line on an O_APPEND descriptor, then fsync. A file left
+        by a killed session may end in a torn line: it is closed with a newline first, so
+        the torn piece stays one unreadable line (skipped by the report) instead of gluing
+        itself to this session's first line."""
+        data = (json.dumps(_finite(line), ensure_ascii=False, allow_nan=False, default=_json_default) + "\n").encode()
+        descriptor = os.open(self._inside(file_name), os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            if file_name not in self._checked_tails and _ends_torn(descriptor):
+                data = b"\n" + data
+            self._checked_tails.add(file_name)
+            view = memoryview(data)
+            while view:  # write() may write less than asked (signals, full disks)
+                view = view[os.write(descriptor, view):]
+            os.fsync(descriptor)
+        finally:
+            os.close(descriptor)
+
+
+def _ends_torn(descriptor: int) -> bool:
+    """Whether the file is non-empty and its last byte is not a newline."""
+    size = os.fstat(descriptor).st_size
+    return size > 0 and os.pread(descriptor, 1, size - 1) != b"\n"
 
 
 def _finite(value: Any) -> Any:
