@@ -87,4 +87,13 @@ def test_the_token_is_required_by_the_page_and_the_websocket(tmp_path):
             user.get_by_role("button", name="Step", exact=True).wait_for(timeout=60_000)
 
             assert new_page(browser).goto(base).status == 401  # another browser profile: still refused
-        assert "Traceback" not in console.output()[1]
+        stdout, stderr = console.output()
+        assert "Traceback" not in stderr
+        assert "pybullet build time" not in stdout + stderr  # imported with its banner silenced
+
+
+@pytest.mark.parametrize("args", [["--help"], ["serve", "--help"]])
+def test_help_does_not_import_pybullet(args):
+    process = run_cli(*args, env=clean_env(), timeout=60)
+    assert process.returncode == 0 and "--help" in process.stdout
+    assert "pybullet" not in process.stdout + process.stderr
