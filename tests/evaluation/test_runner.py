@@ -80,7 +80,7 @@ def test_a_killed_run_resumes_to_the_same_results(episode_file, reference, tmp_p
     resumed = run_cli(args)  # resumed with one worker: the result must not depend on it
     stdout, stderr = resumed.communicate(timeout=300)
     assert resumed.returncode == 0, stderr
-    assert "| Method | SR" in stdout
+    assert stdout.startswith("| Method ") and "| SR " in stdout.splitlines()[0]
 
     expected = json.loads((reference / "summary.json").read_text())
     actual = json.loads((out / "summary.json").read_text())

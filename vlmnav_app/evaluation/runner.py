@@ -174,72 +174,79 @@ def evaluate(
     print_table: bool = True,
     retry_failed: bool = False,
 ) -> EvalResult:
-    """Run (or resume) an evaluation into `out_dir`; returns the summary and the table."""
+    """Run (or resume) an evaluation into `out_dir`; returns the summary and the table.
+    Ctrl-C ends it after writing the summary of what finished, then re-raises KeyboardInterrupt."""
     if workers < 1:
         raise UserError(f"--workers: must be at least 1, got {workers}")
-    from .resources import camera_config
-
-    camera_config(settings)  # a bad --hfov / resolution fails here, before anything is written
-    episode_set, selection, path, digest = load_selection(settings)
-    from .generate import check_against_scenes
-
-    notes = check_against_scenes(selection)  # missing scenes / instances fail here, in one line
-    for note in notes:
-        print(f"note: {note}", file=sys.stderr)
-    run = RunDirectory.open(out_dir, run_config(settings, path, digest))
+    run, episode_set, selected_ids, path, notes = _prepare(settings, out_dir, retry_failed)
     records = run.finished()
-    if retry_failed:
-        failed = {i for i, r in records.items() if r.get("status") != "ok"}
-        if failed:
-            run.drop_episodes(failed)
-            records = run.finished()
-    selected_ids = [e.id for e in selection.episodes]
     todo = [i for i in selected_ids if i not in records]
+    label = settings.label()
 
-    def selected_records() -> list[dict[str, Any]]:
-        return [records[i] for i in selected_ids if i in records]
+    def summary_now() -> dict[str, Any]:
+        summary = summarize([records[i] for i in selected_ids if i in records], selected=len(selected_ids))
+        return {**summary, "label": label, "task": settings.task, "notes": notes}
+
+    bar = _Progress(len(selected_ids), len(selected_ids) - len(todo), progress, label)
 
     def finish(record: dict[str, Any]) -> None:
         run.append_episode(record)
         records[record["episode_id"]] = record
-        summary = summarize(selected_records(), selected=len(selected_ids))
-        run.write_json("summary.json", {**summary, "label": settings.label(), "task": settings.task, "notes": notes})
+        summary = summary_now()
+        run.write_json("summary.json", summary)
         bar.update(summary)
 
-    bar = _Progress(len(selected_ids), len(selected_ids) - len(todo), progress, settings.label())
     interrupted = False
     try:
         if todo and workers == 1:
-            worker = _EpisodeWorker(settings, path, run.steps_path)
-            try:
-                for episode_id in todo:
-                    finish(worker.run(episode_id))
-            finally:
-                worker.resources.close()
+            _run_here(settings, path, run, todo, finish)
         elif todo:
             _run_in_pool(settings, path, run, episode_set, todo, min(workers, len(todo)), finish)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         bar.close()
-    summary = summarize(selected_records(), selected=len(selected_ids))
+    summary = summary_now()
     if len(summary["code_versions"]) > 1:
-        notes = [*notes, f"these episodes ran with {len(summary['code_versions'])} different versions of the code "
-                 "(the run was resumed after a change); rerun into a new --out for comparable numbers"]
+        notes.append(f"these episodes ran with {len(summary['code_versions'])} different versions of the code "
+                     "(the run was resumed after a change); rerun into a new --out for comparable numbers")
         print(f"note: {notes[-1]}", file=sys.stderr)
-    summary.update({"label": settings.label(), "task": settings.task, "notes": notes})
     run.write_json("summary.json", summary)
-    table = results_table(settings.task, [(settings.label(), summary)])
+    table = results_table(settings.task, [(label, summary)])
     if print_table:
-        print(table)
-        print()
-        print(details_table([(settings.label(), summary)]))
-        if interrupted:
-            print(f"interrupted: {summary['episodes_run']} of {len(selected_ids)} episodes done; "
-                  "run the same command again to resume", file=sys.stderr)
+        print(f"{table}\n\n{details_table([(label, summary)])}")
     if interrupted:
+        print(f"interrupted: {summary['episodes_run']} of {len(selected_ids)} episodes done; "
+              "run the same command again to resume", file=sys.stderr)
         raise KeyboardInterrupt
     return EvalResult(run_dir=run.path, summary=summary, table=table)
+
+
+def _prepare(settings: EvalSettings, out_dir, retry_failed: bool):
+    """Check everything that can be checked before a line is written, then open the run."""
+    from .generate import check_against_scenes
+    from .resources import camera_config
+
+    camera_config(settings)  # a bad --hfov / resolution fails here
+    episode_set, selection, path, digest = load_selection(settings)
+    notes = check_against_scenes(selection)  # missing scenes / instances fail here, in one line
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
+    run = RunDirectory.open(out_dir, run_config(settings, path, digest))
+    if retry_failed:
+        failed = {i for i, r in run.finished().items() if r.get("status") != "ok"}
+        if failed:
+            run.drop_episodes(failed)
+    return run, episode_set, [e.id for e in selection.episodes], path, notes
+
+
+def _run_here(settings: EvalSettings, path: Path, run: RunDirectory, todo: list[str], finish) -> None:
+    worker = _EpisodeWorker(settings, path, run.steps_path)
+    try:
+        for episode_id in todo:
+            finish(worker.run(episode_id))
+    finally:
+        worker.resources.close()
 
 
 def _run_in_pool(settings, path, run, episode_set, todo, workers, finish) -> None:
