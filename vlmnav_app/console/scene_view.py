@@ -19,6 +19,7 @@ import viser.transforms as vtf
 from vlmnav_app.scenes.schema import Scene
 
 from .images import fit_width
+from .scene_glb import shaded_glb
 from .view_state import CandidateView
 
 AGENT_COLOR = (40, 110, 220)
@@ -26,8 +27,7 @@ TRAJECTORY_COLOR = (30, 90, 200)
 CANDIDATE_COLOR = (220, 40, 40)
 VLM_CHOICE_COLOR = (250, 190, 20)
 GOAL_COLOR = (20, 200, 90)
-ROOM_LIGHT_HEIGHT = 2.4  # metres, just under the top of the walls
-ROOM_LIGHT_INTENSITY = 8.0  # with the default decay 2: about 1 on a wall 2.8 m away
+AGENT_FILL_LIGHT = 1.5  # hemisphere light; it shades only the agent, arrows and goal boxes
 FRUSTUM_IMAGE_WIDTH = 192  # pixels
 FLOOR_Z = 0.04  # draw floor overlays just above the floor so they are not z-fighting
 
@@ -49,12 +49,12 @@ def _floor_segment(pose: tuple[float, float, float], candidate: CandidateView) -
 
 
 @functools.lru_cache(maxsize=4)
-def scene_mesh(scene: Scene):
-    """One coloured trimesh of every part of the scene (the same parts the simulator uses).
-    Cached: scenes are immutable and building the mesh takes ~0.5 s."""
-    from vlmnav_app.scenes.meshes import scene_mesh as build
+def scene_glb(scene: Scene) -> bytes:
+    """The scene's parts (the same ones the simulator uses) as one pre-shaded, unlit GLB.
+    Cached: scenes are immutable and building it takes ~0.5 s."""
+    from vlmnav_app.scenes.meshes import scene_mesh
 
-    return build(scene)
+    return shaded_glb(scene_mesh(scene))
 
 
 class SceneView:
@@ -72,11 +72,12 @@ class SceneView:
         server.scene.set_up_direction("+z")
         # No HDRI environment map and no shadow maps: in software WebGL (headless browsers,
         # machines without a GPU) the environment's pre-filtering stalls the page for 10-20 s
-        # and shadows cost a third of a core. Point lights under each room's ceiling (added with
-        # the scene) light the walls instead; viser 1.1.1's ambient light has no visible effect.
+        # and shadows cost a third of a core. The scene itself is unlit with its light baked in
+        # (scene_glb.py); viser's default lights shade only the agent and the arrows.
         server.scene.configure_environment_map(None)
         server.scene.configure_default_lights(enabled=True, cast_shadow=False)
-        self._room_lights: list = []
+        # The default lights come from above: a sky/ground fill shows the sides of the body.
+        server.scene.add_light_hemisphere("/lights/fill", intensity=AGENT_FILL_LIGHT)
         self._body = server.scene.add_cylinder(
             "/agent/body", radius=agent.radius, height=agent.height, color=AGENT_COLOR,
             position=(0.0, 0.0, agent.height / 2), opacity=0.85,
@@ -93,14 +94,7 @@ class SceneView:
         """(Re)load the scene meshes and frame the initial camera on the scene."""
         if self._scene_node is not None:
             self._scene_node.remove()
-        self._scene_node = self.server.scene.add_mesh_trimesh("/scene", scene_mesh(scene))
-        for light in self._room_lights:
-            light.remove()
-        self._room_lights = [
-            self.server.scene.add_light_point(f"/lights/room_{index}", intensity=ROOM_LIGHT_INTENSITY,
-                                              position=(*room.center, ROOM_LIGHT_HEIGHT))
-            for index, room in enumerate(scene.rooms)
-        ]
+        self._scene_node = self.server.scene.add_glb("/scene", scene_glb(scene))
         x0, y0, x1, y1 = scene.bounds()
         centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
         extent = max(x1 - x0, y1 - y0)
