@@ -414,10 +414,20 @@ class ConsoleApp:
     # -- drawing ---------------------------------------------------------------------------
 
     def publish(self) -> None:
-        """One coherent update of every panel and the 3D view from the session's state."""
+        """Every panel, then the 3D view, from one snapshot of the session's state.
+
+        Two batches: viser's client applies a GUI-only batch at once but holds a batch that
+        touches the 3D scene for its next frame, and a browser without a GPU spends 70-150 ms
+        drawing that frame. So the panels (what the VLM sees, the map, the status) go first,
+        and the 3D view follows `scene_after_panels_s` later, after the browser has painted
+        them (docs/BENCHMARKS.md, "Console")."""
         view = self.session.view()
         with self.server.atomic():
             self.panels.draw(view)
+        self.server.flush()
+        if self.settings.scene_after_panels_s > 0:
+            time.sleep(self.settings.scene_after_panels_s)
+        with self.server.atomic():
             self.scene_view.show_agent(view.pose, view.cam_to_world, view.vfov, view.aspect, view.raw_image)
             self.scene_view.show_trajectory(view.trajectory)
             self.scene_view.show_candidates(view.pose, view.candidates, view.vlm_action)

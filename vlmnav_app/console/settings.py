@@ -34,6 +34,10 @@ class ConsoleSettings:
     # Sidebar images are downscaled to this width before sending; the default camera's width
     # (512 px), so the agent's images go as they are.
     sidebar_image_width: int = 512
+    # After each step the 3D view's update is sent this long after the panels', so that a
+    # browser drawing WebGL in software paints the panels before it redraws the 3D view
+    # (app.ConsoleApp.publish). 0 sends both at once.
+    scene_after_panels_s: float = 0.05
 
 
 @dataclass(frozen=True)
