@@ -16,7 +16,8 @@ CHROMIUM_ARGS = (
 )
 
 # Installed in the page before any script: records when each <img> gets a new src (viser
-# swaps blob URLs on every image update) and when buttons are pressed, on the page's clock.
+# swaps blob URLs on every image update), when that image is on screen, and when buttons are
+# pressed, all on the page's clock.
 INSTRUMENT_JS = """
 (() => {
   window.__imgChanges = [];
@@ -26,7 +27,12 @@ INSTRUMENT_JS = """
     const src = img.getAttribute('src') || '';
     if (seen.get(img) !== src) {
       seen.set(img, src);
-      window.__imgChanges.push({t: performance.now(), label: img.__label || labelOf(img)});
+      const change = {t: performance.now(), label: img.__label || labelOf(img), painted: null};
+      window.__imgChanges.push(change);
+      // On screen: decoded, then the next frame has been drawn (rAF runs before that frame's
+      // paint; a task queued from it runs after it).
+      const onScreen = () => requestAnimationFrame(() => setTimeout(() => { change.painted = performance.now(); }, 0));
+      (img.decode ? img.decode() : Promise.resolve()).then(onScreen, onScreen);
     }
   };
   const labelOf = (img) => {

@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from vlmnav_app.errors import UserError
+
 from .settings import METHODS, ConsoleSettings
 
 DEFAULTS = ConsoleSettings()
@@ -68,12 +70,16 @@ def _register_perf(subparsers) -> None:
         "console-perf",
         help="measure the console: Step click -> updated images in headless Chromium, bytes per step",
         description="Start a console on a free port with the oracle, drive it from headless "
-        "Chromium and report the time from a Step click until both sidebar images changed, and "
-        "the websocket bytes received per step. Needs Debian's chromium.",
+        "Chromium and report the time from a Step click until both sidebar images are on "
+        "screen (and until the 3D view is redrawn), and the websocket bytes received per step. "
+        "Needs Debian's chromium.",
     )
     parser.add_argument("--steps", type=int, default=20, help="steps to time (default %(default)s)")
     parser.add_argument("--scene", help="scene (default: the first bundled scene)")
     parser.add_argument("--json", type=Path, metavar="FILE", help="also write the figures as JSON")
+    parser.add_argument("--scene-after-panels", type=float, metavar="SECONDS",
+                        help="send the 3D view's update this long after the panels' "
+                        f"(default {DEFAULTS.scene_after_panels_s}; 0 sends both at once)")
     parser.set_defaults(handler=_perf)
 
 
@@ -119,4 +125,7 @@ def _report(args: argparse.Namespace) -> int:
 def _perf(args: argparse.Namespace) -> int:
     from .perf import main as perf_main
 
-    return perf_main(steps=args.steps, scene=args.scene, json_path=args.json)
+    if args.scene_after_panels is not None and not 0 <= args.scene_after_panels <= 1:
+        raise UserError("--scene-after-panels must be between 0 and 1 second")
+    return perf_main(steps=args.steps, scene=args.scene, json_path=args.json,
+                     scene_after_panels_s=args.scene_after_panels)

@@ -1,12 +1,19 @@
-"""`vlmnav-app console-perf`: the time from a Step click to the updated images in the browser,
-and the websocket bytes the browser receives per step, with the oracle (no VLM call) at the
-default camera resolution.
+"""`vlmnav-app console-perf`: the time from a Step click to the updated images on screen in
+the browser, and the websocket bytes the browser receives per step, with the oracle (no VLM
+call) at the default camera resolution.
 
-Both ends are measured on the page's clock: a capturing `pointerdown` listener stamps the
-click, a MutationObserver stamps each sidebar image's new `src` (viser swaps blob URLs when an
-image changes). Latency = the later of the two images (annotated view, explored map) minus the
-click. Bytes = the sizes of websocket frames received from just before the click until the
-step's images have arrived and the Step button is enabled again.
+Everything is measured on the page's clock. A capturing `pointerdown` listener stamps the
+click. A MutationObserver stamps each sidebar image's new `src` (viser swaps blob URLs when an
+image changes) and, once that image is decoded, the end of the next drawn frame: the image is
+on screen. Latency = the later of the two images (annotated view, explored map) on screen
+minus the click; the time until both new `src`s are set is reported beside it. The 3D view's
+update is stamped from viser's scene-tree store (its first change after the click, and the end
+of the frame that drew it). Bytes = the websocket frames received from just before the click
+until the step has settled.
+
+Steps are paced like a person stepping through an episode: each click waits `pause_ms` after
+the previous step's 3D view was drawn, so that viser's settle frames (it keeps drawing for
+250 ms after each scene change) have ended.
 """
 
 from __future__ import annotations
@@ -14,6 +21,7 @@ from __future__ import annotations
 import json
 import statistics
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from .browser import headless_chromium, wait_connected
@@ -21,62 +29,92 @@ from .settings import ConsoleSettings
 
 ANNOTATED_LABEL = "What the VLM sees (annotated)"
 MAP_LABEL = "Explored map (top-down)"
+PAUSE_MS = 600
+
+# The 3D view: every change of viser's scene-tree store, and the end of the frame it is drawn in
+# (the store changes inside the frame's callback, before the draw; a task queued from there
+# runs after that frame).
+SCENE_JS = """
+(() => {
+  window.__sceneChanges = [];
+  const hook = () => {
+    const tree = window.__viserSceneTree;
+    if (!tree || !tree.getState()['/agent/camera']) { setTimeout(hook, 50); return; }
+    tree.subscribe(() => {
+      const change = {t: performance.now(), drawn: null};
+      window.__sceneChanges.push(change);
+      setTimeout(() => { change.drawn = performance.now(); }, 0);
+    });
+  };
+  hook();
+})();
+"""
 
 
-def measure(steps: int = 20, scene: str | None = None) -> dict:
+def measure(steps: int = 20, scene: str | None = None, scene_after_panels_s: float | None = None,
+            pause_ms: int = PAUSE_MS) -> dict:
     from .app import ConsoleApp, quiet_server
 
-    app = ConsoleApp(ConsoleSettings(port=0, vlm="oracle", scene=scene, mode="auto", max_steps=10_000),
-                     server=quiet_server("127.0.0.1", 0))
-    latencies, frame_bytes, server_ms, server_cpu_ms = [], [], [], []
+    settings = ConsoleSettings(port=0, vlm="oracle", scene=scene, mode="auto", max_steps=10_000)
+    if scene_after_panels_s is not None:
+        settings = replace(settings, scene_after_panels_s=scene_after_panels_s)
+    app = ConsoleApp(settings, server=quiet_server("127.0.0.1", 0))
+    rows: list[dict] = []
     camera = f"{app.session.env.camera.width}x{app.session.env.camera.height}"
     try:
         with headless_chromium() as page:
             received: list[int] = []
             page.on("websocket", lambda ws: ws.on("framereceived", lambda payload: received.append(_size(payload))))
+            page.add_init_script(SCENE_JS)
             page.goto(f"http://127.0.0.1:{app.server.get_port()}")
             wait_connected(page)
             step_button = page.get_by_role("button", name="Step", exact=True)
             step_button.wait_for()
             page.wait_for_timeout(1500)  # let the initial scene replay finish
-            while len(latencies) < steps:
+            while len(rows) < steps:
                 if app.session.counters.done:
                     app.new_episode().result()
-                    page.wait_for_timeout(800)
-                changes_before = page.evaluate("window.__imgChanges.length")
-                clicks_before = page.evaluate("window.__clicks.length")
+                    page.wait_for_timeout(1000)
+                marks = page.evaluate("[window.__imgChanges.length, window.__clicks.length, window.__sceneChanges.length]")
                 bytes_before = len(received)
                 step_button.click()
                 _wait_idle(app)
                 if app.session.counters.done:
                     continue  # the stop step shows no new view: not a timed step
-                _wait_images(page, changes_before, app)
-                page.wait_for_timeout(150)  # trailing messages of the same step
-                times = page.evaluate(
-                    """([n, c, labels]) => {
-                        const click = window.__clicks.slice(c).find(k => k.label === 'Step');
-                        const last = labels.map(l => window.__imgChanges.slice(n).find(x => x.label === l).t);
-                        return [click.t, Math.max(...last)];
+                _wait_step_drawn(page, marks, app)
+                page.wait_for_timeout(pause_ms)
+                row = page.evaluate(
+                    """([[n, c, s], labels]) => {
+                        const click = window.__clicks.slice(c).find(k => k.label === 'Step').t;
+                        const images = labels.map(l => window.__imgChanges.slice(n).find(x => x.label === l));
+                        const scene = window.__sceneChanges.slice(s)[0];
+                        return {src: Math.max(...images.map(x => x.t)) - click,
+                                images: Math.max(...images.map(x => x.painted)) - click,
+                                scene: scene.drawn - click};
                     }""",
-                    [changes_before, clicks_before, [ANNOTATED_LABEL, MAP_LABEL]],
+                    [marks, [ANNOTATED_LABEL, MAP_LABEL]],
                 )
-                latencies.append(times[1] - times[0])
-                server_ms.append(app.job_times_ms[-1][0])
-                server_cpu_ms.append(app.job_times_ms[-1][1])
-                frame_bytes.append(sum(received[bytes_before:]))
+                wall_ms, cpu_ms = app.job_times_ms[-1]
+                row.update(server_ms=wall_ms, server_cpu_ms=cpu_ms, bytes=sum(received[bytes_before:]))
+                rows.append(row)
     finally:
         app.close()
+    column = lambda key: [row[key] for row in rows]  # noqa: E731
     return {
         "steps": steps,
         "scene": app.session.scene_name,
         "camera": camera,
-        "click_to_images_ms_median": statistics.median(latencies),
-        "click_to_images_ms_p90": _percentile(latencies, 0.9),
-        "click_to_images_ms_all": [round(v, 1) for v in latencies],
-        "server_job_ms_median": statistics.median(server_ms),
-        "server_job_cpu_ms_median": statistics.median(server_cpu_ms),
-        "bytes_per_step_median": statistics.median(frame_bytes),
-        "bytes_per_step_all": frame_bytes,
+        "scene_after_panels_s": settings.scene_after_panels_s,
+        "pause_ms": pause_ms,
+        "click_to_images_ms_median": statistics.median(column("images")),
+        "click_to_images_ms_p90": _percentile(column("images"), 0.9),
+        "click_to_images_ms_all": [round(v, 1) for v in column("images")],
+        "click_to_src_ms_median": statistics.median(column("src")),
+        "click_to_scene_ms_median": statistics.median(column("scene")),
+        "server_job_ms_median": statistics.median(column("server_ms")),
+        "server_job_cpu_ms_median": statistics.median(column("server_cpu_ms")),
+        "bytes_per_step_median": statistics.median(column("bytes")),
+        "bytes_per_step_all": column("bytes"),
     }
 
 
@@ -88,19 +126,22 @@ def _wait_idle(app, timeout_s: float = 60.0) -> None:
         time.sleep(0.01)
 
 
-def _wait_images(page, changes_before: int, app) -> None:
+def _wait_step_drawn(page, marks: list[int], app) -> None:
+    """Until both sidebar images are on screen and the 3D view has been redrawn."""
     try:
         page.wait_for_function(
-            """([n, labels]) => {
-                const seen = new Set(window.__imgChanges.slice(n).map(c => c.label));
-                return labels.every(l => seen.has(l));
+            """([[n, c, s], labels]) => {
+                const changes = window.__imgChanges.slice(n);
+                const scene = window.__sceneChanges.slice(s);
+                return labels.every(l => changes.some(x => x.label === l && x.painted !== null))
+                    && scene.length > 0 && scene[0].drawn !== null;
             }""",
-            arg=[changes_before, [ANNOTATED_LABEL, MAP_LABEL]],
+            arg=[marks, [ANNOTATED_LABEL, MAP_LABEL]],
             timeout=30_000,
         )
     except Exception:
-        changes = page.evaluate("window.__imgChanges").__getitem__(slice(changes_before, None))
-        raise RuntimeError(f"images did not update after a Step click: saw {changes}; "
+        changes = page.evaluate("window.__imgChanges").__getitem__(slice(marks[0], None))
+        raise RuntimeError(f"the view did not update after a Step click: image changes {changes}; "
                            f"episode step {app.session.counters.steps}, status {app.session.status}, "
                            f"done {app.session.counters.done}") from None
 
@@ -114,11 +155,15 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
 
-def main(steps: int = 20, scene: str | None = None, json_path: Path | None = None) -> int:
-    figures = measure(steps=steps, scene=scene)
-    print(f"console perf: {figures['steps']} steps, scene {figures['scene']}, camera {figures['camera']}, oracle")
-    print(f"  Step click -> both images updated: median {figures['click_to_images_ms_median']:.0f} ms, "
-          f"p90 {figures['click_to_images_ms_p90']:.0f} ms")
+def main(steps: int = 20, scene: str | None = None, json_path: Path | None = None,
+         scene_after_panels_s: float | None = None) -> int:
+    figures = measure(steps=steps, scene=scene, scene_after_panels_s=scene_after_panels_s)
+    print(f"console perf: {figures['steps']} steps, scene {figures['scene']}, camera {figures['camera']}, oracle, "
+          f"3D view sent {figures['scene_after_panels_s'] * 1000:.0f} ms after the panels")
+    print(f"  Step click -> both images on screen: median {figures['click_to_images_ms_median']:.0f} ms, "
+          f"p90 {figures['click_to_images_ms_p90']:.0f} ms "
+          f"(new src set in the page: median {figures['click_to_src_ms_median']:.0f} ms)")
+    print(f"  Step click -> 3D view redrawn: median {figures['click_to_scene_ms_median']:.0f} ms")
     print(f"  of which the server's step job (sim + method + drawing): median {figures['server_job_ms_median']:.0f} ms"
           f" wall, {figures['server_job_cpu_ms_median']:.0f} ms CPU of the worker thread")
     print(f"  websocket bytes received per step: median {figures['bytes_per_step_median'] / 1024:.1f} KiB")
