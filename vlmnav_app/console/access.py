@@ -17,6 +17,9 @@ the websockets server viser started (found by its listening port); a connect cal
 viser's connection layer closes any connection without the token as a second line (and covers
 the moment between the server starting and the guard being installed). If either piece cannot
 be found (another viser version), the console refuses to start rather than run unguarded.
+
+Every console, token or not, also runs `origin.SameOriginGuard` through the same hook: a web
+page on another site must not drive a console on the user's own machine.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ import ipaddress
 import re
 from http import HTTPStatus
 from http.cookies import SimpleCookie
-from typing import Mapping
+from typing import Mapping, NamedTuple, Protocol, Sequence
 from urllib.parse import parse_qs, urlsplit
 
 from vlmnav_app.errors import UserError
@@ -72,6 +75,23 @@ def resolve_token(host: str, token: str | None, environ: Mapping[str, str]) -> s
     return token
 
 
+class Refusal(NamedTuple):
+    """How a guard turns a request away: an HTTP answer to the handshake, or a websocket close
+    code for a connection that got past it."""
+
+    status: HTTPStatus
+    text: str
+    close_code: int
+
+
+class HandshakeGuard(Protocol):
+    def refusal(self, request) -> Refusal | None:
+        """`request`: a websockets Request (path with query, headers). None: let it through."""
+
+    def response_headers(self, request) -> dict[str, str]:
+        """Headers to add to an accepted request's response."""
+
+
 class TokenGuard:
     """Checks every HTTP request and websocket handshake of one viser server for the token."""
 
@@ -102,43 +122,64 @@ class TokenGuard:
         """`request`: a websockets Request (path with query, headers)."""
         return self.token_in_query(request.path) or self.token_in_cookie(request.headers.get("Cookie"))
 
+    def refusal(self, request) -> Refusal | None:
+        return None if self.allows(request) else Refusal(HTTPStatus.UNAUTHORIZED, DENIED_TEXT, CLOSE_CODE)
+
+    def response_headers(self, request) -> dict[str, str]:
+        return {"Set-Cookie": self.cookie()} if self.token_in_query(request.path) else {}
+
     def cookie(self) -> str:
         return f"{self.cookie_name}={self._token.decode()}; Path=/; HttpOnly; SameSite=Strict"
 
-    # -- installing it into a running viser server ------------------------------------------
-
     def install(self, viser_server) -> None:
-        websock = viser_server._websock_server
-        live = getattr(websock, "_live_connections", None)
-        if live is None or not hasattr(websock, "on_client_connect"):
-            raise RuntimeError("cannot enforce the access token with this viser version")
-        ws_server = _websockets_server(viser_server.get_port())
-        original = ws_server.process_request
+        install_guards(viser_server, [self])
 
-        async def process_request(connection, request):
-            if not self.allows(request):
-                return connection.respond(HTTPStatus.UNAUTHORIZED, DENIED_TEXT)
-            response = original(connection, request) if original is not None else None
-            if inspect.isawaitable(response):
-                response = await response
-            if response is not None and self.token_in_query(request.path):
-                response.headers["Set-Cookie"] = self.cookie()
-            return response
 
-        ws_server.process_request = process_request
+def install_guards(viser_server, guards: Sequence[HandshakeGuard]) -> None:
+    """Run `guards`, in order, on every HTTP request and websocket handshake of a running
+    viser server, and close any connection that got in before they were installed."""
+    websock = viser_server._websock_server
+    live = getattr(websock, "_live_connections", None)
+    if live is None or not hasattr(websock, "on_client_connect"):
+        raise RuntimeError("cannot guard the console's connections with this viser version")
+    ws_server = _websockets_server(viser_server.get_port())
+    original = ws_server.process_request
 
-        async def on_connect(client_connection) -> None:
-            connection = live.get(client_connection.client_id)
-            if connection is None or not self.allows(connection.request):
-                if connection is not None:
-                    await connection.close(CLOSE_CODE, "access token required")
+    def first_refusal(request) -> Refusal | None:
+        return next((r for r in (guard.refusal(request) for guard in guards) if r is not None), None)
 
-        websock.on_client_connect(on_connect)
-        # Anyone who connected before the guard was in place is checked now.
-        loop = websock._background_event_loop
-        for connection in tuple(live.values()):
-            if not self.allows(connection.request):
-                asyncio.run_coroutine_threadsafe(connection.close(CLOSE_CODE, "access token required"), loop)
+    async def process_request(connection, request):
+        refusal = first_refusal(request)
+        if refusal is not None:
+            return connection.respond(refusal.status, refusal.text)
+        response = original(connection, request) if original is not None else None
+        if inspect.isawaitable(response):
+            response = await response
+        if response is not None:
+            for guard in guards:
+                for name, value in guard.response_headers(request).items():
+                    response.headers[name] = value
+        return response
+
+    ws_server.process_request = process_request
+
+    async def on_connect(client_connection) -> None:
+        connection = live.get(client_connection.client_id)
+        refusal = first_refusal(connection.request) if connection is not None else None
+        if refusal is not None:
+            await connection.close(refusal.close_code, _reason(refusal))
+
+    websock.on_client_connect(on_connect)
+    # Anyone who connected before the guards were in place is checked now.
+    loop = websock._background_event_loop
+    for connection in tuple(live.values()):
+        refusal = first_refusal(connection.request)
+        if refusal is not None:
+            asyncio.run_coroutine_threadsafe(connection.close(refusal.close_code, _reason(refusal)), loop)
+
+
+def _reason(refusal: Refusal) -> str:
+    return refusal.text.strip()[:120]  # a close reason has at most 123 bytes
 
 
 def _websockets_server(port: int):

@@ -26,7 +26,8 @@ from vlmnav_app.errors import UserError
 from vlmnav_app.types import Goal
 
 from . import goals
-from .access import TOKEN_PARAM, TokenGuard, is_loopback
+from .access import TOKEN_PARAM, TokenGuard, install_guards, is_loopback
+from .origin import SameOriginGuard
 from .quiet import import_pybullet_quietly
 from .panels import MODE_LABELS, ChoiceOptions, Panels
 from .recording import Recorder
@@ -65,8 +66,12 @@ class ConsoleApp:
         self.session = EpisodeSession(settings, recorder)
         self.session.load()
         self.server = server or quiet_server(settings.host, settings.port)
-        if settings.token:  # before any state exists to be sent to a client
-            TokenGuard(settings.token, self.server.get_port()).install(self.server)
+        # Before any state exists to be sent to a client: other sites' pages never get in, and
+        # with a token nobody without it does.
+        guards = [SameOriginGuard(settings.host, settings.allowed_hosts)]
+        if settings.token:
+            guards.append(TokenGuard(settings.token, self.server.get_port()))
+        install_guards(self.server, guards)
         self._configure_theme()
         self.worker = Worker(on_busy=self._on_busy)
         self._refusals = threading.local()  # per callback thread: did its last submit get refused

@@ -33,6 +33,10 @@ def _register_serve(subparsers) -> None:
     parser.add_argument("--token", help="access token every browser must present (the printed URL "
                         "carries it as ?token=...); default $VLMNAV_TOKEN; required for a "
                         "non-loopback --host")
+    parser.add_argument("--allow-host", action="append", default=[], metavar="NAME",
+                        help="also answer to this host name (repeatable), for a proxy or port "
+                        "forward that keeps its own name (a loopback console otherwise answers "
+                        "only to localhost, 127.0.0.1 and ::1)")
     parser.add_argument("--port", type=int, default=DEFAULTS.port,
                         help="port (default %(default)s; 0 picks a free one)")
     parser.add_argument("--scene", help="bundled scene name or a scene JSON file (default: the first bundled scene)")
@@ -98,6 +102,7 @@ def _serve(args: argparse.Namespace) -> int:
     settings = ConsoleSettings(
         host=args.host,
         token=token,
+        allowed_hosts=tuple(_host_names(args.allow_host)),
         port=args.port,
         scene=args.scene,
         method=args.method,
@@ -109,6 +114,26 @@ def _serve(args: argparse.Namespace) -> int:
         seed=args.seed,
     )
     return serve_forever(settings, port_fallback=args.port_fallback)
+
+
+def _host_names(names: list[str]) -> list[str]:
+    from .origin import host_name
+
+    import ipaddress
+    import re
+
+    out = []
+    for name in names:
+        parsed = host_name(name) if "/" not in name else None
+        if parsed is not None and not re.fullmatch(r"[a-z0-9._-]+", parsed):
+            try:
+                ipaddress.ip_address(parsed)
+            except ValueError:
+                parsed = None
+        if not parsed:
+            raise UserError(f"--allow-host {name!r} is not a host name (for example: lab-pc.local)")
+        out.append(parsed)
+    return out
 
 
 def _report(args: argparse.Namespace) -> int:

@@ -19,6 +19,8 @@ class ConsoleSettings:
     host: str = "127.0.0.1"  # never 0.0.0.0 by default: viser has no authentication
     # Access token every browser must present (access.py); required for a non-loopback host.
     token: str | None = field(default=None, repr=False)
+    # Host names a loopback console answers to besides localhost, 127.0.0.1 and ::1 (origin.py).
+    allowed_hosts: tuple[str, ...] = ()
     port: int = 8080
     scene: str | None = None
     method: str = "vlmnav"
