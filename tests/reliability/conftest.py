@@ -4,7 +4,6 @@ port, a small real environment, and a fake VLM that answers in the method's form
 from __future__ import annotations
 
 import os
-import re
 import socket
 import subprocess
 import sys
@@ -14,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from vlmnav_app.vlm.retry import RetryPolicy
-from vlmnav_app.vlm.testing import FakeVLMServer, Reply
+from vlmnav_app.vlm.testing import FakeVLMServer, Reply, valid_actions
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -88,10 +87,9 @@ def is_stop_question(request) -> bool:
 
 
 def first_valid_action(request) -> str:
-    text = "\n".join(request.texts())
-    found = re.search(r"Valid actions: ([\d, ]+)", text)
-    assert found, "the action prompt no longer states its valid actions"
-    return found.group(1).split(",")[0].strip()
+    offered = valid_actions(request)
+    assert offered, "the action prompt no longer states its valid actions"
+    return offered[0]
 
 
 def good_action(request) -> Reply:

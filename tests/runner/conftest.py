@@ -1,9 +1,8 @@
-import re
-
 import pytest
 
 from vlmnav_app.scenes import catalog
 from vlmnav_app.vlm.testing import FakeVLMServer, Reply
+from vlmnav_app.vlm.testing import prompt_following as shared_prompt_following
 
 # Episodes that the oracle finishes in a handful of steps (seed 0), to keep the suite fast.
 QUICK = [("compact_flat", "plant"), ("family_flat", "toilet"), ("loft_office", "chair")]
@@ -27,18 +26,8 @@ def envs():
 
 
 def prompt_following(request) -> Reply:
-    """A fake VLM that answers each question in the method's format: the first valid action,
-    never done, the first k PIVOT labels."""
-    text = "\n".join(request.texts())
-    if "'done'" in text:
-        return Reply(text="I see a room. {'done': 0}")
-    labels = re.search(r"exactly (\d+) different labels from: ([\d, ]+)", text)
-    if labels:
-        k, valid = int(labels.group(1)), labels.group(2).replace(" ", "").split(",")
-        return Reply(text="{'points': [%s]}" % ", ".join(valid[:k]))
-    valid = re.search(r"Valid actions: ([\d, ]+)", text)
-    first = valid.group(1).split(",")[0].strip() if valid else "0"
-    return Reply(text="Going on. {'action': %s}" % first)
+    """The shared well-behaved fake VLM, chatting around its answers as real models do."""
+    return shared_prompt_following(request, chatter=True)
 
 
 @pytest.fixture

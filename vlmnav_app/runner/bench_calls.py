@@ -11,26 +11,11 @@ counted are the JPEGs the SDK actually sent. Prints one Markdown table row per c
 from __future__ import annotations
 
 import argparse
-import re
 import statistics
 import tempfile
 from pathlib import Path
 
 METHODS = ("vlmnav", "wo_nav", "prompt_only", "pivot")
-
-
-def prompt_following(request):
-    from ..vlm.testing import Reply
-
-    text = "\n".join(request.texts())
-    if "'done'" in text:
-        return Reply(text="{'done': 0}")
-    labels = re.search(r"exactly (\d+) different labels from: ([\d, ]+)", text)
-    if labels:
-        k, valid = int(labels.group(1)), labels.group(2).replace(" ", "").split(",")
-        return Reply(text="{'points': [%s]}" % ", ".join(valid[:k]))
-    valid = re.search(r"Valid actions: ([\d, ]+)", text)
-    return Reply(text="{'action': %s}" % (valid.group(1).split(",")[0].strip() if valid else "0"))
 
 
 def measure(scenes, steps, width, height, max_side, methods=METHODS):
@@ -41,7 +26,7 @@ def measure(scenes, steps, width, height, max_side, methods=METHODS):
     from ..vlm.gemini import GeminiBackend, GeminiSettings
     from ..vlm.images import JpegSettings
     from ..vlm.retry import RetryPolicy
-    from ..vlm.testing import FakeVLMServer
+    from ..vlm.testing import FakeVLMServer, prompt_following
     from .episode import run_episode
     from .goals import resolve_goal
     from .records import read_steps

@@ -13,12 +13,16 @@ answers (default: `Reply()`). Both protocols are served on one port:
     POST /{version}/models/{model}:generateContent     (Gemini)
     POST /v1/chat/completions (any prefix)              (OpenAI-compatible)
 Every request is recorded (path, headers, JSON body) before the reply is sent.
+
+`prompt_following` is a responder that answers the method's questions in its format, for
+runs that need a well-behaved VLM (episodes, benchmarks) rather than a scripted fault.
 """
 
 from __future__ import annotations
 
 import base64
 import json
+import re
 import threading
 import time
 from collections import deque
@@ -121,6 +125,28 @@ class RecordedRequest:
                     header, _, payload = url.partition(",")
                     found.append((header.removeprefix("data:").split(";")[0], _b64decode(payload)))
         return found
+
+
+def valid_actions(request: "RecordedRequest") -> list[str]:
+    """The action numbers the method's action prompt offers ("Valid actions: 0, 1, 2"); [] when
+    the request has no such line."""
+    found = re.search(r"Valid actions: ([\d, ]+)", "\n".join(request.texts()))
+    return [n.strip() for n in found.group(1).split(",") if n.strip()] if found else []
+
+
+def prompt_following(request: "RecordedRequest", chatter: bool = False) -> Reply:
+    """A VLM that follows the method's prompts: never done, the first valid action, the first k
+    PIVOT labels. `chatter` puts a sentence before each answer, as real models do."""
+    text = "\n".join(request.texts())
+    if "'done'" in text:
+        answer = "{'done': 0}"
+        return Reply(text=f"I see a room. {answer}" if chatter else answer)
+    labels = re.search(r"exactly (\d+) different labels from: ([\d, ]+)", text)
+    if labels:
+        k, offered = int(labels.group(1)), labels.group(2).replace(" ", "").split(",")
+        return Reply(text="{'points': [%s]}" % ", ".join(offered[:k]))
+    answer = "{'action': %s}" % ((valid_actions(request) or ["0"])[0])
+    return Reply(text=f"Going on. {answer}" if chatter else answer)
 
 
 def _content_items(message: dict) -> list[dict]:
