@@ -127,3 +127,46 @@ def test_a_raising_episode_is_recorded_as_a_failure(episode_file, tmp_path):
     assert failed["success"] == 0.0 and failed["spl"] == 0.0
     good = records[episode_set.episodes[0].id]
     assert summary["sr"] == pytest.approx(good["success"] / 2)  # the failure stays in the average
+
+
+def _worker_pids(parent: int) -> list[int]:
+    """The multiprocessing workers the eval process spawned (not its resource tracker)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ")
+        except (OSError, IndexError, ValueError):
+            continue  # gone meanwhile
+        if ppid == parent and b"spawn_main" in cmdline:
+            pids.append(int(entry.name))
+    return pids
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to find the worker processes")
+def test_a_worker_killed_mid_episode_is_retried_to_the_same_results(episode_file, reference, tmp_path):
+    """SIGKILL of one worker process (what the out-of-memory killer does) while it runs an
+    episode: the run goes on, the episodes that were running are run again, and the results
+    equal an uninterrupted run's, with no duplicate steps."""
+    out = tmp_path / "crashed"
+    process = run_cli([*FLAGS, "--episode-file", str(episode_file), "--out", str(out), "--workers", "2"])
+    deadline = time.monotonic() + 120
+    while not (read_lines(out / "steps.jsonl") and len(_worker_pids(process.pid)) == 2):
+        assert process.poll() is None, process.communicate()
+        assert time.monotonic() < deadline, "no worker started an episode in time"
+        time.sleep(0.02)
+    assert len(read_lines(out / "episodes.jsonl")) < EPISODES, "the run finished before a worker could be killed"
+    os.kill(_worker_pids(process.pid)[0], signal.SIGKILL)
+    stdout, stderr = process.communicate(timeout=300)
+    assert process.returncode == 0, stderr
+    assert "Traceback" not in stderr
+
+    actual = json.loads((out / "summary.json").read_text())
+    expected = json.loads((reference / "summary.json").read_text())
+    assert without_timing(actual) == without_timing(expected)
+    records = read_lines(out / "episodes.jsonl")
+    assert sorted(r["episode_id"] for r in records) == sorted(r["episode_id"] for r in read_lines(reference / "episodes.jsonl"))
+    steps = sorted((s["episode_id"], s["subtask"], s["step"]) for s in read_lines(out / "steps.jsonl"))
+    assert len(steps) == len(set(steps)), "a retried episode left duplicate steps"

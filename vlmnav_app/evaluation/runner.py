@@ -279,6 +279,9 @@ def _run_in_pool(settings, path, run, episode_set, todo, workers, finish) -> Non
             raise
         pool.shutdown(wait=True, cancel_futures=True)
         if broken:
+            # Every worker has ended (a dead worker breaks the whole pool): the steps that the
+            # interrupted episodes wrote go, so that their rerun does not add them twice.
+            run.drop_unfinished()
             # The pool hands out work in submission order: the first `workers` pending episodes
             # were the ones running when a process died.
             for episode_id in list(pending[:workers]):

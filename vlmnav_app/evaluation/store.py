@@ -108,7 +108,7 @@ class RunDirectory:
             tmp = config_path.with_name(CONFIG + ".tmp")
             tmp.write_text(json.dumps(json_safe(config), indent=1, sort_keys=True) + "\n", encoding="utf-8")
             os.replace(tmp, config_path)
-        run._drop_unfinished()
+        run.drop_unfinished()
         return run
 
     def _check_same_config(self, config_path: Path, config: dict[str, Any]) -> None:
@@ -128,8 +128,9 @@ class RunDirectory:
             "use another --out, or the same settings to resume"
         )
 
-    def _drop_unfinished(self) -> None:
-        """Make both files consistent after an interrupt: cut a partial last line, drop orphan steps."""
+    def drop_unfinished(self) -> None:
+        """Make both files consistent after an interrupt or a dead worker (no writer may be
+        running): cut a partial last line, drop the steps of episodes without a record."""
         episodes = read_lines(self.episodes_path)
         if self.episodes_path.exists() and _has_partial_tail(self.episodes_path):
             _rewrite(self.episodes_path, episodes)
