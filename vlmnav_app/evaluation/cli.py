@@ -37,6 +37,11 @@ def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--success-distance", type=float, default=1.0, metavar="M",
                         help="success region: metres from the object's footprint (paper ObjectNav: 1.2)")
     parser.add_argument("--max-steps", type=int, default=None, help="steps per subtask (default 40 ObjectNav, 30 GOAT)")
+    parser.add_argument("--timeout", type=float, default=None, metavar="S",
+                        help="gemini/openai: seconds per attempt of a call (default 60)")
+    parser.add_argument("--retries", type=int, default=None, metavar="N",
+                        help="gemini/openai: retries of a failed call (timeouts, 429, 5xx, connection "
+                        "errors) after the first attempt (default 4)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--random-stop-probability", type=float, default=0.1,
                         help="--vlm random only: chance of a 'stop' answer (default 0.1)")
@@ -65,6 +70,8 @@ def _settings_from_args(args: argparse.Namespace):
         random_stop_probability=args.random_stop_probability,
         episodes=args.episodes,
         scenes=tuple(args.scenes),
+        vlm_timeout_s=args.timeout,
+        vlm_retries=args.retries,
     )
 
 

@@ -105,11 +105,15 @@ def method_settings(settings: EvalSettings, seed: int):
 
 def make_backend(settings: EvalSettings, seed: int):
     from ..vlm.registry import make_backend as registry_make_backend
+    from ..vlm.retry import RetryPolicy
 
+    retry = RetryPolicy(max_attempts=settings.vlm_retries + 1) if settings.vlm_retries is not None else None
     return registry_make_backend(
         settings.vlm,
         model=settings.model or None,
         base_url=settings.base_url or None,
+        timeout_s=settings.vlm_timeout_s,
+        retry=retry,
         seed=seed,
         stop_probability=settings.random_stop_probability if settings.vlm == "random" else 0.0,
     )

@@ -1,9 +1,9 @@
 """Evaluation settings: every number an evaluation depends on, with its default in one place.
 
 The settings that change results form the run's fingerprint (stored in DIR/config.json): a
-resumed run must have the same fingerprint. Which episodes are selected (`episodes`, `scenes`)
-and how many worker processes run them do not change any single episode's result, so they are
-not part of it: a resumed run may extend the selection.
+resumed run must have the same fingerprint. Which episodes are selected (`episodes`, `scenes`),
+how many worker processes run them and how long a remote VLM is waited for (`vlm_timeout_s`,
+`vlm_retries`) are not part of it: a resumed run may extend the selection.
 """
 
 from __future__ import annotations
@@ -49,6 +49,11 @@ class EvalSettings:
     # Which episodes (not part of the fingerprint).
     episodes: int | None = None
     scenes: tuple[str, ...] = ()
+    # How patiently a remote VLM is waited for (not part of the fingerprint, like the number of
+    # workers: a call that still fails is recorded with its error kind in steps.jsonl).
+    # None = the backend's defaults (60 s per attempt, 4 retries with backoff).
+    vlm_timeout_s: float | None = None
+    vlm_retries: int | None = None
 
     def __post_init__(self) -> None:
         if self.task not in DEFAULT_MAX_STEPS:
@@ -69,6 +74,10 @@ class EvalSettings:
             raise UserError(f"--depth-noise: must be 0 or more, got {self.depth_noise}")
         if not 0.0 <= self.random_stop_probability <= 1.0:
             raise UserError(f"--random-stop-probability: expected 0-1, got {self.random_stop_probability}")
+        if self.vlm_timeout_s is not None and not self.vlm_timeout_s > 0:
+            raise UserError(f"--timeout: must be positive, got {self.vlm_timeout_s}")
+        if self.vlm_retries is not None and self.vlm_retries < 0:
+            raise UserError(f"--retries: must be 0 or more, got {self.vlm_retries}")
         if self.episodes is not None and self.episodes < 1:
             raise UserError(f"--episodes: must be at least 1, got {self.episodes}")
         # hfov and resolution are checked by the simulator's CameraConfig when the run starts.
@@ -99,7 +108,8 @@ class EvalSettings:
     def result_settings(self) -> dict[str, Any]:
         """The settings that change results (the fingerprint's input)."""
         data = self.to_json()
-        for name in ("episodes", "scenes", "episode_file"):  # the file is fingerprinted by content
+        # The file is fingerprinted by content; timeouts and retries only decide how long to wait.
+        for name in ("episodes", "scenes", "episode_file", "vlm_timeout_s", "vlm_retries"):
             data.pop(name)
         data["max_steps"] = self.steps_per_subtask
         if self.vlm != "random":
