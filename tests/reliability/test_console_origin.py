@@ -142,7 +142,7 @@ def test_a_page_on_another_site_cannot_open_the_consoles_websocket(console):
             user = new_page(browser)
             user.goto(f"http://127.0.0.1:{port}/")
             wait_connected(user)
-            assert user.get_by_role("button", name="Step", exact=True).count() == 1
+            user.get_by_role("button", name="Step", exact=True).wait_for(timeout=30_000)  # its controls arrive
     finally:
         attacker.shutdown()
 
