@@ -38,6 +38,15 @@ class AgentShape:
     height: float = 1.5
 
 
+def as_drawn(colors) -> np.ndarray:
+    """sRGB colours (uint8) as viser 1.1.1 must be given them for arrows: it draws arrow colours
+    as linear RGB, so an sRGB red shows pink; converted here it shows as named (seen in
+    Chromium). Boxes, cylinders and single-colour lines take sRGB as they are."""
+    c = np.asarray(colors, dtype=np.float64) / 255.0
+    linear = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return np.rint(255.0 * linear).astype(np.uint8)
+
+
 def _floor_segment(pose: tuple[float, float, float], candidate: CandidateView) -> np.ndarray:
     """(2, 3) start and end on the floor of a candidate's arrow (turn-around: 0.5 m back)."""
     x, y, yaw = pose
@@ -84,7 +93,7 @@ class SceneView:
         )
         self._heading = server.scene.add_arrows(
             "/agent/heading", points=np.array([[[0, 0, FLOOR_Z], [0.45, 0, FLOOR_Z]]]),
-            colors=AGENT_COLOR, shaft_radius=0.025, head_radius=0.06, head_length=0.12,
+            colors=as_drawn(AGENT_COLOR), shaft_radius=0.025, head_radius=0.06, head_length=0.12,
         )
         self._frustum = None
 
@@ -140,7 +149,8 @@ class SceneView:
             )
         else:
             self._trajectory.points = segments
-            self._trajectory.colors = np.tile(np.array(TRAJECTORY_COLOR, np.uint8), (len(segments), 2, 1))
+            # One colour, not one per vertex: viser draws per-vertex line colours washed out.
+            self._trajectory.colors = np.array(TRAJECTORY_COLOR, np.uint8)
             self._trajectory.visible = True
 
     # -- candidates ------------------------------------------------------------------------
@@ -165,7 +175,7 @@ class SceneView:
                 label.visible = False
             return
         segments = np.array([_floor_segment(pose, c) for c, _, _ in shown], dtype=np.float32)
-        colors = np.array([color for _, color, _ in shown], dtype=np.uint8)
+        colors = as_drawn([color for _, color, _ in shown])
         if self._arrows is None:
             self._arrows = self.server.scene.add_arrows(
                 "/candidates/arrows", points=segments, colors=colors,
