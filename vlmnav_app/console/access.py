@@ -131,9 +131,6 @@ class TokenGuard:
     def cookie(self) -> str:
         return f"{self.cookie_name}={self._token.decode()}; Path=/; HttpOnly; SameSite=Strict"
 
-    def install(self, viser_server) -> None:
-        install_guards(viser_server, [self])
-
 
 def install_guards(viser_server, guards: Sequence[HandshakeGuard]) -> None:
     """Run `guards`, in order, on every HTTP request and websocket handshake of a running

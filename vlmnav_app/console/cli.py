@@ -98,11 +98,12 @@ def _serve(args: argparse.Namespace) -> int:
         print(f"warning: --host {args.host} makes the console reachable from other machines; "
               f"only browsers with the access token (--token or {TOKEN_ENV}) get in", file=sys.stderr)
     from .app import serve_forever
+    from .origin import allowed_host_name
 
     settings = ConsoleSettings(
         host=args.host,
         token=token,
-        allowed_hosts=tuple(_host_names(args.allow_host)),
+        allowed_hosts=tuple(allowed_host_name(name) for name in args.allow_host),
         port=args.port,
         scene=args.scene,
         method=args.method,
@@ -114,26 +115,6 @@ def _serve(args: argparse.Namespace) -> int:
         seed=args.seed,
     )
     return serve_forever(settings, port_fallback=args.port_fallback)
-
-
-def _host_names(names: list[str]) -> list[str]:
-    from .origin import host_name
-
-    import ipaddress
-    import re
-
-    out = []
-    for name in names:
-        parsed = host_name(name) if "/" not in name else None
-        if parsed is not None and not re.fullmatch(r"[a-z0-9._-]+", parsed):
-            try:
-                ipaddress.ip_address(parsed)
-            except ValueError:
-                parsed = None
-        if not parsed:
-            raise UserError(f"--allow-host {name!r} is not a host name (for example: lab-pc.local)")
-        out.append(parsed)
-    return out
 
 
 def _report(args: argparse.Namespace) -> int:

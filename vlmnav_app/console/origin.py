@@ -18,13 +18,19 @@ on the machine already.
 
 from __future__ import annotations
 
+import ipaddress
+import re
 from http import HTTPStatus
 from urllib.parse import urlsplit
+
+from vlmnav_app.errors import UserError
 
 from .access import Refusal, is_loopback
 
 LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
 CLOSE_CODE = 4403  # websocket close code for a refused origin (4000-4999: application codes)
+DEFAULT_PORTS = {"http": 80, "https": 443}
+HOST_NAME = re.compile(r"[a-z0-9._-]+")
 
 
 def host_name(netloc: str | None) -> str | None:
@@ -35,6 +41,20 @@ def host_name(netloc: str | None) -> str | None:
         return urlsplit(f"//{netloc.strip()}").hostname
     except ValueError:  # a malformed port or bracket
         return None
+
+
+def allowed_host_name(name: str) -> str:
+    """An `--allow-host` value as the guard compares it (lower case, no port); UserError for
+    anything that is not a host name or an IP address."""
+    parsed = host_name(name) if "/" not in name else None
+    if parsed is not None and not HOST_NAME.fullmatch(parsed):
+        try:
+            ipaddress.ip_address(parsed)
+        except ValueError:
+            parsed = None
+    if not parsed:
+        raise UserError(f"--allow-host {name!r} is not a host name (for example: lab-pc.local)")
+    return parsed
 
 
 class SameOriginGuard:
@@ -70,9 +90,9 @@ def _same_address(origin: str, host: str | None, aliases: frozenset[str]) -> boo
         return False
     try:
         parts = urlsplit(origin.strip())
-        origin_port = parts.port or {"http": 80, "https": 443}.get(parts.scheme)
+        origin_port = parts.port or DEFAULT_PORTS.get(parts.scheme)
         target = urlsplit(f"//{host.strip()}")
-        target_port = target.port or {"http": 80, "https": 443}.get(parts.scheme)
+        target_port = target.port or DEFAULT_PORTS.get(parts.scheme)  # the page's scheme reached it
     except ValueError:
         return False
     same_name = parts.hostname == target.hostname or {parts.hostname, target.hostname} <= aliases
