@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from vlmnav_app.vlm.retry import RetryPolicy
-from vlmnav_app.vlm.testing import FakeVLMServer, Reply, valid_actions
+from vlmnav_app.vlm.testing import FakeVLMServer, Reply, is_stop_question, valid_actions
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -80,10 +80,6 @@ def small_env():
     env = build_env(catalog.load_named("compact_flat"), camera=CameraConfig(width=SMALL_WIDTH, height=SMALL_HEIGHT))
     yield env
     env.close()
-
-
-def is_stop_question(request) -> bool:
-    return "'done'" in "\n".join(request.texts())
 
 
 def first_valid_action(request) -> str:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from vlmnav_app.vlm.testing import FakeVLMServer, Reply
+from vlmnav_app.vlm.testing import FakeVLMServer, Reply, is_stop_question
 
 from .conftest import (
     CANARY,
@@ -44,7 +44,7 @@ def echo_key(status: int):
 
 def echo_in_answer(request) -> Reply:
     """A 200 whose answer text quotes the key (a proxy echoing its request, a chatty model)."""
-    if "'done'" in "\n".join(request.texts()):
+    if is_stop_question(request):
         return Reply(text=f"key={CANARY} {{'done': 0}}")
     return Reply(text=f"Authorization: Bearer {CANARY}\nI go on. {{'action': {first_valid_action(request)}}}")
 

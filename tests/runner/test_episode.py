@@ -13,7 +13,7 @@ from vlmnav_app.runner.records import read_steps
 from vlmnav_app.vlm.gemini import GeminiBackend, GeminiSettings
 from vlmnav_app.vlm.oracle import ORACLE_LABEL, OracleBackend
 from vlmnav_app.vlm.retry import RetryPolicy
-from vlmnav_app.vlm.testing import Reply
+from vlmnav_app.vlm.testing import Reply, is_stop_question
 
 from .conftest import QUICK, prompt_following
 
@@ -67,8 +67,7 @@ def test_gemini_faults_become_invalid_steps_not_crashes(envs, fake_vlm, tmp_path
     action_calls = []
 
     def responder(request):
-        text = "\n".join(request.texts())
-        if "'done'" in text:
+        if is_stop_question(request):
             return prompt_following(request)
         action_calls.append(request)
         return faults.get(len(action_calls) - 1, prompt_following(request))

@@ -127,6 +127,11 @@ class RecordedRequest:
         return found
 
 
+def is_stop_question(request: "RecordedRequest") -> bool:
+    """Whether the request is the method's stop question (it asks for {'done': ...})."""
+    return "'done'" in "\n".join(request.texts())
+
+
 def valid_actions(request: "RecordedRequest") -> list[str]:
     """The action numbers the method's action prompt offers ("Valid actions: 0, 1, 2"); [] when
     the request has no such line."""
@@ -137,11 +142,10 @@ def valid_actions(request: "RecordedRequest") -> list[str]:
 def prompt_following(request: "RecordedRequest", chatter: bool = False) -> Reply:
     """A VLM that follows the method's prompts: never done, the first valid action, the first k
     PIVOT labels. `chatter` puts a sentence before each answer, as real models do."""
-    text = "\n".join(request.texts())
-    if "'done'" in text:
+    if is_stop_question(request):
         answer = "{'done': 0}"
         return Reply(text=f"I see a room. {answer}" if chatter else answer)
-    labels = re.search(r"exactly (\d+) different labels from: ([\d, ]+)", text)
+    labels = re.search(r"exactly (\d+) different labels from: ([\d, ]+)", "\n".join(request.texts()))
     if labels:
         k, offered = int(labels.group(1)), labels.group(2).replace(" ", "").split(",")
         return Reply(text="{'points': [%s]}" % ", ".join(offered[:k]))
