@@ -41,13 +41,15 @@ def echo_in_answer(request) -> Reply:
 
 
 class EchoingGemini:
-    """Every other request fails with the key echoed; the rest answer and quote the key."""
+    """Every other request of each question (action, stop) fails with the key echoed; the rest
+    answer and quote the key. Counted per question: a step's two calls run concurrently, so
+    one shared alternation could give every action call the 401 and no answer would show."""
 
     def __init__(self):
-        self._turn = itertools.cycle((echo_key_401, echo_in_answer))
+        self._turns = {question: itertools.cycle((echo_key_401, echo_in_answer)) for question in ("action", "stop")}
 
     def __call__(self, request) -> Reply:
-        return next(self._turn)(request)
+        return next(self._turns["stop" if is_stop_question(request) else "action"])(request)
 
 
 def click_first_choice(page, timeout_s: float = 60) -> None:
