@@ -9,7 +9,7 @@ from vlmnav_app.vlm.gemini import DEFAULT_GEMINI_MODEL, GeminiBackend, GeminiSet
 from vlmnav_app.vlm.images import JPEG_MAGIC, JpegSettings, decode_jpeg
 from vlmnav_app.vlm.remote import GenerationSettings
 from vlmnav_app.vlm.retry import RetryPolicy
-from vlmnav_app.vlm.testing import FAKE_MODEL_VERSION, Reply
+from vlmnav_app.vlm.testing import FAKE_MODEL_VERSION, FakeVLMServer, Reply
 
 from .conftest import FAST_RETRY, SECRET
 
@@ -152,3 +152,39 @@ def test_answer_goes_through_the_methods_parser(server, image):
     response = backend_for(server).generate([image], "q")
     parsed = parse_action(response.text, valid=(0, 1, 2, 3, 4))
     assert parsed.valid and parsed.value == 4
+
+
+def test_backends_of_one_endpoint_share_the_sdk_client_and_its_connections(server, image):
+    # eval builds a backend per episode: the episodes after the first reuse the open connection
+    # (one TCP connection for all), where a client per backend reconnected every episode.
+    for _ in range(3):
+        assert backend_for(server).generate([image], "q").ok
+    assert len({request.peer for request in server.requests}) == 1
+    # Another key or another timeout is another client.
+    assert GeminiBackend(GeminiSettings(base_url=server.url, timeout_s=5.0, retry=FAST_RETRY),
+                         api_key="another-key").generate([image], "q").ok
+    assert backend_for(server, timeout_s=7.0).generate([image], "q").ok
+    assert len({request.peer for request in server.requests}) == 3
+
+
+def test_the_connection_pool_does_not_queue_many_calls_in_flight(image):
+    # 64 episodes in flight make 128 calls at once; the SDK's httpx default pool (100
+    # connections) held 28 of them back inside the client. Every call must reach the server.
+    from concurrent.futures import ThreadPoolExecutor
+    import threading
+
+    calls = 120
+    arrived = threading.Barrier(calls, timeout=20)
+
+    def all_at_once(request):
+        try:
+            arrived.wait()  # answers only once every call is at the server
+        except threading.BrokenBarrierError:
+            return Reply(status=500)
+        return Reply()
+
+    with FakeVLMServer(all_at_once) as many:
+        backend = backend_for(many, retry=RetryPolicy(max_attempts=1), timeout_s=60.0)
+        with ThreadPoolExecutor(calls) as pool:
+            responses = list(pool.map(lambda _: backend.generate([image[:64, :64]], "q"), range(calls)))
+    assert [r.error for r in responses if not r.ok] == []

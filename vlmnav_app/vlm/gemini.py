@@ -14,6 +14,7 @@ import importlib
 from dataclasses import dataclass, field
 from typing import Any
 
+from .clients import key_digest, shared_client
 from .images import EncodedImage
 from .remote import Answer, RemoteBackend, RemoteSettings, classify_transport_error, short
 from .retry import RETRYABLE_STATUS, Failure, parse_retry_after, status_kind
@@ -48,8 +49,13 @@ class GeminiBackend(RemoteBackend):
         super().__init__(settings, api_key)
         self._genai = importlib.import_module("google.genai")
         self._types = importlib.import_module("google.genai.types")
+        # api_key always explicit: without one the auth library may probe a metadata server.
+        self._client = shared_client(_client_key(settings, api_key), lambda: self._new_client(settings, api_key))
+        self._config = self._generation_config(settings)
+
+    def _new_client(self, settings: GeminiSettings, api_key: str) -> Any:
         types = self._types
-        http_options = types.HttpOptions(
+        options = dict(
             base_url=settings.base_url,
             api_version=settings.api_version,
             timeout=max(1, int(settings.timeout_s * 1000)),  # milliseconds
@@ -57,9 +63,10 @@ class GeminiBackend(RemoteBackend):
             # One attempt per SDK call: our RetryPolicy is the one in force.
             retry_options=types.HttpRetryOptions(attempts=1),
         )
-        # api_key always explicit: without one the auth library may probe a metadata server.
-        self._client = self._genai.Client(api_key=api_key, http_options=http_options)
-        self._config = self._generation_config(settings)
+        pool = _unbounded_pool()
+        if pool is not None and "client_args" in types.HttpOptions.model_fields:
+            options["client_args"] = pool
+        return self._genai.Client(api_key=api_key, http_options=types.HttpOptions(**options))
 
     def _generation_config(self, settings: GeminiSettings) -> Any:
         types = self._types
@@ -94,6 +101,26 @@ class GeminiBackend(RemoteBackend):
             message = f"HTTP {code} {error.status or ''}: {short(error.message or '')}".strip()
             return Failure(message, code in RETRYABLE_STATUS, _retry_after(error), status_kind(code))
         return classify_transport_error(error)
+
+
+def _client_key(settings: GeminiSettings, api_key: str) -> tuple:
+    """Everything the client is built from (the key as a digest)."""
+    return ("gemini", key_digest(api_key), settings.base_url, settings.api_version, settings.timeout_s,
+            tuple(sorted(settings.extra_headers.items())))
+
+
+def _unbounded_pool() -> dict[str, Any] | None:
+    """Connection-pool limits for the SDK's httpx client: as many connections as there are
+    requests in flight, all kept alive. The httpx default (100 connections, 20 kept) would queue
+    the 128 calls of 64 episodes in flight inside the SDK and reconnect most of them each step;
+    how many run at once is the limiter's business (`--vlm-max-concurrent`), not the pool's."""
+    for module in ("httpx2", "httpx"):  # whichever the SDK uses (it reads the Limits' type)
+        try:
+            limits = importlib.import_module(module).Limits
+        except (ModuleNotFoundError, AttributeError):
+            continue
+        return {"limits": limits(max_connections=None, max_keepalive_connections=None)}
+    return None
 
 
 def _answer_from(response: Any) -> Answer:

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from ..errors import UserError
+from .clients import key_digest, shared_client
 from .images import EncodedImage
 from .remote import (
     Answer,
@@ -56,11 +57,15 @@ class OpenAIBackend(RemoteBackend):
             raise ValueError("OpenAIBackend needs a model id")  # registry gives the user message
         super().__init__(settings, api_key)
         self._openai = require_openai()
-        self._client = self._openai.OpenAI(
-            api_key=api_key or LOCAL_SERVER_KEY,
-            base_url=settings.base_url,
-            timeout=settings.timeout_s,
-            max_retries=0,  # our RetryPolicy is the one in force
+        key = api_key or LOCAL_SERVER_KEY
+        self._client = shared_client(
+            ("openai", key_digest(key), settings.base_url, settings.timeout_s),
+            lambda: self._openai.OpenAI(
+                api_key=key,
+                base_url=settings.base_url,
+                timeout=settings.timeout_s,
+                max_retries=0,  # our RetryPolicy is the one in force
+            ),
         )
 
     def _messages(self, images: list[EncodedImage], prompt: str, system: str) -> list[dict]:

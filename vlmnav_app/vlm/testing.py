@@ -12,7 +12,7 @@ Replies are consumed in order, one per request; when the script is empty, `respo
 answers (default: `Reply()`). Both protocols are served on one port:
     POST /{version}/models/{model}:generateContent     (Gemini)
     POST /v1/chat/completions (any prefix)              (OpenAI-compatible)
-Every request is recorded (path, headers, JSON body) before the reply is sent.
+Every request is recorded (path, headers, JSON body, the client's address) before the reply is sent.
 
 `prompt_following` is a responder that answers the method's questions in its format, for
 runs that need a well-behaved VLM (episodes, benchmarks) rather than a scripted fault.
@@ -74,6 +74,7 @@ class RecordedRequest:
     path: str
     headers: dict[str, str]
     body: dict
+    peer: tuple[str, int] = ("", 0)  # the client's (host, port): one per TCP connection
 
     @property
     def protocol(self) -> str:
@@ -164,6 +165,12 @@ def _b64decode(data: str) -> bytes:
     return base64.urlsafe_b64decode(data.replace("+", "-").replace("/", "_"))
 
 
+class _Listener(ThreadingHTTPServer):
+    # socketserver's default backlog is 5: a burst of new connections (the 128 calls of 64
+    # episodes in flight) overflowed it and the kernel reset them. Real servers queue hundreds.
+    request_queue_size = 1024
+
+
 class FakeVLMServer:
     """A threading HTTP server on 127.0.0.1 (port chosen by the OS). Use as a context manager."""
 
@@ -172,7 +179,7 @@ class FakeVLMServer:
         self.requests: list[RecordedRequest] = []
         self._script: deque[Reply] = deque()
         self._lock = threading.Lock()
-        self._httpd = ThreadingHTTPServer(("127.0.0.1", 0), _make_handler(self))
+        self._httpd = _Listener(("127.0.0.1", 0), _make_handler(self))
         self._httpd.daemon_threads = True
         # A short poll interval keeps close() fast (shutdown waits for the next poll).
         self._thread = threading.Thread(target=self._httpd.serve_forever, kwargs={"poll_interval": 0.02}, daemon=True)
@@ -220,6 +227,9 @@ class FakeVLMServer:
 def _make_handler(server: FakeVLMServer) -> type[BaseHTTPRequestHandler]:
     class Handler(BaseHTTPRequestHandler):
         protocol_version = "HTTP/1.1"
+        # The headers and the body go out in two writes; with Nagle's algorithm on, the body
+        # waited for the client's delayed ACK (40 ms a call on Linux). Real servers set NODELAY.
+        disable_nagle_algorithm = True
 
         def log_message(self, *args) -> None:  # keep test output clean
             pass
@@ -231,7 +241,8 @@ def _make_handler(server: FakeVLMServer) -> type[BaseHTTPRequestHandler]:
                 body = json.loads(raw or b"{}")
             except json.JSONDecodeError:
                 body = {"_unparsed": raw.decode("utf-8", "replace")}
-            request = RecordedRequest("POST", self.path, {k.lower(): v for k, v in self.headers.items()}, body)
+            request = RecordedRequest("POST", self.path, {k.lower(): v for k, v in self.headers.items()}, body,
+                                      tuple(self.client_address[:2]))
             reply = server._next_reply(request)
             if reply.delay_s:
                 time.sleep(reply.delay_s)
