@@ -26,6 +26,18 @@ EXPLORED = np.uint8(1)
 SEEN = np.uint8(2)  # seen navigable (drawn only)
 
 
+def _flag_colours() -> np.ndarray:
+    """The map's colour of every flag byte: explored grey over seen-navigable green over black."""
+    colours = np.zeros((256, 3), np.uint8)
+    values = np.arange(256)
+    colours[(values & SEEN) > 0] = (40, 140, 60)
+    colours[(values & EXPLORED) > 0] = (150, 150, 150)
+    return colours.reshape(256, 1, 3)  # the shape cv2.LUT takes for a 3-channel image
+
+
+_FLAG_COLOURS = _flag_colours()
+
+
 @dataclass(frozen=True)
 class MapPatch:
     """Flags for the cells [i0, i0 + h) x [j0, j0 + w) (cell (i, j) covers x in
@@ -220,11 +232,12 @@ class ExploredMap:
         j0 = int(math.floor((center[1] - half) / self.cell))
         n = int(math.ceil(size_m / self.cell))
         flags = self.window(i0, j0, n, n, patch)
-        rgb = np.zeros((n, n, 3), np.uint8)
-        rgb[(flags & SEEN) > 0] = (40, 140, 60)
-        rgb[(flags & EXPLORED) > 0] = (150, 150, 150)
-        # rows are x, columns are y: transpose to rows = y, then flip so +y is up.
-        image = cv2.resize(np.ascontiguousarray(rgb.transpose(1, 0, 2)[::-1]), (pixels, pixels), interpolation=cv2.INTER_AREA)
+        # rows are x, columns are y: transpose to rows = y, then flip so +y is up. The one-byte
+        # flags are turned, then coloured by a table lookup: colouring with boolean masks and
+        # turning three bytes a cell through a transposed copy took 20 ms of a replay step.
+        turned = np.ascontiguousarray(flags.T[::-1])
+        coloured = cv2.LUT(cv2.merge([turned, turned, turned]), _FLAG_COLOURS)
+        image = cv2.resize(coloured, (pixels, pixels), interpolation=cv2.INTER_AREA)
         scale = pixels / size_m
         x_min, y_max = i0 * self.cell, (j0 + n) * self.cell
 
