@@ -140,3 +140,24 @@ def test_set_goal_keeps_the_pose(env):
     env.step(PolarAction.stop_action())
     info = env.set_goal(Goal(kind="object", category="sofa"))
     assert info["pose"] == Pose2D(2.0, 2.0, 0.0) and not info["stopped"]
+
+
+def test_an_env_on_a_shared_world_costs_little_memory(env):
+    # eval --concurrency builds one env per episode in flight on one world per scene; each env
+    # used to hold a Gymnasium observation space of full-size bound arrays (4.4 MB at 512x288).
+    import tracemalloc
+
+    camera = CameraConfig(width=512, height=288)
+    first = NavEnv(two_rooms_with_door(), camera=camera)
+    try:
+        tracemalloc.start()
+        before = tracemalloc.get_traced_memory()[0]
+        more = [NavEnv(first.scene, camera=camera, world=first.world, maps=first.maps) for _ in range(4)]
+        per_env = (tracemalloc.get_traced_memory()[0] - before) / len(more)
+        tracemalloc.stop()
+        assert per_env < 1_000_000, f"{per_env / 1e6:.1f} MB per env"
+        assert more[0].observation_space["rgb"].shape == (288, 512, 3)
+        obs, _ = more[0].reset(seed=0, start=Pose2D(1.0, 1.0, 0.0))
+        assert more[0].observation_space.contains({"rgb": obs.rgb, "depth": obs.depth, "instance_mask": obs.instance_mask})
+    finally:
+        first.close()

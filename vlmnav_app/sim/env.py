@@ -14,6 +14,7 @@ success region (see regions.py). Same scene, seed and actions give the same pose
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import astuple
 from typing import Any
@@ -85,7 +86,7 @@ class NavEnv(gym.Env):
         self.maps = maps if maps is not None else SceneMaps.for_scene(scene)
         self._map_key = MapKey(cell_m=float(cell_m), agent=astuple(self.agent),
                                success_distance_m=self.success_distance, eye_height_m=self.camera.height_m)
-        self.observation_space = _observation_space(self.camera)
+        self.observation_space = _observation_space(self.camera.height, self.camera.width)
         self.action_space = spaces.Box(
             low=np.array([-math.pi, 0.0], np.float32), high=np.array([math.pi, 10.0], np.float32)
         )
@@ -281,8 +282,12 @@ def as_polar_action(action) -> PolarAction:
     return PolarAction(theta=float(values[0]), r=float(values[1]), stop=len(values) == 3 and values[2] > 0.5)
 
 
-def _observation_space(camera: CameraConfig) -> spaces.Dict:
-    shape = (camera.height, camera.width)
+@functools.lru_cache(maxsize=16)
+def _observation_space(height: int, width: int) -> spaces.Dict:
+    """One space per image size, shared by every env of that size: a Box keeps full-size low,
+    high and bound arrays (4.4 MB at 512x288), which was most of an env's memory when an eval
+    built one env per episode in flight."""
+    shape = (height, width)
     return spaces.Dict(
         {
             "rgb": spaces.Box(0, 255, (*shape, 3), np.uint8),
