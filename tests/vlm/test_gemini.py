@@ -188,3 +188,24 @@ def test_the_connection_pool_does_not_queue_many_calls_in_flight(image):
         with ThreadPoolExecutor(calls) as pool:
             responses = list(pool.map(lambda _: backend.generate([image[:64, :64]], "q"), range(calls)))
     assert [r.error for r in responses if not r.ok] == []
+
+
+def test_episodes_starting_at_once_build_one_client(server, image, monkeypatch):
+    # The episodes of eval --concurrency start together: one builds the SDK client (loading the
+    # CA bundle), the others wait for it instead of each building their own.
+    from concurrent.futures import ThreadPoolExecutor
+
+    from google import genai
+
+    built = []
+    real = genai.Client
+
+    def counting_client(*args, **kwargs):
+        built.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(genai, "Client", counting_client)
+    with ThreadPoolExecutor(16) as pool:
+        backends = list(pool.map(lambda _: backend_for(server, timeout_s=11.0), range(16)))
+    assert len(built) == 1 and len({id(b._client) for b in backends}) == 1
+    assert backends[5].generate([image], "q").ok

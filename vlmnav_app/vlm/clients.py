@@ -23,6 +23,7 @@ from typing import Any, Callable, Hashable
 MAX_SHARED_CLIENTS = 8
 
 _clients: OrderedDict[Hashable, Any] = OrderedDict()
+_building: dict[Hashable, threading.Lock] = {}
 _lock = threading.Lock()
 
 
@@ -32,22 +33,28 @@ def key_digest(api_key: str | None) -> str:
 
 
 def shared_client(key: Hashable, build: Callable[[], Any]) -> Any:
-    """The process's client for `key`, built by `build()` the first time."""
+    """The process's client for `key`, built by `build()` the first time. The 64 episodes of an
+    `eval --concurrency 64` start at once: one of them builds, the others wait for its client
+    (a build per waiting thread would load the CA bundle 64 times)."""
     with _lock:
-        client = _clients.get(key)
-        if client is not None:
-            _clients.move_to_end(key)
+        building = _building.setdefault(key, threading.Lock())
+    with building:  # per key: a slow build holds back no other endpoint
+        with _lock:
+            client = _clients.get(key)
+            if client is not None:
+                _clients.move_to_end(key)
+                return client
+        client = build()
+        with _lock:
+            _clients[key] = client
+            while len(_clients) > MAX_SHARED_CLIENTS:
+                dropped, _ = _clients.popitem(last=False)
+                _building.pop(dropped, None)
             return client
-    client = build()  # outside the lock: a slow build must not hold back other endpoints
-    with _lock:
-        client = _clients.setdefault(key, client)  # a concurrent build of the same key: keep one
-        _clients.move_to_end(key)
-        while len(_clients) > MAX_SHARED_CLIENTS:
-            _clients.popitem(last=False)
-        return client
 
 
 def forget_shared_clients() -> None:
     """Drop every cached client (tests that need a client built afresh)."""
     with _lock:
         _clients.clear()
+        _building.clear()
