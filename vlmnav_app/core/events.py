@@ -14,7 +14,7 @@ Two kinds of "invalid", both counted here and nowhere else:
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from ..jsonsafe import json_safe
@@ -140,13 +140,19 @@ class StepEvent:
     def stopped(self) -> bool:
         return self.executed.stop
 
-    def to_json(self) -> dict[str, Any]:
-        data = asdict(self)
-        for key in ("pose_seen",):
-            data[key] = pose_json(getattr(self, key))
+    def to_json(self, with_record: bool = True) -> dict[str, Any]:
+        # The record is already the method's JSON (StepRecord.to_dict): asdict would deep-copy
+        # its prompts and answers only for json_safe to walk them again (3 ms a step).
+        data = asdict(replace(self, record=None))
+        data["pose_seen"] = pose_json(self.pose_seen)
         data["outcome"]["pose_before"] = pose_json(self.outcome.pose_before)
         data["outcome"]["pose"] = pose_json(self.outcome.pose)
-        return json_safe(data)
+        data = json_safe(data)
+        if with_record:
+            data["record"] = self.record
+        else:
+            del data["record"]
+        return data
 
 
 def finite_or_none(value: float | None) -> float | None:

@@ -119,12 +119,18 @@ def step_images(stepper: Any, event: StepEvent) -> dict[str, np.ndarray | None]:
     the view it arrived at."""
     if event.executed.chooser == "teleop" or stepper.last_proposal is None:
         return {"raw": stepper.observation.rgb}
-    proposal = stepper.last_proposal
+    proposal, decision = stepper.last_proposal, stepper.last_decision
     chosen = event.executed.number
-    if chosen is None and stepper.last_decision is not None:
-        chosen = stepper.last_decision.action
-    annotated = proposal.annotated_with(chosen) if hasattr(proposal, "annotated_with") else \
-        getattr(proposal, "annotated", None)
+    if chosen is None and decision is not None:
+        chosen = decision.action
+    if decision is not None and decision.redraw is None and decision.candidates is None \
+            and chosen == decision.action and decision.annotated_chosen is not None:
+        annotated = decision.annotated_chosen  # the same drawing, made when the VLM chose
+        # (not PIVOT's, whose final samples differ from the proposal's arrows)
+    elif hasattr(proposal, "annotated_with"):
+        annotated = proposal.annotated_with(chosen)
+    else:
+        annotated = getattr(proposal, "annotated", None)
     render_map = getattr(stepper.agent, "render_map", None)
     return {
         "annotated": annotated,
@@ -135,9 +141,7 @@ def step_images(stepper: Any, event: StepEvent) -> dict[str, np.ndarray | None]:
 
 def event_json(event: StepEvent) -> dict[str, Any]:
     """The event without the method's record (the step line keeps it once, as "record")."""
-    data = event.to_json()
-    data.pop("record", None)
-    return data
+    return event.to_json(with_record=False)
 
 
 def scene_digest(env: Any) -> tuple[str, str]:
