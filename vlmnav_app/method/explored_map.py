@@ -130,14 +130,17 @@ class ExploredMap:
         j = np.floor(xy[..., 1] / self.cell).astype(np.int64).ravel()
         out = np.zeros(i.shape, np.uint8)
         t = self.tile
-        for index, (ci, cj) in enumerate(zip(i, j)):
-            tile = self._tiles.get((int(ci) // t, int(cj) // t))
+        tile_i, tile_j = i // t, j // t
+        # One lookup per tile the points fall in (a step's probes touch a few tiles).
+        for ti, tj in set(zip(tile_i.tolist(), tile_j.tolist())):
+            tile = self._tiles.get((ti, tj))
             if tile is not None:
-                out[index] = tile[ci % t, cj % t]
-            if patch is not None:
-                pi, pj = ci - patch.i0, cj - patch.j0
-                if 0 <= pi < patch.flags.shape[0] and 0 <= pj < patch.flags.shape[1]:
-                    out[index] |= patch.flags[pi, pj]
+                inside = (tile_i == ti) & (tile_j == tj)
+                out[inside] = tile[i[inside] % t, j[inside] % t]
+        if patch is not None:
+            pi, pj = i - patch.i0, j - patch.j0
+            inside = (pi >= 0) & (pi < patch.flags.shape[0]) & (pj >= 0) & (pj < patch.flags.shape[1])
+            out[inside] |= patch.flags[pi[inside], pj[inside]]
         return out.reshape(xy.shape[:-1])
 
     def explored(self, xy: np.ndarray, patch: MapPatch | None = None) -> np.ndarray:
@@ -158,6 +161,14 @@ class ExploredMap:
         """e_i = 1: fewer than probe_min_explored of the probe's samples are explored."""
         hits = int(self.explored(self.probe_points(pose, theta, r), patch).sum())
         return hits < self.settings.probe_min_explored
+
+    def unexplored(self, pose: Pose2D, thetas: Sequence[float], r: Sequence[float], patch: MapPatch | None = None) -> list[bool]:
+        """`is_unexplored` of each (theta, r), with one map lookup for all their probes."""
+        if len(thetas) == 0:
+            return []
+        points = np.stack([self.probe_points(pose, float(t), float(d)) for t, d in zip(thetas, r)])
+        hits = self.explored(points, patch).sum(axis=1)
+        return [bool(h < self.settings.probe_min_explored) for h in hits]
 
     def explored_area_m2(self) -> float:
         count = sum(int(np.count_nonzero(tile & EXPLORED)) for tile in self._tiles.values())

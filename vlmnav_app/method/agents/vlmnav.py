@@ -47,9 +47,11 @@ class VLMnavAgent(ArrowAgent):
     def _initial_actions(self, obs: Observation, nav: Navigability, patch) -> list[InitialAction]:
         """A_initial: usable directions, their free distances and exploration indicators."""
         usable = nav.usable
+        thetas, r = nav.thetas[usable], nav.r[usable]
+        unexplored = self.map.unexplored(obs.pose, thetas, r, patch)
         return [
-            InitialAction(float(t), float(r), self.map.is_unexplored(obs.pose, float(t), float(r), patch), float(safe))
-            for t, r, safe in zip(nav.thetas[usable], nav.r[usable], nav.safe[usable])
+            InitialAction(float(t), float(d), e, float(safe))
+            for t, d, e, safe in zip(thetas, r, unexplored, nav.safe[usable])
         ]
 
     def _confirmation_moves(self, obs: Observation, nav: Navigability) -> list[ProposedMove]:
