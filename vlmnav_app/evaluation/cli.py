@@ -54,7 +54,11 @@ def _settings_from_args(args: argparse.Namespace):
 
 
 def _eval(args: argparse.Namespace) -> int:
+    from .malloc_arenas import limit_malloc_arenas
     from .runner import evaluate
+
+    if args.concurrency > 1:
+        limit_malloc_arenas()  # before any episode thread allocates (malloc_arenas.py)
 
     try:
         result = evaluate(

@@ -24,6 +24,7 @@ from typing import Any
 from ..errors import UserError
 from .episode_io import load_episode_set
 from .episode_set import EpisodeSet
+from .malloc_arenas import limit_malloc_arenas
 from .settings import EXECUTORS, EvalSettings, file_digest, fingerprint
 from .store import RunDirectory, append_lines, dumps_line
 from .summary import summarize
@@ -154,6 +155,7 @@ _RESULTS: Any = None  # the runner's queue: ("start", id), ("done", record), ("s
 
 
 def _init_worker(settings_json: dict[str, Any], episode_file: str, steps_path: str, results: Any) -> None:
+    limit_malloc_arenas()  # first: glibc fixes the arena limit when a second thread first allocates
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and ends us
     if hasattr(signal, "SIGHUP"):
         signal.signal(signal.SIGHUP, signal.SIG_IGN)  # a closed terminal: likewise (stop_signals.py)
