@@ -5,6 +5,7 @@ import logging
 
 import pytest
 
+from vlmnav_app.vlm.clients import WAYS
 from vlmnav_app.vlm.gemini import DEFAULT_GEMINI_MODEL, GeminiBackend, GeminiSettings
 from vlmnav_app.vlm.images import JPEG_MAGIC, JpegSettings, decode_jpeg
 from vlmnav_app.vlm.remote import GenerationSettings
@@ -154,17 +155,18 @@ def test_answer_goes_through_the_methods_parser(server, image):
     assert parsed.valid and parsed.value == 4
 
 
-def test_backends_of_one_endpoint_share_the_sdk_client_and_its_connections(server, image):
-    # eval builds a backend per episode: the episodes after the first reuse the open connection
-    # (one TCP connection for all), where a client per backend reconnected every episode.
-    for _ in range(3):
+def test_backends_of_one_endpoint_share_the_sdk_clients_and_their_connections(server, image):
+    # eval builds a backend per episode: later episodes reuse the clients of earlier ones and
+    # their open connections (WAYS connections for all), where a client per backend reconnected
+    # every episode.
+    for _ in range(2 * WAYS):
         assert backend_for(server).generate([image], "q").ok
-    assert len({request.peer for request in server.requests}) == 1
+    assert len({request.peer for request in server.requests}) == WAYS
     # Another key or another timeout is another client.
     assert GeminiBackend(GeminiSettings(base_url=server.url, timeout_s=5.0, retry=FAST_RETRY),
                          api_key="another-key").generate([image], "q").ok
     assert backend_for(server, timeout_s=7.0).generate([image], "q").ok
-    assert len({request.peer for request in server.requests}) == 3
+    assert len({request.peer for request in server.requests}) == WAYS + 2
 
 
 def test_the_connection_pool_does_not_queue_many_calls_in_flight(image):
@@ -191,8 +193,8 @@ def test_the_connection_pool_does_not_queue_many_calls_in_flight(image):
 
 
 def test_episodes_starting_at_once_build_one_client(server, image, monkeypatch):
-    # The episodes of eval --concurrency start together: one builds the SDK client (loading the
-    # CA bundle), the others wait for it instead of each building their own.
+    # The episodes of eval --concurrency start together: one per slot builds an SDK client
+    # (loading the CA bundle), the others wait for it instead of each building their own.
     from concurrent.futures import ThreadPoolExecutor
 
     from google import genai
@@ -207,5 +209,5 @@ def test_episodes_starting_at_once_build_one_client(server, image, monkeypatch):
     monkeypatch.setattr(genai, "Client", counting_client)
     with ThreadPoolExecutor(16) as pool:
         backends = list(pool.map(lambda _: backend_for(server, timeout_s=11.0), range(16)))
-    assert len(built) == 1 and len({id(b._client) for b in backends}) == 1
+    assert len(built) == WAYS and len({id(b._client) for b in backends}) == WAYS
     assert backends[5].generate([image], "q").ok

@@ -1,29 +1,44 @@
-"""SDK clients shared by every backend object of the process with the same key and options.
+"""SDK clients shared by the backend objects of the process with the same key and options.
 
 A backend is built per episode (its retry jitter and usage are the episode's), but its SDK
-client need not be: building a google-genai or openai client loads the system's CA bundle into
-fresh SSL contexts (about 60 ms for genai's two) and starts an empty connection pool, so a
-client per episode spent that on every episode of an `eval` and opened new connections for
-each. The SDKs' clients are safe to call from several threads (the action and stop calls of a
-step already share one), so one client per (SDK, key, endpoint, options) serves them all.
+client need not be: building a google-genai client costs ~90 ms of CPU (half of it loading the
+system's CA bundle into fresh SSL contexts) and starts an empty connection pool, so a client per
+episode spent that on every episode of an `eval` and reconnected for each. The SDKs' clients
+are safe to call from several threads (the action and stop calls of a step already share one).
+
+One client for all is not best either: httpx's pool scans its connections on every request, and
+with the 128 calls of 64 episodes in flight in one pool that cost ~1 ms a call more than small
+pools. So a key gets up to `WAYS` clients, handed out in turn: 64 episodes in flight share 8
+clients of ~16 connections each.
 
     client = shared_client(("gemini", key_digest(api_key), base_url, ...), lambda: genai.Client(...))
 
-The cache holds a few clients at most (a process talks to one or two endpoints); the oldest
-one is dropped, not closed, when it is full, since a backend may still be using it.
+The cache holds clients for a few keys (a process talks to one or two endpoints); the oldest
+key's clients are dropped, not closed, when it is full, since a backend may still use them.
 """
 
 from __future__ import annotations
 
 import hashlib
+import itertools
 import threading
 from collections import OrderedDict
 from typing import Any, Callable, Hashable
 
-MAX_SHARED_CLIENTS = 8
+MAX_SHARED_KEYS = 8
+WAYS = 8  # clients per key
 
-_clients: OrderedDict[Hashable, Any] = OrderedDict()
-_building: dict[Hashable, threading.Lock] = {}
+
+class _Slots:
+    """A key's clients, built on first use of each slot, one build at a time per slot."""
+
+    def __init__(self) -> None:
+        self.turn = itertools.count()
+        self.clients: list[Any] = [None] * WAYS
+        self.locks = [threading.Lock() for _ in range(WAYS)]
+
+
+_slots: OrderedDict[Hashable, _Slots] = OrderedDict()
 _lock = threading.Lock()
 
 
@@ -33,28 +48,25 @@ def key_digest(api_key: str | None) -> str:
 
 
 def shared_client(key: Hashable, build: Callable[[], Any]) -> Any:
-    """The process's client for `key`, built by `build()` the first time. The 64 episodes of an
-    `eval --concurrency 64` start at once: one of them builds, the others wait for its client
-    (a build per waiting thread would load the CA bundle 64 times)."""
+    """One of the process's clients for `key` (the next in turn), built by `build()` the first
+    time its slot is used. The episodes of an `eval --concurrency 64` start at once: a slot's
+    first user builds, the others of that slot wait for its client (a build per waiting thread
+    would load the CA bundle 64 times)."""
     with _lock:
-        building = _building.setdefault(key, threading.Lock())
-    with building:  # per key: a slow build holds back no other endpoint
-        with _lock:
-            client = _clients.get(key)
-            if client is not None:
-                _clients.move_to_end(key)
-                return client
-        client = build()
-        with _lock:
-            _clients[key] = client
-            while len(_clients) > MAX_SHARED_CLIENTS:
-                dropped, _ = _clients.popitem(last=False)
-                _building.pop(dropped, None)
-            return client
+        slots = _slots.get(key)
+        if slots is None:
+            slots = _slots[key] = _Slots()
+            while len(_slots) > MAX_SHARED_KEYS:
+                _slots.popitem(last=False)
+        _slots.move_to_end(key)
+        slot = next(slots.turn) % WAYS
+    with slots.locks[slot]:
+        if slots.clients[slot] is None:
+            slots.clients[slot] = build()
+        return slots.clients[slot]
 
 
 def forget_shared_clients() -> None:
     """Drop every cached client (tests that need a client built afresh)."""
     with _lock:
-        _clients.clear()
-        _building.clear()
+        _slots.clear()

@@ -111,8 +111,8 @@ def _client_key(settings: GeminiSettings, api_key: str) -> tuple:
 
 def _unbounded_pool() -> dict[str, Any] | None:
     """Connection-pool limits for the SDK's httpx client: as many connections as there are
-    requests in flight, all kept alive. The httpx default (100 connections, 20 kept) would queue
-    the 128 calls of 64 episodes in flight inside the SDK and reconnect most of them each step;
+    requests in flight, all kept alive. The httpx default (100 connections, 20 kept) queues calls
+    past the 100th inside the SDK and closes all but 20 connections after each burst of answers;
     how many run at once is the limiter's business (`--vlm-max-concurrent`), not the pool's."""
     for module in ("httpx2", "httpx"):  # whichever the SDK uses (it reads the Limits' type)
         try:
