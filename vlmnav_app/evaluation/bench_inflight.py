@@ -3,6 +3,7 @@
     python -m vlmnav_app.evaluation.bench_inflight [--latency 1.0]
         [--modes concurrency:64,workers:2+concurrency:32,workers:2]
         [--episodes 64] [--max-steps 5] [--width 512 --height 288]
+        [--baseline-code DIR] [--repeat 3]
 
 A loopback fake Gemini server (`vlm/testing.py`, through the real google-genai SDK) answers
 every request after `--latency` seconds in the method's format (first valid action, never done),
@@ -11,6 +12,9 @@ one latency, and the latency-bound ideal is (episodes in flight) / latency steps
 Each mode runs `vlmnav-app eval` as a child process into a fresh run directory; throughput is
 counted at the server (steps = requests / 2, from the first request to the last answer), and
 peak memory is the summed RSS of the eval process and its children, sampled every 0.1 s.
+`--baseline-code DIR` (a `git archive` of another commit) runs every mode with that tree's eval
+too, alternating with this tree's, against this tree's fake server: the side-by-side figures of
+docs/BENCHMARKS.md; `--repeat N` runs each N times and prints the medians last.
 Never a test: the figures depend on the machine and its load.
 """
 
@@ -19,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -82,7 +87,7 @@ def episode_file(folder: Path, episodes: int) -> Path:
     return path
 
 
-def run_mode(mode: str, args, episodes_path: Path, folder: Path) -> dict:
+def run_mode(mode: str, args, episodes_path: Path, folder: Path, code: str | None = None) -> dict:
     from ..vlm.testing import FakeVLMServer
 
     # A mode is "kind:N" or several joined by "+" ("workers:2+concurrency:32"): episodes at once
@@ -92,15 +97,19 @@ def run_mode(mode: str, args, episodes_path: Path, folder: Path) -> dict:
     flags = [item for kind, count in parts.items() for item in (f"--{kind}", count)]
     episodes = args.episodes if "concurrency" in parts else min(args.episodes, args.baseline_episodes)
     responder = TimedResponder(args.latency)
+    out = Path(tempfile.mkdtemp(prefix=_folder_name(mode) + "-", dir=folder))
     with FakeVLMServer(responder) as server:
         command = [sys.executable, "-m", "vlmnav_app", "eval", "--task", "objectnav", "--method", "vlmnav",
                    "--vlm", "gemini", "--model", "fake-model", "--base-url", server.url, "--episode-file",
                    str(episodes_path), "--episodes", str(episodes), "--max-steps", str(args.max_steps),
                    "--width", str(args.width), "--height", str(args.height), "--quiet",
-                   *flags, "--out", str(folder / _folder_name(mode))]
+                   *flags, "--out", str(out)]
         env = dict(os.environ, GEMINI_API_KEY="benchmark-key")
+        if code is not None:  # the eval (and its workers) import vlmnav_app from that tree
+            env["PYTHONPATH"] = os.pathsep.join([code, *filter(None, [os.environ.get("PYTHONPATH")])])
         started = time.monotonic()
-        process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        # `python -m` puts the working directory first on sys.path: run in the tree it is to import.
+        process = subprocess.Popen(command, env=env, cwd=code, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         peak = 0
         while process.poll() is None:
             peak = max(peak, tree_rss_bytes(process.pid))
@@ -109,12 +118,12 @@ def run_mode(mode: str, args, episodes_path: Path, folder: Path) -> dict:
         stderr = process.stderr.read()
     if process.returncode != 0:
         raise SystemExit(f"{mode}: eval failed: {stderr.strip().splitlines()[-1] if stderr.strip() else process.returncode}")
-    summary = json.loads((folder / _folder_name(mode) / "summary.json").read_text())
+    summary = json.loads((out / "summary.json").read_text())
     steps = responder.count / 2
     window = (responder.last or 0) - (responder.first or 0)
     throughput = steps / window if window > 0 else 0.0
     ideal = min(in_flight, episodes) / args.latency
-    return {"mode": mode, "episodes": episodes, "steps": summary["steps"], "requests": responder.count,
+    return {"mode": mode, "code": "baseline" if code else "this", "episodes": episodes, "steps": summary["steps"], "requests": responder.count,
             "peak_requests_in_flight": responder.peak, "window_s": round(window, 2), "wall_s": round(wall, 2),
             "steps_per_s": round(throughput, 2), "ideal_steps_per_s": ideal,
             "fraction_of_ideal": round(throughput / ideal, 3), "peak_rss_mb": round(peak / 2**20),
@@ -134,15 +143,29 @@ def main(argv=None) -> None:
     parser.add_argument("--max-steps", type=int, default=5)
     parser.add_argument("--width", type=int, default=512)
     parser.add_argument("--height", type=int, default=288)
+    parser.add_argument("--baseline-code", help="a source tree of another commit to run each mode with too")
+    parser.add_argument("--repeat", type=int, default=1)
     args = parser.parse_args(argv)
+    codes = [None] if not args.baseline_code else [str(Path(args.baseline_code).resolve()), None]
+    rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         episodes_path = episode_file(folder, args.episodes)
         print(f"load average before: {os.getloadavg()[0]:.1f}", flush=True)
+        for repeat in range(args.repeat):
+            for mode in args.modes.split(","):
+                # Alternate which code goes first, so that neither always gets the cooler machine.
+                for code in codes if repeat % 2 == 0 else codes[::-1]:
+                    row = run_mode(mode, args, episodes_path, folder, code)
+                    rows.append(row)
+                    print(json.dumps({**row, "load_1min": round(os.getloadavg()[0], 1)}), flush=True)
+    if args.repeat > 1:
         for mode in args.modes.split(","):
-            row = run_mode(mode, args, episodes_path, folder)
-            print(json.dumps({**row, "load_1min": round(os.getloadavg()[0], 1)}), flush=True)
-
+            for code in ("baseline", "this") if args.baseline_code else ("this",):
+                runs = [r for r in rows if r["mode"] == mode and r["code"] == code]
+                print(json.dumps({"median_of": len(runs), "mode": mode, "code": code,
+                                  **{key: statistics.median(r[key] for r in runs)
+                                     for key in ("steps_per_s", "fraction_of_ideal", "peak_rss_mb", "wall_s")}}))
 
 if __name__ == "__main__":
     main()
