@@ -11,7 +11,9 @@ so every episode runs exactly `--max-steps` steps of two concurrent calls: a ste
 one latency, and the latency-bound ideal is (episodes in flight) / latency steps per second.
 Each mode runs `vlmnav-app eval` as a child process into a fresh run directory; throughput is
 counted at the server (steps = requests / 2, from the first request to the last answer), and
-peak memory is the summed RSS of the eval process and its children, sampled every 0.1 s.
+peak memory is the summed RSS of the eval process and its children, sampled every 0.1 s; CPU
+per step is the eval's (its workers included) user + system time over its steps, and the fake
+server's (this process) beside it.
 `--baseline-code DIR` (a `git archive` of another commit) runs every mode with that tree's eval
 too, alternating with this tree's, against this tree's fake server: the side-by-side figures of
 docs/BENCHMARKS.md; `--repeat N` runs each N times and prints the medians last.
@@ -23,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -32,8 +35,9 @@ import time
 from pathlib import Path
 
 
-def tree_rss_bytes(pid: int) -> int:
-    """Summed resident memory of a process and all its descendants (Linux /proc)."""
+def tree_usage(pid: int) -> tuple[int, float]:
+    """Summed resident memory (bytes) and CPU time (seconds, user + system, reaped children
+    included) of a process and all its descendants (Linux /proc)."""
     children: dict[int, list[int]] = {}
     for entry in Path("/proc").iterdir():
         if entry.name.isdigit():
@@ -42,16 +46,26 @@ def tree_rss_bytes(pid: int) -> int:
                 children.setdefault(int(fields[1]), []).append(int(entry.name))
             except (OSError, IndexError, ValueError):
                 continue
-    total, todo = 0, [pid]
-    page = os.sysconf("SC_PAGE_SIZE")
+    rss, cpu, todo = 0, 0, [pid]
+    page, tick = os.sysconf("SC_PAGE_SIZE"), os.sysconf("SC_CLK_TCK")
     while todo:
         current = todo.pop()
         try:
-            total += int((Path("/proc") / str(current) / "statm").read_text().split()[1]) * page
+            rss += int((Path("/proc") / str(current) / "statm").read_text().split()[1]) * page
+            fields = (Path("/proc") / str(current) / "stat").read_text().rsplit(")", 1)[1].split()
+            cpu += sum(int(value) for value in fields[11:15])  # utime stime cutime cstime
         except (OSError, IndexError, ValueError):
             pass
         todo += children.get(current, [])
-    return total
+    return rss, cpu / tick
+
+
+def cpu_between(samples: list[tuple[float, float]], start: float, end: float) -> float:
+    """CPU seconds spent between two moments, from (time, cumulative CPU) samples."""
+    def at(moment: float) -> float:
+        before = [cpu for when, cpu in samples if when <= moment]
+        return before[-1] if before else samples[0][1]
+    return at(end) - at(start) if samples else 0.0
 
 
 class TimedResponder:
@@ -107,14 +121,17 @@ def run_mode(mode: str, args, episodes_path: Path, folder: Path, code: str | Non
         env = dict(os.environ, GEMINI_API_KEY="benchmark-key")
         if code is not None:  # the eval (and its workers) import vlmnav_app from that tree
             env["PYTHONPATH"] = os.pathsep.join([code, *filter(None, [os.environ.get("PYTHONPATH")])])
-        started = time.monotonic()
+        started, cpu_before = time.monotonic(), _cpu_seconds()
         # `python -m` puts the working directory first on sys.path: run in the tree it is to import.
         process = subprocess.Popen(command, env=env, cwd=code, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        peak = 0
+        peak, cpu_samples = 0, []
         while process.poll() is None:
-            peak = max(peak, tree_rss_bytes(process.pid))
+            rss, cpu = tree_usage(process.pid)
+            peak = max(peak, rss)
+            cpu_samples.append((time.monotonic(), cpu))
             time.sleep(0.1)
         wall = time.monotonic() - started
+        eval_cpu, bench_cpu = (after - before for after, before in zip(_cpu_seconds(), cpu_before))
         stderr = process.stderr.read()
     if process.returncode != 0:
         raise SystemExit(f"{mode}: eval failed: {stderr.strip().splitlines()[-1] if stderr.strip() else process.returncode}")
@@ -122,12 +139,23 @@ def run_mode(mode: str, args, episodes_path: Path, folder: Path, code: str | Non
     steps = responder.count / 2
     window = (responder.last or 0) - (responder.first or 0)
     throughput = steps / window if window > 0 else 0.0
+    # The eval's CPU while the model was being asked (its start-up and its records' end left out).
+    busy = cpu_between(cpu_samples, responder.first or 0, responder.last or 0)
     ideal = min(in_flight, episodes) / args.latency
     return {"mode": mode, "code": "baseline" if code else "this", "episodes": episodes, "steps": summary["steps"], "requests": responder.count,
             "peak_requests_in_flight": responder.peak, "window_s": round(window, 2), "wall_s": round(wall, 2),
             "steps_per_s": round(throughput, 2), "ideal_steps_per_s": ideal,
             "fraction_of_ideal": round(throughput / ideal, 3), "peak_rss_mb": round(peak / 2**20),
+            "eval_cpu_ms_per_step": round(1000 * eval_cpu / max(steps, 1), 1),
+            "server_cpu_ms_per_step": round(1000 * bench_cpu / max(steps, 1), 1),
+            "window_cpu_cores": round(busy / window, 2) if window > 0 else 0.0,
             "failed": summary["episodes_failed"]}
+
+
+def _cpu_seconds() -> tuple[float, float]:
+    """CPU seconds (user + system) of the finished eval processes, and of this one (the fake server)."""
+    children, own = resource.getrusage(resource.RUSAGE_CHILDREN), resource.getrusage(resource.RUSAGE_SELF)
+    return children.ru_utime + children.ru_stime, own.ru_utime + own.ru_stime
 
 
 def _folder_name(mode: str) -> str:
@@ -165,7 +193,8 @@ def main(argv=None) -> None:
                 runs = [r for r in rows if r["mode"] == mode and r["code"] == code]
                 print(json.dumps({"median_of": len(runs), "mode": mode, "code": code,
                                   **{key: statistics.median(r[key] for r in runs)
-                                     for key in ("steps_per_s", "fraction_of_ideal", "peak_rss_mb", "wall_s")}}))
+                                     for key in ("steps_per_s", "fraction_of_ideal", "peak_rss_mb", "wall_s",
+                                                 "eval_cpu_ms_per_step")}}))
 
 if __name__ == "__main__":
     main()
