@@ -9,7 +9,7 @@ import pytest
 from vlmnav_app.evaluation.generate import GenerateSettings, generate_to_file
 from vlmnav_app.evaluation.runner import evaluate
 from vlmnav_app.evaluation.settings import EvalSettings
-from vlmnav_app.evaluation.shares import scene_shares
+from vlmnav_app.evaluation.shares import scene_shares, share_concurrency
 from vlmnav_app.evaluation.store import read_lines
 
 from tests.evaluation.test_runner import without_timing
@@ -36,6 +36,23 @@ def test_a_scene_is_split_only_when_there_are_fewer_scenes_than_workers():
     assert len(scene_shares(["a0"], {"a0": "A"}, 4)) == 1  # never an empty share
     with pytest.raises(ValueError):
         scene_shares(todo, {e: "A" for e in todo}, 0)
+
+
+def test_the_runs_episodes_in_flight_are_divided_by_share_size():
+    """`--workers 2 --concurrency 32` over 5 scenes: shares of 39 and 25 episodes. With 32 at
+    once in each, the larger share's last 7 would run a whole round of their own; divided by size,
+    all 64 are in flight from the start."""
+    assert share_concurrency([39, 25], 64) == [39, 25]
+    assert share_concurrency([78, 50], 64) == [39, 25]
+    assert share_concurrency([100, 60, 40], 12) == [5, 4, 3]  # largest remainders get the spare
+    assert share_concurrency([35, 5], 2) == [1, 1]  # every share runs: at least one each
+    assert share_concurrency([1, 98], 10) == [1, 9]  # never more than a share has
+    assert share_concurrency([24, 16], 2) == [1, 1]  # --workers 2 alone: one episode per worker
+    for sizes, in_flight in (([7, 3, 3], 5), ([13, 13, 13, 13, 12], 9), ([2, 50], 3)):
+        counts = share_concurrency(sizes, in_flight)
+        assert sum(counts) == in_flight and all(1 <= c <= s for c, s in zip(counts, sizes))
+    with pytest.raises(ValueError):
+        share_concurrency([3, 3, 3], 2)
 
 
 @pytest.fixture(scope="module")

@@ -156,7 +156,8 @@ def register(subparsers) -> None:
     parser.add_argument("--workers", type=int, default=1, metavar="N",
                         help="parallel worker processes, for CPU-bound runs (the oracle, random); each builds only its own share of the scenes")
     parser.add_argument("--concurrency", type=int, default=1, metavar="N",
-                        help="episodes in flight at once in each process, for a remote model (the wait is I/O); combines with --workers")
+                        help="episodes in flight at once per process, for a remote model (the wait is I/O); with --workers W, "
+                        "W x N in all, divided among the workers by the size of their share of the scenes")
     parser.add_argument("--executor", choices=EXECUTORS, default="local",
                         help="where episodes run: this machine (default), or shards on a Ray cluster "
                         "(optional extra: pip install 'vlmnav-app[ray]'); with ray, --workers is the number "

@@ -2,8 +2,9 @@
 
 episodes.jsonl in the run directory is the source of truth: on start, every episode with a line
 there is done and is not run again; the rest run in this process (one worker) or in `workers`
-spawned processes, each with its own share of the scenes (`shares.py`), and in every process up
-to `concurrency` episodes at once in threads. Each finished episode's line is appended and
+spawned processes, each with its own share of the scenes (`shares.py`), with up to
+`workers x concurrency` episodes at once in threads, divided among the processes by the size of
+their shares. Each finished episode's line is appended and
 fsynced at once, and summary.json is rewritten, so an interrupt at any moment loses at most the
 episodes in flight.
 """
@@ -399,7 +400,7 @@ def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, f
     the episodes it was running are retried once in a new pool, then recorded as failed."""
     import multiprocessing
 
-    from .shares import scene_shares
+    from .shares import scene_shares, share_concurrency
 
     context = multiprocessing.get_context("spawn")
     _start_resource_tracker_deaf_to_hangups()
@@ -431,7 +432,8 @@ def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, f
 
         broken = False
         try:
-            futures = [pool.submit(_run_share_in_worker, share, min(concurrency, len(share))) for share in shares]
+            at_once = share_concurrency([len(share) for share in shares], concurrency * workers)
+            futures = [pool.submit(_run_share_in_worker, share, n) for share, n in zip(shares, at_once)]
             while not all(future.done() for future in futures):
                 try:
                     take(results.get(timeout=0.1))

@@ -5,6 +5,12 @@ episodes needs it, so a worker that is handed episodes of every scene builds eve
 keep a scene in one worker; only when there are fewer scenes than workers is a scene split, so
 that no worker sits idle (then two workers build that scene). Within a share the episodes keep
 the run's order.
+
+Scenes rarely split evenly (5 scenes' episodes onto 2 workers are 3 scenes' against 2), so the
+run's episodes in flight (`--workers W --concurrency N`: W x N) are divided among the shares by
+their size: with N in each, the larger share's last episodes would run a round of their own
+while the other worker sat idle (64 episodes, shares of 39 and 25, 32 at once in each: 7
+episodes' whole second round with 57 slots empty).
 """
 
 from __future__ import annotations
@@ -34,3 +40,20 @@ def scene_shares(todo: Sequence[str], scene_of: Mapping[str, str], workers: int)
         min(shares, key=len).extend(unit)
     position = {episode_id: i for i, episode_id in enumerate(todo)}
     return [sorted(share, key=position.__getitem__) for share in shares]
+
+
+def share_concurrency(sizes: Sequence[int], in_flight: int) -> list[int]:
+    """Episodes at once for each share of `sizes` episodes, `in_flight` in all: at least one each,
+    the rest in proportion to the shares' sizes (largest remainder), never more than a share has."""
+    if in_flight < len(sizes):
+        raise ValueError(f"{in_flight} episodes in flight cannot run {len(sizes)} shares")
+    total = sum(sizes)
+    if total <= in_flight:
+        return list(sizes)  # everything at once
+    spare = in_flight - len(sizes)
+    exact = [spare * size / total for size in sizes]
+    counts = [1 + int(share) for share in exact]
+    by_remainder = sorted(range(len(sizes)), key=lambda i: (int(exact[i]) - exact[i], i))
+    for i in by_remainder[: in_flight - sum(counts)]:
+        counts[i] += 1
+    return [min(count, size) for count, size in zip(counts, sizes)]
