@@ -98,8 +98,6 @@ def fault_table(protocol: str) -> list[Fault]:
         call_fault("empty answer", [Reply(text="")], "empty"),
         *refusals,
         Fault("answer cut by the token limit", (Reply(text="The sofa is left, so {'action': ", finish_reason=cut),), None, NO_ANSWER),
-        Fault("100 KB answer, well-formed at the end", (long_valid_answer,)),
-        Fault("5 MB answer, well-formed at the end", (huge_valid_answer,)),
         Fault("100 KB of brackets", (Reply(text="{[(" * 34_000),), None, NO_ANSWER),
         Fault("action 99 (out of range)", (Reply(text="{'action': 99}"),), None, OUT_OF_RANGE),
         Fault("action -1 (out of range)", (Reply(text="{'action': -1}"),), None, OUT_OF_RANGE),
@@ -112,11 +110,11 @@ def fault_table(protocol: str) -> list[Fault]:
 STOP_FAULTS = {0: ("server_error", [Reply(status=503)] * 2), 1: ("timeout", [Reply(delay_s=TIMEOUT_S + 0.6)] * 2)}
 
 
-def make_backend(protocol: str, base_url: str):
+def make_backend(protocol: str, base_url: str, timeout_s: float = TIMEOUT_S):
     if protocol == "gemini":
-        settings = GeminiSettings(base_url=base_url, timeout_s=TIMEOUT_S, retry=FAST_RETRY)
+        settings = GeminiSettings(base_url=base_url, timeout_s=timeout_s, retry=FAST_RETRY)
         return GeminiBackend(settings, api_key=CANARY)
-    settings = OpenAISettings(model="fake-vl", base_url=f"{base_url}/v1", timeout_s=TIMEOUT_S, retry=FAST_RETRY)
+    settings = OpenAISettings(model="fake-vl", base_url=f"{base_url}/v1", timeout_s=timeout_s, retry=FAST_RETRY)
     return OpenAIBackend(settings, api_key=CANARY)
 
 
@@ -171,6 +169,26 @@ def test_every_fault_is_recorded_as_what_it_was_and_the_episode_goes_on(protocol
     assert result.invalid_steps == sum(not f.valid for f in table)
     assert result.vlm_calls == 2 * len(table)
     assert CANARY_TAIL not in (tmp_path / "steps.jsonl").read_text()
+
+
+@pytest.mark.parametrize("protocol", ["gemini", "openai"])
+def test_long_answers_are_used_and_the_record_keeps_what_the_parser_read(protocol, small_env, fake_server, tmp_path):
+    """100 KB and 5 MB answers, well-formed at the end. Apart from the fault table, with a
+    timeout of seconds: on a loaded machine 5 MB took more than the table's 0.4 s a read, and a
+    retry then answered with the next fault's reply."""
+    vlm = ScriptedVLM([long_valid_answer, huge_valid_answer])
+    fake_server.responder = vlm
+
+    result = run(small_env, make_backend(protocol, fake_server.url, timeout_s=30.0), 2, tmp_path)
+
+    assert result.error is None and result.steps == 2 and result.vlm_errors == 0 and result.invalid_steps == 0
+    assert vlm.unused == 0 and len(fake_server.requests) == 4  # no retry: each answer was read once
+    for line in read_steps(tmp_path / "steps.jsonl")[:-1]:
+        record = line["record"]
+        action = record["calls"][0]
+        assert action["error_kind"] is None and action["parsed"]["valid"] and record["action_valid"]
+        assert record["action"] in record["valid_actions"]
+        assert len(action["raw_text"]) <= MAX_RAW_TEXT_CHARS + 100  # not the 5 MB
 
 
 @pytest.mark.parametrize("protocol", ["gemini", "openai"])
