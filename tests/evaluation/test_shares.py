@@ -29,13 +29,46 @@ def test_every_scene_goes_to_one_share_balanced_by_episodes_in_the_runs_order():
     assert sorted(e for share in shares for e in share) == sorted(todo)
 
 
-def test_a_scene_is_split_only_when_there_are_fewer_scenes_than_workers():
+def test_a_scene_is_split_when_there_are_fewer_scenes_than_workers():
     todo = [f"a{i}" for i in range(5)]
     shares = scene_shares(todo, {e: "A" for e in todo}, 2)
     assert sorted(map(len, shares)) == [2, 3] and sorted(sum(shares, [])) == todo
     assert len(scene_shares(["a0"], {"a0": "A"}, 4)) == 1  # never an empty share
     with pytest.raises(ValueError):
         scene_shares(todo, {e: "A" for e in todo}, 0)
+
+
+def _scenes_in_two_shares(shares, scene_of):
+    owners = {}
+    for index, share in enumerate(shares):
+        for episode_id in share:
+            owners.setdefault(scene_of[episode_id], set()).add(index)
+    return sorted(scene for scene, held_by in owners.items() if len(held_by) > 1)
+
+
+def test_whole_scenes_that_balance_badly_are_cut_into_even_shares():
+    """64 episodes of 5 scenes (13, 13, 13, 13, 12) onto 2 workers: whole scenes make 39
+    against 25, so one worker would idle for the last part of a run the CPU limits. Cut, the
+    shares are 32 and 32, and one scene is built by both workers."""
+    scene_of = {f"{scene}{i}": scene for scene, count in zip("ABCDE", (13, 13, 13, 13, 12)) for i in range(count)}
+    todo = sorted(scene_of, key=lambda e: (int(e[1:]), e[0]))  # the run's order: scenes interleaved
+    shares = scene_shares(todo, scene_of, 2)
+    assert sorted(map(len, shares)) == [32, 32]
+    assert len(_scenes_in_two_shares(shares, scene_of)) == 1
+    assert sorted(sum(shares, [])) == sorted(todo)
+    for share in shares:
+        assert share == sorted(share, key=todo.index)  # the run's order within a share
+    three = scene_shares(todo, scene_of, 3)  # whole scenes: 26, 25, 13
+    assert sorted(map(len, three)) == [20, 22, 22] and len(_scenes_in_two_shares(three, scene_of)) <= 2
+
+
+def test_whole_scenes_are_kept_where_they_balance_well_enough():
+    scene_of = {f"{scene}{i}": scene for scene, count in zip("ABCD", (10, 10, 9, 9)) for i in range(count)}
+    shares = scene_shares(list(scene_of), scene_of, 2)
+    assert sorted(map(len, shares)) == [19, 19] and _scenes_in_two_shares(shares, scene_of) == []
+    scene_of = {f"{scene}{i}": scene for scene, count in zip("ABC", (10, 10, 11)) for i in range(count)}
+    shares = scene_shares(list(scene_of), scene_of, 2)  # whole: 20 against 11; even: 16
+    assert sorted(map(len, shares)) == [15, 16] and len(_scenes_in_two_shares(shares, scene_of)) == 1
 
 
 def test_the_runs_episodes_in_flight_are_divided_by_share_size():
