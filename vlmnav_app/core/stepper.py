@@ -22,8 +22,9 @@ success are then unknown (None).
 from __future__ import annotations
 
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, Callable, ContextManager
 
 from ..errors import UserError
 from ..types import Goal, Observation, PolarAction, Pose2D
@@ -52,10 +53,14 @@ class _Pending:
 class EpisodeStepper:
     """One environment + agent + backend; see the module docstring."""
 
-    def __init__(self, env: Any, agent: Any, backend: Any, max_steps: int):
+    def __init__(self, env: Any, agent: Any, backend: Any, max_steps: int,
+                 waiting: Callable[[], ContextManager[Any]] = nullcontext):
+        """`waiting`: entered while the VLM is asked (eval's episodes in flight give up their
+        turn at the CPU then: `evaluation/cpu_turns.py`)."""
         if max_steps < 1:
             raise UserError(f"max_steps must be at least 1, got {max_steps}")
         self.env, self.agent, self.backend, self.max_steps = env, agent, backend, max_steps
+        self._waiting = waiting
         self.goal: Goal | None = None
         self.field = None
         self.observation: Observation | None = None
@@ -127,7 +132,8 @@ class EpisodeStepper:
         """The VLM's decision on the current proposal (asked once per observation)."""
         self.propose()
         if self._pending.decision is None:
-            self._pending.decision = self.agent.decide(self._pending.proposal)
+            with self._waiting():
+                self._pending.decision = self.agent.decide(self._pending.proposal)
         return self._pending.decision
 
     @property

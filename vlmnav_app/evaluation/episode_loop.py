@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import time
 import traceback
+from contextlib import nullcontext
 from typing import Any, Callable
 
 from ..core.build import build_agent, build_backend
@@ -21,6 +22,7 @@ from ..core.events import StepEvent, pose_json
 from ..core.replay_log import StepReplayLog
 from ..core.stepper import EpisodeStepper
 from ..errors import UserError
+from .cpu_turns import CpuTurns
 from .episode_set import Episode
 from .resources import WorkerResources, code_digest, episode_seed
 from .settings import EvalSettings
@@ -35,14 +37,19 @@ def run_episode(
     resources: WorkerResources,
     on_steps: StepSink,
     replay: StepReplayLog | None = None,
+    turns: CpuTurns | None = None,
 ) -> dict[str, Any]:
     """Run one episode and return its record; any exception becomes a failure record. `replay`
-    adds what a replay needs to each step line (and writes the step's images)."""
+    adds what a replay needs to each step line (and writes the step's images); with `turns`
+    (episodes in flight in threads) the episode works in its turn at the CPU and waits for the
+    model outside it."""
     started = time.monotonic()
     seed = episode_seed(settings.seed, episode.id)
     progress: dict[str, Any] = {"subtasks": [], "steps": 0}
     try:
-        _run(episode, settings, resources, seed, _with_replay(on_steps, replay, index), progress)
+        with turns.turn() if turns is not None else nullcontext():
+            _run(episode, settings, resources, seed, _with_replay(on_steps, replay, index), progress,
+                 turns.away if turns is not None else nullcontext)
         status, error = "ok", None
     except Exception as exc:  # noqa: BLE001 - recorded as a failure, never dropped
         status = "error"
@@ -60,16 +67,16 @@ def _with_replay(on_steps: StepSink, replay: StepReplayLog | None, index: int):
     return sink
 
 
-def _run(episode, settings, resources, seed, on_steps, progress) -> None:
+def _run(episode, settings, resources, seed, on_steps, progress, waiting) -> None:
     with resources.env(episode.scene) as env:
-        _run_on(env, episode, settings, seed, on_steps, progress)
+        _run_on(env, episode, settings, seed, on_steps, progress, waiting)
 
 
-def _run_on(env, episode, settings, seed, on_steps, progress) -> None:
+def _run_on(env, episode, settings, seed, on_steps, progress, waiting) -> None:
     episode_settings = settings.episode_settings()
     backend = build_backend(episode_settings, seed)
     agent = build_agent(episode_settings, backend, seed)
-    stepper = EpisodeStepper(env, agent, backend, max_steps=episode_settings.max_steps)
+    stepper = EpisodeStepper(env, agent, backend, max_steps=episode_settings.max_steps, waiting=waiting)
     for subtask_index, spec in enumerate(episode.goals):
         goal = spec.to_goal()
         if subtask_index == 0:

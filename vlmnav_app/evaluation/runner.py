@@ -23,6 +23,7 @@ from queue import Empty
 from typing import Any
 
 from ..errors import UserError
+from .cpu_turns import CpuTurns
 from .episode_io import load_episode_set
 from .episode_set import EpisodeSet
 from .malloc_arenas import limit_malloc_arenas
@@ -118,6 +119,9 @@ class _EpisodeWorker:
         # `replay_dir`, from where the actor hands them back with the episode.
         self.replay = StepReplayLog(replay_dir or steps_path.parent, images=settings.replay_images)
         self.parent = os.getppid()
+        # Episodes in flight in threads work in turns (cpu_turns.py); one at a time holds its
+        # turn unchallenged.
+        self.turns = CpuTurns()
 
         # Episodes in flight in threads (--concurrency) write through this gate: once the runner
         # closes it (Ctrl-C) no step line is written any more, so the run directory can be made
@@ -144,7 +148,7 @@ class _EpisodeWorker:
 
         index, episode = self.by_id[episode_id]
         on_steps = sink or (lambda steps: self._write_steps(steps, in_subprocess))
-        return run_episode(episode, index, self.settings, self.resources, on_steps, self.replay)
+        return run_episode(episode, index, self.settings, self.resources, on_steps, self.replay, self.turns)
 
 
 class _Cancelled(BaseException):
