@@ -162,3 +162,43 @@ def test_falls_back_to_tinyrenderer_with_one_notice_without_egl():
     notices = [line for line in done.stderr.splitlines() if "OpenGL renderer unavailable" in line]
     assert len(notices) == 1 and "TinyRenderer" in notices[0], done.stderr
     assert "Traceback" not in done.stderr
+
+
+_THREADS_SCRIPT = """
+import os, sys
+from vlmnav_app.sim.render_gl import draw_in_calling_thread
+if sys.argv[1] == "caller":
+    draw_in_calling_thread()
+from vlmnav_app.scenes.catalog import load_named
+from vlmnav_app.scenes.parts import scene_parts
+from vlmnav_app.sim import PybulletWorld
+from vlmnav_app.types import Pose2D
+with PybulletWorld(scene_parts(load_named("compact_flat")), renderer="gl") as world:
+    world.render(Pose2D(1.0, 1.0, 0.0))
+    names = [open(f"/proc/self/task/{task}/comm").read().strip() for task in os.listdir("/proc/self/task")]
+print(os.environ.get("LP_NUM_THREADS"), sum(name.startswith("llvmpipe") for name in names))
+"""
+
+
+def _llvmpipe_threads(how: str, env: dict) -> tuple[str, int]:
+    result = subprocess.run([sys.executable, "-c", _THREADS_SCRIPT, how], capture_output=True, text=True,
+                            cwd=ROOT, env=env, timeout=120)
+    assert result.returncode == 0, result.stderr
+    value, threads = result.stdout.split()[-2:]
+    return value, int(threads)
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="counts threads in Linux's /proc")
+def test_an_eval_worker_per_core_has_llvmpipe_draw_in_its_own_thread():
+    """`eval --workers W` with W at least the cores: each worker's draws run in the thread that
+    asks (no llvmpipe draw threads), unless the user chose LP_NUM_THREADS."""
+    skip_without_gl()
+    from vlmnav_app.evaluation.runner import workers_draw_in_caller
+
+    env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
+    if _llvmpipe_threads("default", env)[1] == 0:  # llvmpipe's own threads, one a core
+        pytest.skip("no llvmpipe draw threads here (a GPU driver, or one core)")
+    assert _llvmpipe_threads("caller", env) == ("0", 0)
+    assert _llvmpipe_threads("caller", {**env, "LP_NUM_THREADS": "1"}) == ("1", 1)  # the user's choice
+    assert workers_draw_in_caller(2, 2) and workers_draw_in_caller(8, 8) and workers_draw_in_caller(3, 1)
+    assert not workers_draw_in_caller(1, 2) and not workers_draw_in_caller(2, 8)

@@ -170,6 +170,20 @@ def _create_context():
     return ctx
 
 
+# Mesa's llvmpipe draws with a thread per core (LP_NUM_THREADS, read when the context is made);
+# GPU drivers ignore it.
+LLVMPIPE_THREADS_ENV = "LP_NUM_THREADS"
+
+
+def draw_in_calling_thread() -> None:
+    """Have llvmpipe draw in the thread that asks (unless the user chose LP_NUM_THREADS): for a
+    process that is one of as many eval workers as there are cores, where the other workers are
+    the parallelism. Its draw threads would only hand the same cores to and fro (measured on 2
+    cores: 8.4 ms of CPU a 512x288 frame in two threads, 6.7 ms in the calling one). Call it
+    before this process's first context."""
+    os.environ.setdefault(LLVMPIPE_THREADS_ENV, "0")
+
+
 def _probe(ctx) -> None:
     """Compile the shaders and draw into the three attachments once, so a context that cannot
     is refused here (and the world falls back) rather than failing in the middle of a scene."""
