@@ -496,3 +496,26 @@ def test_prompt_only_offers_turn_around_every_step_like_the_code():
         proposal = agent.propose(obs)
         assert 0 in proposal.valid_actions
         agent.commit(proposal, agent.decide(proposal))
+
+
+@pytest.mark.parametrize("name", ["vlmnav", "pivot"])
+def test_a_steps_model_calls_run_in_threads_kept_for_the_next_steps(name):
+    """The calls of a step overlap in threads of their own, and those threads are kept: a pool
+    made per step started and ended them every step (a start waits for the GIL with episodes in
+    flight)."""
+    threads = []
+
+    class Recording(ScriptedPolicy):
+        def generate(self, *args, **kwargs):
+            threads.append(threading.current_thread())  # the objects, so none is collected and reused
+            return super().generate(*args, **kwargs)
+
+    policy = Recording(delay_s=0.02)
+    agent = agent_with(policy, name=name)
+    obs = corridor_obs()
+    for _ in range(5):
+        agent.decide(agent.propose(obs))
+    assert len(threads) >= 5 * 2 and threading.main_thread() not in threads
+    assert all(thread.is_alive() for thread in threads), [t.name for t in threads]  # kept, not ended
+    starts = sorted((c["start"], c["end"]) for c in policy.calls[:2])
+    assert name != "vlmnav" or starts[1][0] < starts[0][1]  # a step's two calls overlapped

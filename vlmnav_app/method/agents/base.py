@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Sequence
 
@@ -34,6 +33,7 @@ from ..parsing import CALL_FAILED, ParseResult, parse_action, parse_stop
 from ..proposer import Candidate
 from ..records import FALLBACK_NONE, CallRecord, StepRecord
 from ..settings import MethodSettings
+from .calls import call_pool
 from ..termination import StopTracker
 
 STOP_CHOICE = -1  # commit(..., chosen=STOP_CHOICE) stops the episode by hand
@@ -185,10 +185,10 @@ class BaseAgent:
     def decide(self, proposal: Proposal) -> Decision:
         started = time.perf_counter()
         record = _copy_record(proposal.record)
-        with ThreadPoolExecutor(max_workers=2, thread_name_prefix=f"{self.name}-call") as pool:
-            action_future = pool.submit(self._call, proposal.action_images, proposal.action_prompt, proposal.system_prompt, proposal.action_context())
-            stop_future = pool.submit(self._call, proposal.stop_images, proposal.stop_prompt, "", proposal.stop_context())
-            action_response, stop_response = action_future.result(), stop_future.result()
+        pool = call_pool()
+        action_future = pool.submit(self._call, proposal.action_images, proposal.action_prompt, proposal.system_prompt, proposal.action_context())
+        stop_future = pool.submit(self._call, proposal.stop_images, proposal.stop_prompt, "", proposal.stop_context())
+        action_response, stop_response = action_future.result(), stop_future.result()
         decision = self._conclude(proposal, record, action_response, stop_response)
         decision.annotated_chosen = (decision.redraw or proposal).annotated_with(decision.action)
         record.latency_s = time.perf_counter() - started

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -26,6 +25,7 @@ from .. import geometry, projection, prompts
 from ..parsing import ParseResult, parse_labels
 from ..proposer import Candidate
 from .base import BaseAgent, Decision, Proposal, _copy_record
+from .calls import call_pool
 
 MEAN_NUMBER = 0
 
@@ -113,46 +113,46 @@ class PivotAgent(BaseAgent):
         candidates, image, prompt = proposal.candidates, proposal.annotated, proposal.action_prompt
         goal_images, goal_roles = self._goal_inputs()
         iterations, votes, last_parsed = [], Counter(), []
-        with ThreadPoolExecutor(max_workers=pivot.parallel_calls + 1, thread_name_prefix="pivot-call") as pool:
-            stop_future = pool.submit(self._call, proposal.stop_images, proposal.stop_prompt, "", proposal.stop_context())
-            for iteration in range(pivot.iterations):
-                pick = pivot.picks[iteration]
-                if iteration > 0:
-                    candidates = self._sample(obs, mean, std, pivot.samples[iteration], iteration)
-                    image = self._draw(obs, candidates)
-                    prompt, _, _ = self._prompt(candidates, pick)
-                images = (image, *goal_images)
-                context = CallContext(
-                    kind="pivot",
-                    valid_actions=tuple(c.number for c in candidates),
-                    endpoints={c.number: c.endpoint for c in candidates},
-                    pose=obs.pose.as_tuple(),
-                    pick=pick,
-                )
-                futures = [pool.submit(self._call, images, prompt, prompts.SYSTEM, context) for _ in range(pivot.parallel_calls)]
-                responses = [future.result() for future in futures]
-                last_parsed, votes = [], Counter()
-                for response in responses:
-                    parsed = self._parse_labels(response, context.valid_actions, pick)
-                    last_parsed.append(parsed)
-                    record.add_call(self._call_record("pivot", prompt, prompts.SYSTEM, images, ("current-annotated", *goal_roles), response, parsed, iteration))
-                    if parsed.valid:
-                        for label in parsed.value:
-                            votes[label] += 1
-                chosen = sorted(votes)
-                if chosen:
-                    picked = np.array([next(c.pixel for c in candidates if c.number == n) for n in chosen])
-                    mean = picked.mean(axis=0)
-                    std = np.maximum(picked.std(axis=0), pivot.min_std_px)
-                iterations.append(
-                    {
-                        "samples": [[c.number, c.pixel[0], c.pixel[1]] for c in candidates],
-                        "votes": dict(votes),
-                        "mean": mean.tolist(),
-                        "std": std.tolist(),
-                    }
-                )
-            stop_response = stop_future.result()
+        pool = call_pool()
+        stop_future = pool.submit(self._call, proposal.stop_images, proposal.stop_prompt, "", proposal.stop_context())
+        for iteration in range(pivot.iterations):
+            pick = pivot.picks[iteration]
+            if iteration > 0:
+                candidates = self._sample(obs, mean, std, pivot.samples[iteration], iteration)
+                image = self._draw(obs, candidates)
+                prompt, _, _ = self._prompt(candidates, pick)
+            images = (image, *goal_images)
+            context = CallContext(
+                kind="pivot",
+                valid_actions=tuple(c.number for c in candidates),
+                endpoints={c.number: c.endpoint for c in candidates},
+                pose=obs.pose.as_tuple(),
+                pick=pick,
+            )
+            futures = [pool.submit(self._call, images, prompt, prompts.SYSTEM, context) for _ in range(pivot.parallel_calls)]
+            responses = [future.result() for future in futures]
+            last_parsed, votes = [], Counter()
+            for response in responses:
+                parsed = self._parse_labels(response, context.valid_actions, pick)
+                last_parsed.append(parsed)
+                record.add_call(self._call_record("pivot", prompt, prompts.SYSTEM, images, ("current-annotated", *goal_roles), response, parsed, iteration))
+                if parsed.valid:
+                    for label in parsed.value:
+                        votes[label] += 1
+            chosen = sorted(votes)
+            if chosen:
+                picked = np.array([next(c.pixel for c in candidates if c.number == n) for n in chosen])
+                mean = picked.mean(axis=0)
+                std = np.maximum(picked.std(axis=0), pivot.min_std_px)
+            iterations.append(
+                {
+                    "samples": [[c.number, c.pixel[0], c.pixel[1]] for c in candidates],
+                    "votes": dict(votes),
+                    "mean": mean.tolist(),
+                    "std": std.tolist(),
+                }
+            )
+        stop_response = stop_future.result()
         record.details["pivot_iterations"] = iterations
         final = list(candidates)
         if votes:
