@@ -3,7 +3,7 @@
     python -m vlmnav_app.evaluation.bench_inflight [--latency 1.0]
         [--modes concurrency:64,workers:2+concurrency:32,workers:2]
         [--episodes 64] [--max-steps 5] [--width 512 --height 288]
-        [--baseline-code DIR] [--repeat 3]
+        [--baseline-code DIR] [--repeat 3] [--no-replay-images]
 
 A loopback fake Gemini server (`vlm/testing.py`, through the real google-genai SDK) answers
 every request after `--latency` seconds in the method's format (first valid action, never done),
@@ -117,7 +117,7 @@ def run_mode(mode: str, args, episodes_path: Path, folder: Path, code: str | Non
                    "--vlm", "gemini", "--model", "fake-model", "--base-url", server.url, "--episode-file",
                    str(episodes_path), "--episodes", str(episodes), "--max-steps", str(args.max_steps),
                    "--width", str(args.width), "--height", str(args.height), "--quiet",
-                   *flags, "--out", str(out)]
+                   *flags, *(["--no-replay-images"] if args.no_replay_images else []), "--out", str(out)]
         env = dict(os.environ, GEMINI_API_KEY="benchmark-key")
         if code is not None:  # the eval (and its workers) import vlmnav_app from that tree
             env["PYTHONPATH"] = os.pathsep.join([code, *filter(None, [os.environ.get("PYTHONPATH")])])
@@ -173,6 +173,8 @@ def main(argv=None) -> None:
     parser.add_argument("--height", type=int, default=288)
     parser.add_argument("--baseline-code", help="a source tree of another commit to run each mode with too")
     parser.add_argument("--repeat", type=int, default=1)
+    parser.add_argument("--no-replay-images", action="store_true",
+                        help="the evals write no replay images (what those cost a step)")
     args = parser.parse_args(argv)
     codes = [None] if not args.baseline_code else [str(Path(args.baseline_code).resolve()), None]
     rows: list[dict] = []
