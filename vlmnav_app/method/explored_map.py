@@ -32,10 +32,10 @@ def _flag_colours() -> np.ndarray:
     values = np.arange(256)
     colours[(values & SEEN) > 0] = (40, 140, 60)
     colours[(values & EXPLORED) > 0] = (150, 150, 150)
-    return colours.reshape(256, 1, 3)  # the shape cv2.LUT takes for a 3-channel image
+    return colours
 
 
-_FLAG_COLOURS = _flag_colours()
+_FLAG_COLOUR_CHANNELS = tuple(np.ascontiguousarray(channel) for channel in _flag_colours().T)  # R, G, B
 
 
 @dataclass(frozen=True)
@@ -244,10 +244,12 @@ class ExploredMap:
         n = int(math.ceil(size_m / self.cell))
         flags = self.window(i0, j0, n, n, patch)
         # rows are x, columns are y: transpose to rows = y, then flip so +y is up. The one-byte
-        # flags are turned, then coloured by a table lookup: colouring with boolean masks and
-        # turning three bytes a cell through a transposed copy took 20 ms of a replay step.
-        turned = np.ascontiguousarray(flags.T[::-1])
-        coloured = cv2.LUT(cv2.merge([turned, turned, turned]), _FLAG_COLOURS)
+        # flags are turned, then coloured by a table lookup a channel: colouring with boolean
+        # masks and turning three bytes a cell took 20 ms of a replay step; numpy's turn of a
+        # transposed view 0.6 ms against cv2's 0.1, and cv2's three-channel lookup 3.0 against
+        # three one-channel lookups' 1.6 (an 800x800 window, one thread).
+        turned = cv2.flip(cv2.transpose(flags), 0)
+        coloured = cv2.merge([cv2.LUT(turned, channel) for channel in _FLAG_COLOUR_CHANNELS])
         image = cv2.resize(coloured, (pixels, pixels), interpolation=cv2.INTER_AREA)
         scale = pixels / size_m
         x_min, y_max = i0 * self.cell, (j0 + n) * self.cell
