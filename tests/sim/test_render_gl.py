@@ -193,12 +193,12 @@ def test_an_eval_worker_per_core_has_llvmpipe_draw_in_its_own_thread():
     """`eval --workers W` with W at least the cores: each worker's draws run in the thread that
     asks (no llvmpipe draw threads), unless the user chose LP_NUM_THREADS."""
     skip_without_gl()
-    from vlmnav_app.evaluation.runner import workers_draw_in_caller
+    from vlmnav_app.evaluation.calling_threads import workers_compute_in_caller
 
     env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
     if _llvmpipe_threads("default", env)[1] == 0:  # llvmpipe's own threads, one a core
         pytest.skip("no llvmpipe draw threads here (a GPU driver, or one core)")
     assert _llvmpipe_threads("caller", env) == ("0", 0)
     assert _llvmpipe_threads("caller", {**env, "LP_NUM_THREADS": "1"}) == ("1", 1)  # the user's choice
-    assert workers_draw_in_caller(2, 2) and workers_draw_in_caller(8, 8) and workers_draw_in_caller(3, 1)
-    assert not workers_draw_in_caller(1, 2) and not workers_draw_in_caller(2, 8)
+    assert workers_compute_in_caller(2, 2) and workers_compute_in_caller(8, 8) and workers_compute_in_caller(3, 1)
+    assert not workers_compute_in_caller(1, 2) and not workers_compute_in_caller(2, 8)

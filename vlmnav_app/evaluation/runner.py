@@ -23,6 +23,7 @@ from queue import Empty
 from typing import Any
 
 from ..errors import UserError
+from .calling_threads import compute_in_calling_threads, workers_compute_in_caller
 from .cpu_turns import CpuTurns
 from .episode_io import load_episode_set
 from .episode_set import EpisodeSet
@@ -160,12 +161,10 @@ _RESULTS: Any = None  # the runner's queue: ("start", id), ("done", record), ("s
 
 
 def _init_worker(settings_json: dict[str, Any], episode_file: str, steps_path: str, results: Any,
-                 draw_in_caller: bool = False) -> None:
+                 compute_in_caller: bool = False) -> None:
     limit_malloc_arenas()  # first: glibc fixes the arena limit when a second thread first allocates
-    if draw_in_caller:  # before any GL context: a worker a core, its draws in its own threads
-        from ..sim.render_gl import draw_in_calling_thread
-
-        draw_in_calling_thread()
+    if compute_in_caller:  # before any GL context: a worker a core (calling_threads.py)
+        compute_in_calling_threads()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and ends us
     if hasattr(signal, "SIGHUP"):
         signal.signal(signal.SIGHUP, signal.SIG_IGN)  # a closed terminal: likewise (stop_signals.py)
@@ -425,7 +424,7 @@ def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, f
             mp_context=context,
             initializer=_init_worker,
             initargs=(settings.to_json(), str(path), str(run.steps_path), results,
-                      workers_draw_in_caller(len(shares), _cores())),
+                      workers_compute_in_caller(len(shares), _cores())),
         )
         running: set[str] = set()
 
@@ -475,12 +474,6 @@ def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, f
                 pending.remove(episode_id)
                 finish(_crash_record(episode_set, episode_id, "its worker process ended without a result"))
     return worker_scenes
-
-
-def workers_draw_in_caller(workers: int, cores: int) -> bool:
-    """A worker per core or more: each worker's llvmpipe draws in the thread that asks (the
-    other workers are the parallelism; `sim/render_gl.py` draw_in_calling_thread)."""
-    return workers >= max(1, cores)
 
 
 def _cores() -> int:
