@@ -38,16 +38,10 @@ _IMAGE_NAME = re.compile(rf"^{IMAGES_DIR}/[A-Za-z0-9_]{{1,80}}_[A-Za-z0-9]+\.jpg
 
 
 def encode_jpeg(image: np.ndarray, quality: int = DEFAULT_JPEG_QUALITY) -> bytes:
-    """(H, W, 3) uint8 RGB -> JPEG bytes."""
-    import cv2
+    """(H, W, 3) uint8 RGB -> JPEG bytes, full size (the encoder the model's images go through)."""
+    from ..vlm.images import jpeg_bytes
 
-    # cvtColor, not a reversed-channel view: cv2 copies a view with a negative stride slowly
-    # (2.5 against 0.9 ms of CPU for a 512x288 image, the same bytes).
-    bgr = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2BGR)
-    ok, data = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, quality])
-    if not ok:
-        raise RuntimeError("JPEG encoding failed")
-    return data.tobytes()
+    return jpeg_bytes(image, quality)
 
 
 class ReplayImageWriter:

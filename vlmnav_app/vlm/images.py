@@ -63,20 +63,29 @@ def scaled_size(width: int, height: int, max_side: int) -> tuple[int, int]:
     return max(1, round(width * scale)), max(1, round(height * scale))
 
 
+def jpeg_bytes(rgb: np.ndarray, quality: int) -> bytes:
+    """An (H, W, 3) uint8 RGB array as JPEG bytes at its own size: what a model is sent (after
+    `encode_jpeg`'s downscale) and what a replay keeps."""
+    # cvtColor, not a reversed-channel view: cv2 copies a view with a negative stride slowly
+    # (2.5 against 0.9 ms of CPU for a 512x288 image, the same bytes).
+    bgr = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2BGR)
+    ok, buffer = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if not ok:
+        raise ValueError("cv2 could not encode the image as JPEG")
+    return buffer.tobytes()
+
+
 def encode_jpeg(rgb: np.ndarray, settings: JpegSettings = JpegSettings()) -> EncodedImage:
     """Encode an (H, W, 3) uint8 RGB array as JPEG, downscaled to `settings.max_side`."""
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
         raise ValueError(f"expected an (H, W, 3) uint8 RGB image, got shape {rgb.shape} {rgb.dtype}")
     height, width = rgb.shape[:2]
     new_width, new_height = scaled_size(width, height, settings.max_side)
-    bgr = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2BGR)
     if (new_width, new_height) != (width, height):
-        # INTER_AREA averages pixels when shrinking, so thin arrows and digits stay legible.
-        bgr = cv2.resize(bgr, (new_width, new_height), interpolation=cv2.INTER_AREA)
-    ok, buffer = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, settings.quality])
-    if not ok:
-        raise ValueError("cv2 could not encode the image as JPEG")
-    data = buffer.tobytes()
+        # INTER_AREA averages pixels when shrinking, so thin arrows and digits stay legible
+        # (channel by channel: the same pixels before or after the RGB -> BGR swap).
+        rgb = cv2.resize(rgb, (new_width, new_height), interpolation=cv2.INTER_AREA)
+    data = jpeg_bytes(rgb, settings.quality)
     return EncodedImage(data, new_width, new_height, hashlib.sha256(data).hexdigest())
 
 
