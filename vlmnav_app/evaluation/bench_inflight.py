@@ -38,6 +38,42 @@ from pathlib import Path
 def tree_usage(pid: int) -> tuple[int, float]:
     """Summed resident memory (bytes) and CPU time (seconds, user + system, reaped children
     included) of a process and all its descendants (Linux /proc)."""
+    rss, cpu = 0, 0
+    page, tick = os.sysconf("SC_PAGE_SIZE"), os.sysconf("SC_CLK_TCK")
+    for current in _tree(pid):
+        try:
+            rss += int((Path("/proc") / str(current) / "statm").read_text().split()[1]) * page
+            fields = (Path("/proc") / str(current) / "stat").read_text().rsplit(")", 1)[1].split()
+            cpu += sum(int(value) for value in fields[11:15])  # utime stime cutime cstime
+        except (OSError, IndexError, ValueError):
+            pass
+    return rss, cpu / tick
+
+
+def _tree(pid: int) -> list[int]:
+    """`pid` and its descendants. Each thread's `children` file names the processes it started:
+    reading those is a few files a sample, where a scan of every process's `stat` took ~4 ms of
+    this process's CPU, ten times a second, on the two cores the measured eval runs on."""
+    found, todo = [], [pid]
+    while todo:
+        current = todo.pop()
+        found.append(current)
+        try:
+            tasks = list((Path("/proc") / str(current) / "task").iterdir())
+        except OSError:
+            continue  # gone meanwhile
+        for task in tasks:
+            try:
+                todo += [int(child) for child in (task / "children").read_text().split()]
+            except FileNotFoundError:
+                return _tree_by_scan(pid)  # a kernel without CONFIG_PROC_CHILDREN
+            except (OSError, ValueError):
+                continue
+    return found
+
+
+def _tree_by_scan(pid: int) -> list[int]:
+    """`pid` and its descendants, from every process's parent in /proc/*/stat."""
     children: dict[int, list[int]] = {}
     for entry in Path("/proc").iterdir():
         if entry.name.isdigit():
@@ -46,18 +82,12 @@ def tree_usage(pid: int) -> tuple[int, float]:
                 children.setdefault(int(fields[1]), []).append(int(entry.name))
             except (OSError, IndexError, ValueError):
                 continue
-    rss, cpu, todo = 0, 0, [pid]
-    page, tick = os.sysconf("SC_PAGE_SIZE"), os.sysconf("SC_CLK_TCK")
+    found, todo = [], [pid]
     while todo:
         current = todo.pop()
-        try:
-            rss += int((Path("/proc") / str(current) / "statm").read_text().split()[1]) * page
-            fields = (Path("/proc") / str(current) / "stat").read_text().rsplit(")", 1)[1].split()
-            cpu += sum(int(value) for value in fields[11:15])  # utime stime cutime cstime
-        except (OSError, IndexError, ValueError):
-            pass
+        found.append(current)
         todo += children.get(current, [])
-    return rss, cpu / tick
+    return found
 
 
 def cpu_between(samples: list[tuple[float, float]], start: float, end: float) -> float:
