@@ -96,3 +96,48 @@ def test_copy_from_copies_cells_and_leaves_the_source_alone():
     assert copy.is_unexplored(pose, 0.0, 1.0) == source.is_unexplored(pose, 0.0, 1.0) is False
     copy.apply(copy.paint(Pose2D(5, 5, 0), [0.0], [3.0]))  # painting the copy...
     assert source.is_unexplored(Pose2D(5, 5, 0), 0.0, 1.0) and not copy.is_unexplored(Pose2D(5, 5, 0), 0.0, 1.0)
+
+
+def _coloured_then_shrunk(turned: np.ndarray, pixels: int) -> np.ndarray:
+    """The reference: every cell coloured (explored grey over seen green over black), then the
+    window shrunk or grown by cv2's INTER_AREA."""
+    import cv2
+
+    image = np.zeros((*turned.shape, 3), np.uint8)
+    image[(turned & SEEN) > 0] = (40, 140, 60)
+    image[(turned & EXPLORED) > 0] = (150, 150, 150)
+    return cv2.resize(image, (pixels, pixels), interpolation=cv2.INTER_AREA)
+
+
+def test_a_window_of_twice_the_pixels_is_coloured_as_if_every_cell_were():
+    """The default window (800 cells into 400 pixels) is coloured a 2x2 block at a time from a
+    table: the same pixels as colouring all 640,000 cells and shrinking them, for every flag
+    byte and every block of them; other sizes too."""
+    from vlmnav_app.method.explored_map import coloured
+
+    rng = np.random.default_rng(4)
+    windows = [
+        (rng.integers(0, 256, (800, 800), dtype=np.uint8), 400),  # every byte, bits beyond the colours' too
+        (rng.integers(0, 4, (800, 800), dtype=np.uint8), 400),
+        (np.kron(rng.integers(0, 4, (40, 40), dtype=np.uint8), np.ones((20, 20), np.uint8)), 400),  # regions
+        (np.tile(np.arange(256, dtype=np.uint8).reshape(16, 16), (2, 2)), 16),  # 32 cells into 16 pixels
+        (rng.integers(0, 4, (800, 800), dtype=np.uint8), 300),  # not twice: coloured, then shrunk
+        (rng.integers(0, 4, (160, 160), dtype=np.uint8), 400),  # grown
+    ]
+    for turned, pixels in windows:
+        assert np.array_equal(coloured(turned, pixels), _coloured_then_shrunk(turned, pixels))
+    codes = {int(c) for c in np.unique(windows[1][0][0::2, 0::2] | (windows[1][0][0::2, 1::2] << 2)
+                                       | (windows[1][0][1::2, 0::2] << 4) | (windows[1][0][1::2, 1::2] << 6))}
+    assert len(codes) == 256  # every block the table holds was compared
+
+
+def test_the_default_map_render_is_the_cells_coloured_and_shrunk():
+    import cv2
+
+    m = painted(Pose2D(2.0, 1.0, 0.3), r=3.0)
+    patch = m.paint(Pose2D(2.5, 1.2, 1.0), THETAS, np.full(len(THETAS), 2.0))
+    image = m.render((2.2, 1.1), 8.0, 400, patch=patch)
+    n = 800
+    i0, j0 = math.floor((2.2 - 4.0) / m.cell), math.floor((1.1 - 4.0) / m.cell)
+    turned = cv2.flip(cv2.transpose(m.window(i0, j0, n, n, patch)), 0)
+    assert turned.any() and np.array_equal(image, _coloured_then_shrunk(turned, 400))

@@ -38,6 +38,33 @@ def _flag_colours() -> np.ndarray:
 _FLAG_COLOUR_CHANNELS = tuple(np.ascontiguousarray(channel) for channel in _flag_colours().T)  # R, G, B
 
 
+def _halved_colours() -> np.ndarray:
+    """The colour of every 2x2 block of cells shrunk to one pixel, by the block's code (the
+    colour bits of its top-left, top-right, bottom-left and bottom-right cells, two bits each):
+    cv2's INTER_AREA shrink of the block itself, so the table gives its pixels exactly."""
+    codes = np.arange(256)
+    cells = np.stack([(codes >> shift) & 3 for shift in (0, 2, 4, 6)], axis=1)  # (256, 4)
+    blocks = _flag_colours()[cells].reshape(256, 2, 2, 3)
+    strip = np.ascontiguousarray(blocks.transpose(1, 0, 2, 3).reshape(2, 512, 3))  # the blocks side by side
+    return cv2.resize(strip, (256, 1), interpolation=cv2.INTER_AREA)[0]
+
+
+_HALVED_COLOUR_CHANNELS = tuple(np.ascontiguousarray(channel) for channel in _halved_colours().T)
+
+
+def coloured(turned: np.ndarray, pixels: int) -> np.ndarray:
+    """The (pixels, pixels, 3) RGB image of a window of flags already turned north up. A window
+    of exactly twice the pixels (the default: 8 m of 1 cm cells in 400 pixels) is coloured a
+    block at a time from a table (1.0 against 1.9 ms: colouring 640,000 cells to shrink them);
+    any other is coloured, then shrunk or grown."""
+    if turned.shape == (2 * pixels, 2 * pixels):
+        bits = cv2.bitwise_and(turned, int(EXPLORED | SEEN))  # all the colour depends on
+        code = bits[0::2, 0::2] | (bits[0::2, 1::2] << 2) | (bits[1::2, 0::2] << 4) | (bits[1::2, 1::2] << 6)
+        return cv2.merge([cv2.LUT(code, channel) for channel in _HALVED_COLOUR_CHANNELS])
+    full = cv2.merge([cv2.LUT(turned, channel) for channel in _FLAG_COLOUR_CHANNELS])
+    return cv2.resize(full, (pixels, pixels), interpolation=cv2.INTER_AREA)
+
+
 @dataclass(frozen=True)
 class MapPatch:
     """Flags for the cells [i0, i0 + h) x [j0, j0 + w) (cell (i, j) covers x in
@@ -244,13 +271,10 @@ class ExploredMap:
         n = int(math.ceil(size_m / self.cell))
         flags = self.window(i0, j0, n, n, patch)
         # rows are x, columns are y: transpose to rows = y, then flip so +y is up. The one-byte
-        # flags are turned, then coloured by a table lookup a channel: colouring with boolean
+        # flags are turned, then coloured by table lookups (`coloured`): colouring with boolean
         # masks and turning three bytes a cell took 20 ms of a replay step; numpy's turn of a
-        # transposed view 0.6 ms against cv2's 0.1, and cv2's three-channel lookup 3.0 against
-        # three one-channel lookups' 1.6 (an 800x800 window, one thread).
-        turned = cv2.flip(cv2.transpose(flags), 0)
-        coloured = cv2.merge([cv2.LUT(turned, channel) for channel in _FLAG_COLOUR_CHANNELS])
-        image = cv2.resize(coloured, (pixels, pixels), interpolation=cv2.INTER_AREA)
+        # transposed view 0.6 ms against cv2's 0.1 (an 800x800 window, one thread).
+        image = coloured(cv2.flip(cv2.transpose(flags), 0), pixels)
         scale = pixels / size_m
         x_min, y_max = i0 * self.cell, (j0 + n) * self.cell
 
