@@ -55,8 +55,9 @@ _HALVED_COLOUR_CHANNELS = tuple(np.ascontiguousarray(channel) for channel in _ha
 def coloured(turned: np.ndarray, pixels: int) -> np.ndarray:
     """The (pixels, pixels, 3) RGB image of a window of flags already turned north up. A window
     of exactly twice the pixels (the default: 8 m of 1 cm cells in 400 pixels) is coloured a
-    2x2 block at a time from a table: 0.7-1.2 ms of CPU against 4.3-5.4 for colouring 640,000
-    cells to shrink them. Any other is coloured, then shrunk or grown."""
+    2x2 block at a time from a table: 0.7-0.9 ms of CPU against 1.9-4.5 for colouring 640,000
+    cells into a 1.9 MB image to shrink it (the more when malloc maps that image afresh). Any
+    other is coloured, then shrunk or grown."""
     if turned.shape == (2 * pixels, 2 * pixels):
         bits = cv2.bitwise_and(turned, int(EXPLORED | SEEN))  # a cell's other bits leave its colour
         code = bits[0::2, 0::2] | (bits[0::2, 1::2] << 2) | (bits[1::2, 0::2] << 4) | (bits[1::2, 1::2] << 6)
