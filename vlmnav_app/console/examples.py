@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from vlmnav_app.types import Pose2D
+from vlmnav_app.vlm.images import jpeg_bytes
 
 from .goals import static_dir
-from .recording import encode_jpeg
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ def render_examples(scenes, out_dir: Path, settings: ExampleSettings = ExampleSe
                 if _mostly_blank(rgb):
                     continue
                 file_name = f"{scene.name}__{obj.id}.jpg"
-                (out_dir / file_name).write_bytes(encode_jpeg(rgb, settings.jpeg_quality))
+                (out_dir / file_name).write_bytes(jpeg_bytes(rgb, settings.jpeg_quality))
                 entries.append({"name": example_name(scene.name, obj.category, entries), "scene": scene.name,
                                 "instance_id": obj.id, "category": obj.category, "file": file_name})
                 chosen += 1

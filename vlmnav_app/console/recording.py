@@ -34,7 +34,6 @@ from typing import Any, Mapping
 import numpy as np
 
 from vlmnav_app.core.replay_log import ReplayImageWriter, StepReplayLog
-from vlmnav_app.core.replay_log import encode_jpeg as _encode_jpeg
 from vlmnav_app.errors import UserError
 from vlmnav_app.jsonl import read_jsonl_objects
 from vlmnav_app.jsonsafe import json_safe
@@ -61,11 +60,6 @@ def _write_failure(what: str, error: OSError) -> RecordingError:
 def new_session_id() -> str:
     """A sortable, collision-resistant id: UTC time plus 4 random hex digits."""
     return time.strftime("%Y%m%dT%H%M%S", time.gmtime()) + "_" + secrets.token_hex(2)
-
-
-def encode_jpeg(image: np.ndarray, quality: int = 90) -> bytes:
-    """(H, W, 3) uint8 RGB -> JPEG bytes (the replay writer's encoder)."""
-    return _encode_jpeg(image, quality)
 
 
 class Recorder:

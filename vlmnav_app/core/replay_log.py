@@ -27,6 +27,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import UserError
+from ..vlm.images import jpeg_bytes  # the model's images' encoder: the same bytes for the same image
 from .events import StepEvent
 
 REPLAY_SCHEMA = "vlmnav-replay/1"
@@ -35,13 +36,6 @@ IMAGE_KINDS = ("annotated", "raw", "map")
 DEFAULT_JPEG_QUALITY = 90
 _PREFIX = re.compile(r"^[A-Za-z0-9_]{1,80}$")
 _IMAGE_NAME = re.compile(rf"^{IMAGES_DIR}/[A-Za-z0-9_]{{1,80}}_[A-Za-z0-9]+\.jpg$")
-
-
-def encode_jpeg(image: np.ndarray, quality: int = DEFAULT_JPEG_QUALITY) -> bytes:
-    """(H, W, 3) uint8 RGB -> JPEG bytes, full size (the encoder the model's images go through)."""
-    from ..vlm.images import jpeg_bytes
-
-    return jpeg_bytes(image, quality)
 
 
 class ReplayImageWriter:
@@ -69,7 +63,7 @@ class ReplayImageWriter:
 
     def write_one(self, name: str, image: np.ndarray) -> str:
         """Write `image` under the generated relative `name` (whole, or not at all)."""
-        return self.write_bytes(name, encode_jpeg(image, self.jpeg_quality))
+        return self.write_bytes(name, jpeg_bytes(image, self.jpeg_quality))
 
     def write_bytes(self, name: str, data: bytes) -> str:
         """Write JPEG bytes under `name`, which must be one of the names `name()` makes (a Ray
