@@ -33,6 +33,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Callable
 
 
 def tree_usage(pid: int) -> tuple[int, float]:
@@ -54,22 +55,9 @@ def _tree(pid: int) -> list[int]:
     """`pid` and its descendants. Each thread's `children` file names the processes it started:
     reading those is a few files a sample, where a scan of every process's `stat` took ~4 ms of
     this process's CPU, ten times a second, on the two cores the measured eval runs on."""
-    found, todo = [], [pid]
-    while todo:
-        current = todo.pop()
-        found.append(current)
-        try:
-            tasks = list((Path("/proc") / str(current) / "task").iterdir())
-        except OSError:
-            continue  # gone meanwhile
-        for task in tasks:
-            try:
-                todo += [int(child) for child in (task / "children").read_text().split()]
-            except FileNotFoundError:
-                return _tree_by_scan(pid)  # a kernel without CONFIG_PROC_CHILDREN
-            except (OSError, ValueError):
-                continue
-    return found
+    if not _HAS_CHILDREN_FILES:
+        return _tree_by_scan(pid)
+    return _walk(pid, _started_by)
 
 
 def _tree_by_scan(pid: int) -> list[int]:
@@ -82,12 +70,35 @@ def _tree_by_scan(pid: int) -> list[int]:
                 children.setdefault(int(fields[1]), []).append(int(entry.name))
             except (OSError, IndexError, ValueError):
                 continue
+    return _walk(pid, lambda parent: children.get(parent, []))
+
+
+def _walk(pid: int, children_of: Callable[[int], list[int]]) -> list[int]:
     found, todo = [], [pid]
     while todo:
         current = todo.pop()
         found.append(current)
-        todo += children.get(current, [])
+        todo += children_of(current)
     return found
+
+
+def _started_by(pid: int) -> list[int]:
+    """The processes the threads of `pid` started (none once it is gone)."""
+    try:
+        tasks = list((Path("/proc") / str(pid) / "task").iterdir())
+    except OSError:
+        return []  # ended meanwhile
+    children = []
+    for task in tasks:
+        try:
+            children += [int(child) for child in (task / "children").read_text().split()]
+        except (OSError, ValueError):
+            continue  # that thread ended meanwhile
+    return children
+
+
+# Linux with CONFIG_PROC_CHILDREN (most distributions' kernels) has the files.
+_HAS_CHILDREN_FILES = Path(f"/proc/self/task/{threading.get_native_id()}/children").exists()
 
 
 def cpu_between(samples: list[tuple[float, float]], start: float, end: float) -> float:
