@@ -13,7 +13,7 @@ from vlmnav_app.scenes.catalog import load_named
 from vlmnav_app.scenes.parts import scene_parts
 from vlmnav_app.sim import CameraConfig, PybulletWorld
 from vlmnav_app.sim.camera import unproject
-from vlmnav_app.sim.ceiling import CeilingSettings, ceiling_height
+from vlmnav_app.sim.ceiling import CeilingSettings, apply_ceiling, ceiling_colour, ceiling_height
 from vlmnav_app.sim.motion import AgentConfig
 from vlmnav_app.sim.occupancy import OccupancyGrid
 from vlmnav_app.types import Pose2D
@@ -161,6 +161,33 @@ def test_ceiling_settings_change_the_colour():
     with PybulletWorld(scene_parts(scene), renderer="tiny", ceiling=dark) as world:
         obs = world.render(Pose2D(3.0, 2.5, 0.0), CameraConfig(pitch_deg=0.0))
     assert (obs.rgb[_ceiling_pixels(obs)] == (100, 0, 0)).all()
+
+
+def test_ceiling_draws_the_same_into_strided_images_and_pixel_by_pixel(pairs):
+    """The renderers' images are C-contiguous and are drawn into through flat views; a strided
+    image (a view into a larger one) gets the same drawing, and every ceiling pixel's depth and
+    colour are the plane's, computed here one pixel at a time."""
+    observations, world = pairs
+    checked = 0
+    for obs, raw in observations:
+        args = (raw.intrinsics, raw.cam_to_world, world.ceiling_height, 10.0, world.ceiling)
+        rgb, depth = raw.rgb.copy(), raw.depth.copy()
+        drawn = apply_ceiling(rgb, depth, raw.instance_mask, *args)
+        wide_rgb, wide_depth = np.zeros((*raw.depth.shape, 2, 3), np.uint8), np.zeros((*raw.depth.shape, 2), np.float32)
+        strided_rgb, strided_depth = wide_rgb[:, :, 1], wide_depth[:, :, 1]
+        strided_rgb[...], strided_depth[...] = raw.rgb, raw.depth
+        assert not strided_rgb.flags.c_contiguous and not strided_depth.flags.c_contiguous
+        assert np.array_equal(apply_ceiling(strided_rgb, strided_depth, raw.instance_mask, *args), drawn)
+        assert np.array_equal(strided_rgb, rgb) and np.array_equal(strided_depth, depth)
+        k, rotation, origin = raw.intrinsics, raw.cam_to_world[:3, :3], raw.cam_to_world[:3, 3]
+        v, u = np.nonzero(drawn)
+        rays = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones(len(u))], axis=1) @ rotation.T
+        t = (world.ceiling_height - origin[2]) / rays[:, 2]
+        assert np.allclose(depth[v, u], t, rtol=1e-6)
+        expected = ceiling_colour(np.hypot(rays[:, 0] * t, rays[:, 1] * t), world.ceiling).astype(int)
+        assert (np.abs(rgb[v, u].astype(int) - expected) <= 1).all()  # another order of operations
+        checked += len(u)
+    assert checked > 1000
 
 
 def _taller(part, top):

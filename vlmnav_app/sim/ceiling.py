@@ -67,7 +67,10 @@ def apply_ceiling(
     origin = cam_to_world[:3, 3]
     if not void.any() or origin[2] >= height:
         return ceiling
-    v, u = np.nonzero(void)
+    # Flat indices, not np.nonzero's (row, column) pairs: the same pixels in the same order,
+    # 40 against 700 us for a 512x288 frame (numpy's 2-D nonzero is slow), and flat writes.
+    index = np.flatnonzero(void)
+    v, u = np.divmod(index, mask.shape[1])
     # World direction of the camera-frame ray (x, y, 1) through each void pixel.
     x = (u - intrinsics.cx) / intrinsics.fx
     y = (v - intrinsics.cy) / intrinsics.fy
@@ -77,13 +80,26 @@ def apply_ceiling(
     t = np.full(up.shape, np.inf)
     t[rises] = (height - origin[2]) / up[rises]  # = depth along the optical axis (ray z = 1)
     hits = t <= far
-    u, v, x, y, t = u[hits], v[hits], x[hits], y[hits], t[hits]
-    ceiling[v, u] = True
-    depth[v, u] = t
+    index, u, v, x, y, t = index[hits], u[hits], v[hits], x[hits], y[hits], t[hits]
+    ceiling.reshape(-1)[index] = True
+    _put(depth, index, v, u, t)
     dx = (rotation[0, 0] * x + rotation[0, 1] * y + rotation[0, 2]) * t
     dy = (rotation[1, 0] * x + rotation[1, 1] * y + rotation[1, 2]) * t
-    rgb[v, u] = ceiling_colour(np.hypot(dx, dy), settings)
+    _put(rgb, index, v, u, ceiling_colour(np.hypot(dx, dy), settings))
     return ceiling
+
+
+def _put(image: np.ndarray, index: np.ndarray, v: np.ndarray, u: np.ndarray, values: np.ndarray) -> None:
+    """image[v, u] = values, through a flat view where the image is C-contiguous (a renderer's
+    output always is): a channel at a time, as numpy writes rows of 3 bytes slowly."""
+    if not image.flags.c_contiguous:
+        image[v, u] = values
+    elif image.ndim == 2:
+        image.reshape(-1)[index] = values
+    else:
+        flat, channels = image.reshape(-1), image.shape[2]
+        for channel in range(channels):
+            flat[channels * index + channel] = values[:, channel]
 
 
 def ceiling_colour(distance_m: np.ndarray, settings: CeilingSettings) -> np.ndarray:
