@@ -44,3 +44,31 @@ def test_a_torn_last_line_is_skipped(tmp_path):
 
 def test_json_safe_handles_numpy_and_non_finite():
     assert json_safe({"a": (1, np.int64(2)), "b": np.array([0.5, np.nan])}) == {"a": [1, 2], "b": [0.5, None]}
+
+
+def test_json_safe_of_a_dataclass_is_json_safe_of_its_asdict():
+    """Nested dataclasses, numpy values, tuples, non-finite floats and a class (kept as it is):
+    one walk gives what asdict and then json_safe gave, key order included."""
+    import json
+    from dataclasses import asdict, dataclass, field
+
+    @dataclass
+    class Inner:
+        pose: tuple = (1.0, np.float32(2.5), float("inf"))
+        values: np.ndarray = field(default_factory=lambda: np.array([[1, 2], [3, 4]]))
+
+    @dataclass
+    class Outer:
+        name: str = "x"
+        inner: Inner = field(default_factory=Inner)
+        inners: list = field(default_factory=lambda: [Inner(pose=(np.nan,)), {"k": Inner()}])
+        by_number: dict = field(default_factory=lambda: {1: np.int64(7), "b": None})
+        kind: type = Inner
+
+    value = Outer()
+    expected = json_safe(asdict(value))
+    assert json_safe(value) == expected
+    assert list(json_safe(value)) == list(expected) == ["name", "inner", "inners", "by_number", "kind"]
+    assert json.dumps({k: v for k, v in json_safe(value).items() if k != "kind"}, allow_nan=False)
+    assert json_safe(value)["inner"] == {"pose": [1.0, 2.5, None], "values": [[1, 2], [3, 4]]}
+    assert json_safe(value)["kind"] is Inner

@@ -14,7 +14,7 @@ Two kinds of "invalid", both counted here and nowhere else:
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from ..jsonsafe import json_safe
@@ -141,13 +141,12 @@ class StepEvent:
         return self.executed.stop
 
     def to_json(self, with_record: bool = True) -> dict[str, Any]:
-        # The record is already the method's JSON (StepRecord.to_dict): asdict would deep-copy
-        # its prompts and answers only for json_safe to walk them again (3 ms a step).
-        data = asdict(replace(self, record=None))
-        data["pose_seen"] = pose_json(self.pose_seen)
-        data["outcome"]["pose_before"] = pose_json(self.outcome.pose_before)
-        data["outcome"]["pose"] = pose_json(self.outcome.pose)
-        data = json_safe(data)
+        # The record is already the method's JSON (StepRecord.to_dict): walking it again would
+        # only copy its prompts and answers (3 ms a step).
+        data = json_safe(replace(self, record=None))
+        data["pose_seen"] = json_safe(pose_json(self.pose_seen))
+        data["outcome"]["pose_before"] = json_safe(pose_json(self.outcome.pose_before))
+        data["outcome"]["pose"] = json_safe(pose_json(self.outcome.pose))
         if with_record:
             data["record"] = self.record
         else:

@@ -151,7 +151,7 @@ class StepRecord:
             self.errors.append(f"{call.kind}: {call.error}")
 
     def to_dict(self) -> dict[str, Any]:
-        return json_safe(asdict(self))
+        return json_safe(self)
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), allow_nan=False)
