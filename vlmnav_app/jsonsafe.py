@@ -11,11 +11,17 @@ from typing import Any
 import numpy as np
 
 
+# Exactly these types (not subclasses such as numpy's str_) are JSON as they are.
+_PLAIN = frozenset({str, int, bool, type(None)})
+
+
 def json_safe(value: Any) -> Any:
     """inf/nan -> None, numpy -> Python, tuples -> lists, paths -> str, keys -> str, dataclass
     instances -> dicts of their fields (recursively). For a dataclass, the same as
     `json_safe(dataclasses.asdict(value))` in one walk: asdict deep-copies every field first
     (a step's record: 0.7 against 0.3 ms)."""
+    if type(value) in _PLAIN:  # most of a line's values: done before the checks below
+        return value
     if isinstance(value, Mapping):
         return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
