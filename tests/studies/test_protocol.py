@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from pathlib import Path
 
 import pytest
 
 from vlmnav_app.errors import UserError
-from vlmnav_app.studies.assignment import latin_square
+from vlmnav_app.studies.assignment import williams_design
 from vlmnav_app.studies.protocol import load_protocol, parse_protocol
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "studies" / "example.toml"
@@ -22,20 +23,32 @@ def test_the_example_protocol_loads_and_every_goal_is_located():
     assert [b.condition for b in protocol.blocks] == ["blind", "suggest"] and len(protocol.probes) == 2
 
 
-@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6])
-def test_each_block_takes_each_position_once_per_square(n):
-    square = latin_square(n)
-    for row in square:
+@pytest.mark.parametrize("n", range(1, 9))
+def test_each_block_takes_each_position_equally_often(n):
+    design = williams_design(n)
+    assert len(design) == (n if n % 2 == 0 or n == 1 else 2 * n)
+    for row in design:
         assert sorted(row) == list(range(n))
     for position in range(n):
-        assert sorted(row[position] for row in square) == list(range(n))
+        assert Counter(row[position] for row in design) == {block: len(design) // n for block in range(n)}
 
 
-@pytest.mark.parametrize("n", [2, 4, 6])
-def test_an_even_square_balances_which_block_follows_which(n):
-    """Williams: every ordered pair of different blocks is adjacent exactly once."""
-    pairs = [(row[i], row[i + 1]) for row in latin_square(n) for i in range(n - 1)]
-    assert len(pairs) == len(set(pairs)) == n * (n - 1)
+@pytest.mark.parametrize("n", range(2, 9))
+def test_the_design_balances_which_block_follows_which(n):
+    """Williams: every ordered pair of different blocks is adjacent equally often across the
+    design's sequences (once for even n; twice for odd n, whose design is two squares). The
+    cyclic square used for odd n before made only n of the n(n-1) pairs adjacent."""
+    pairs = Counter((row[i], row[i + 1]) for row in williams_design(n) for i in range(n - 1))
+    every_pair = {(a, b) for a in range(n) for b in range(n) if a != b}
+    assert set(pairs) == every_pair
+    assert set(pairs.values()) == {1 if n % 2 == 0 else 2}
+
+
+def test_three_blocks_cycle_through_six_orders():
+    blocks = [dict(BLOCK, name=name) for name in "ABC"]
+    protocol = parse_protocol({"blocks": blocks})
+    orders = ["".join(i.block for i in protocol.items_for(k)) for k in range(7)]
+    assert len(set(orders[:6])) == 6 and orders[6] == orders[0]
 
 
 def test_participants_cycle_through_the_orders():
