@@ -9,6 +9,7 @@ import sys
 
 from .errors import UserError
 from .stop_signals import exit_status, install_stop_signals
+from .terminal import for_terminal, guarded_streams
 
 # Modules with `register(subparsers)`; each keeps heavy imports inside its handlers so that
 # `--help` stays fast.
@@ -52,10 +53,17 @@ def main(argv: list[str] | None = None) -> int:
     from .console.quiet import import_pybullet_quietly
 
     import_pybullet_quietly()
+    # Output names recorded ids, file names and scene names: no control character in them
+    # reaches the terminal (terminal.py), whichever print forgot to escape its text.
+    with guarded_streams():
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         return int(args.handler(args) or 0)
     except UserError as error:
-        print(f"error: {error}", file=sys.stderr)
+        print(f"error: {for_terminal(error)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as interrupt:
         print("interrupted", file=sys.stderr)

@@ -4,13 +4,13 @@ docs/CONSOLE.md)."""
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+from vlmnav_app.csv_cells import write_csv
 from vlmnav_app.errors import UserError
 
 from .agreement import AgreementTally, choice_theta
@@ -236,10 +236,7 @@ def export(recording: Recording, path: Path | str) -> int:
     suffix = path.suffix.lower()
     try:
         if suffix == ".csv":
-            with open(path, "w", newline="", encoding="utf-8") as handle:
-                writer = csv.DictWriter(handle, fieldnames=EXPORT_COLUMNS)
-                writer.writeheader()
-                writer.writerows({k: ("" if v is None else v) for k, v in row.items()} for row in rows)
+            write_csv(path, EXPORT_COLUMNS, rows)  # no cell can be a formula (csv_cells.py)
         elif suffix in (".jsonl", ".ndjson"):
             with open(path, "w", encoding="utf-8") as handle:
                 for row in rows:

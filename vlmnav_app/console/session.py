@@ -411,16 +411,19 @@ class EpisodeSession:
         try:
             self.recorder.record_decision(row, self.episode_number, event.index, images, step_images)
         except RecordingError as error:
-            self._recording_failed(error)
+            self._recording_failed(error, decision=True)
         else:
             self.recorded_tally.add(row)
             self._recording_worked()
 
-    def _recording_failed(self, error: RecordingError) -> None:
+    def _recording_failed(self, error: RecordingError, decision: bool = False) -> None:
         """A write failed (nothing half-written is left): the episode goes on, this decision
         is not recorded, the status line says so, and the next one is tried again (recording
-        picks up by itself once there is space)."""
-        self.unrecorded += 1
+        picks up by itself once there is space). Only a decision line's failure counts as a
+        decision not recorded: a chosen step fails twice on a full disk (its steps.jsonl line,
+        then its decision line), and counting both doubled the count."""
+        if decision:
+            self.unrecorded += 1
         written = self.recorder.decisions_written if self.recorder is not None else 0
         self.recording_problem = (f"recording paused: {error}; {written} decision(s) saved, "
                                   f"{self.unrecorded} not; retried at the next step")

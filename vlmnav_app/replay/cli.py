@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from vlmnav_app.errors import UserError
+from vlmnav_app.terminal import for_terminal
 
 from .settings import ReplaySettings
 
@@ -68,7 +69,9 @@ def _export(args: argparse.Namespace) -> int:
     run = open_run(args.run)
     if args.list:
         for episode in run.episodes:
-            print(f"{episode.id}\t{len(episode.steps)} steps\t{episode.scene}\t{episode.outcome_text()}")
+            # ids, scenes and outcomes are the recording's text: escaped for the terminal
+            print(f"{for_terminal(episode.id)}\t{len(episode.steps)} steps\t{for_terminal(episode.scene)}\t"
+                  f"{for_terminal(episode.outcome_text())}")
         return 0
     if not args.out:
         raise UserError("--out FILE is required (.gif, .mp4 or .html)")

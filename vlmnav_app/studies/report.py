@@ -7,12 +7,12 @@ Human-vs-VLM figures use the block decisions (probes are for human-human agreeme
 
 from __future__ import annotations
 
-import csv
 import json
 from dataclasses import dataclass
 from pathlib import Path
 
 from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
+from vlmnav_app.csv_cells import write_csv
 from vlmnav_app.errors import UserError
 
 from .participant import PARTICIPANT_FILE
@@ -155,10 +155,7 @@ def write_table(rows: list[dict], path: Path) -> None:
         table = pa.Table.from_pylist(rows) if rows else pa.table({c: pa.array([], pa.null()) for c in columns})
         pq.write_table(table, path)
     elif path.suffix == ".csv":
-        with path.open("w", newline="", encoding="utf-8") as handle:
-            writer = csv.DictWriter(handle, fieldnames=columns)
-            writer.writeheader()
-            writer.writerows(rows)
+        write_csv(path, columns, rows)  # no cell can be a formula (csv_cells.py)
     else:
         raise UserError(f"{path}: write .csv or .parquet")
 
