@@ -1,4 +1,4 @@
-"""`vlmnav-app scenes ...`: list, validate, generate, plan and gallery."""
+"""`vlmnav-app scenes ...`: list, validate, generate, plan, gallery and export."""
 
 from __future__ import annotations
 
@@ -57,6 +57,18 @@ def register(subparsers) -> None:
     gallery.add_argument("--plans-only", action="store_true", help="only the plans (no simulator needed)")
     gallery.add_argument("--categories", nargs="*", default=None, help="only these categories")
     gallery.set_defaults(handler=_gallery)
+
+    export = commands.add_parser(
+        "export", help="write an apartment in the HM3D-Semantics layout (GLB)",
+        description="Write a bundled or generated apartment as DIR/NAME/NAME.glb (render mesh, vertex colours), "
+        "NAME.semantic.glb (each object one flat colour) and NAME.semantic.txt (id, colour, category, "
+        "region), Y-up metres as glTF and habitat expect (docs/SCENES.md, \"Export to HM3D layout\").",
+    )
+    export.add_argument("scene", metavar="NAME", help="bundled scene name or path to a scene JSON file")
+    export.add_argument("--format", choices=("glb",), default="glb", help="the layout to write (default glb: HM3D-Semantics v0.2)")
+    export.add_argument("--out", type=Path, default=Path("."), metavar="DIR", help="folder to write NAME/ into (default .)")
+    export.add_argument("--force", action="store_true", help="overwrite an earlier export")
+    export.set_defaults(handler=_export)
 
 
 def _list(args) -> int:
@@ -133,3 +145,13 @@ def _gallery(args) -> int:
     print(f"wrote {len(written)} images to {args.out} ({total / 1e6:.2f} MB)")
     return 0
 
+
+
+def _export(args) -> int:
+    from .catalog import load_named
+    from .export_hm3d import export_name, export_scene
+
+    result = export_scene(load_named(args.scene), args.out, export_name(args.scene), force=args.force)
+    names = ", ".join(path.name for path in result.paths)
+    print(f"wrote {names} to {result.folder} ({len(result.objects)} objects, {result.triangles} triangles)")
+    return 0
