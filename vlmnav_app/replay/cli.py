@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from pathlib import Path
 
@@ -11,7 +12,8 @@ from vlmnav_app.terminal import for_terminal
 
 from .settings import ReplaySettings
 
-EXPORT_FORMATS = (".html", ".gif", ".mp4")
+EXPORT_FORMATS = (".html", ".gif", ".mp4")  # one episode, by the suffix of --out
+FORMATS = ("gif", "mp4", "html", "lerobot", "rrd")
 
 
 def register(subparsers) -> None:
@@ -27,15 +29,23 @@ def register(subparsers) -> None:
     replay.set_defaults(handler=_replay)
 
     export = subparsers.add_parser(
-        "export", help="one episode of a run as .gif, .mp4 or a self-contained offline .html",
-        description="Export one episode of RUN by the suffix of --out: .gif / .mp4 (annotated view and map "
-        "side by side, captioned per step, ending on the result) or .html (one file, images inlined, "
-        "plays with a slider from file:// with the network off).")
-    export.add_argument("run", metavar="RUN", help="a run directory (eval, episode or console recording)")
+        "export", help="an episode as .gif, .mp4 or offline .html; a run as a LeRobot dataset or Rerun recordings",
+        description="Export one episode of RUN by the suffix of --out: .gif / .mp4 (annotated view and the "
+        "whole path's map side by side, captioned per step, ending on the result; the MP4 streams) or .html "
+        "(one file, images inlined, plays with a slider from file:// with the network off). --format lerobot "
+        "writes the run (or a study directory) as a LeRobot v3 dataset in --out DIR; --format rrd a Rerun "
+        "recording per episode. Limits and formats: docs/EXPORT.md.")
+    export.add_argument("run", metavar="RUN", help="a run directory (eval, episode, console recording; a study for lerobot)")
     export.add_argument("--episode", default=None, metavar="ID",
-                        help="the episode's id (default: the run's first; `vlmnav-app export RUN --list` lists them)")
+                        help="the episode's id (default: the run's first, or every episode for lerobot and rrd; "
+                        "`vlmnav-app export RUN --list` lists them)")
     export.add_argument("--list", action="store_true", help="list the run's episodes and exit")
-    export.add_argument("--out", metavar="FILE", help="the file to write: .gif, .mp4 or .html")
+    export.add_argument("--format", choices=FORMATS, default=None,
+                        help="what to write (default: by the suffix of --out)")
+    export.add_argument("--steps", default=None, metavar="A:B",
+                        help="only steps A to B-1 (0-based, as Python slices), to split what exceeds a limit")
+    export.add_argument("--out", metavar="PATH", help="the file to write (.gif, .mp4, .html, .rrd) or a folder "
+                        "(lerobot; rrd: one .rrd per episode)")
     export.set_defaults(handler=_export)
 
     perf = subparsers.add_parser(
@@ -64,42 +74,92 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from .reader import open_run
+    from .export_runs import open_runs
 
-    run = open_run(args.run)
+    runs = open_runs(args.run)
     if args.list:
-        for episode in run.episodes:
-            # ids, scenes and outcomes are the recording's text: escaped for the terminal
-            print(f"{for_terminal(episode.id)}\t{len(episode.steps)} steps\t{for_terminal(episode.scene)}\t"
-                  f"{for_terminal(episode.outcome_text())}")
+        for run in runs:
+            for episode in run.episodes:
+                print(f"{episode.id}\t{len(episode.steps)} steps\t{episode.scene}\t{episode.outcome_text()}")
         return 0
     if not args.out:
-        raise UserError("--out FILE is required (.gif, .mp4 or .html)")
+        raise UserError("--out is required (a .gif, .mp4, .html or .rrd file, or a folder for lerobot and rrd)")
     out = Path(args.out)
-    suffix = out.suffix.lower()
-    if suffix not in EXPORT_FORMATS:
-        raise UserError(f"--out {out}: the suffix must be one of {', '.join(EXPORT_FORMATS)}")
-    if not run.episodes:
-        raise UserError(f"{run.path}: nothing to export ({'; '.join(run.notes) or 'no episodes'})")
-    episode = run.episode(args.episode) if args.episode is not None else run.episodes[0]
+    fmt = args.format or _format_of(out)
+    episodes = [(run, _part(episode, args.steps)) for run in runs for episode in _chosen(run, args.episode)]
+    if not episodes:
+        notes = "; ".join(note for run in runs for note in run.notes)
+        raise UserError(f"{args.run}: nothing to export ({notes or 'no episodes'})")
+    started = time.monotonic()
+    if fmt in ("lerobot", "rrd"):
+        return _export_many(fmt, episodes, out, started)
+    run, episode = episodes[0]
     if not out.parent.is_dir():
         raise UserError(f"--out {out}: the folder {out.parent} does not exist")
-    started = time.monotonic()
-    count = export_episode(run, episode, out)
+    count = export_episode(run, episode, out, show_progress=True, fmt=fmt)
     size = out.stat().st_size
-    print(f"wrote {out} ({suffix[1:]}, {len(episode.steps)} steps, {count} frames/steps, {size / 1024:.0f} KB, "
+    print(f"wrote {out} ({fmt}, {len(episode.steps)} steps, {count} frames/steps, {size / 1024:.0f} KB, "
           f"{time.monotonic() - started:.2f} s)")
     return 0
 
 
-def export_episode(run, episode, out: Path) -> int:
-    """Write `episode` to `out` by its suffix; returns the frames (GIF, MP4) or steps (HTML)."""
+def _format_of(out: Path) -> str:
     suffix = out.suffix.lower()
-    if suffix == ".gif":
+    if suffix == ".rrd":
+        return "rrd"
+    if suffix not in EXPORT_FORMATS:
+        raise UserError(f"--out {out}: the suffix must be one of {', '.join(EXPORT_FORMATS)}, .rrd "
+                        f"(or name --format lerobot / rrd with a folder)")
+    return suffix[1:]
+
+
+def _chosen(run, episode_id: str | None) -> list:
+    """The one episode asked for, else every episode (lerobot, rrd) or the first (the others take it)."""
+    return [run.episode(episode_id)] if episode_id is not None else run.episodes
+
+
+def _part(episode, steps: str | None):
+    """The episode, or its steps A:B (`--steps`), as an episode of its own named for the part."""
+    if steps is None:
+        return episode
+    start, _, stop = steps.partition(":")
+    try:
+        first = int(start) if start else 0
+        last = int(stop) if stop else len(episode.steps)
+    except ValueError:
+        raise UserError(f"--steps {steps!r}: expected A:B, two step numbers (0-based, B not included)") from None
+    if not 0 <= first < last:
+        raise UserError(f"--steps {steps!r}: expected A:B with 0 <= A < B (episode {episode.id} has "
+                        f"{len(episode.steps)} steps)")
+    part = episode.steps[first:last]
+    if not part:
+        raise UserError(f"--steps {steps!r}: episode {episode.id} has only {len(episode.steps)} steps")
+    return dataclasses.replace(episode, id=f"{episode.id} steps {first}-{first + len(part) - 1}", steps=part)
+
+
+def _export_many(fmt: str, episodes: list, out: Path, started: float) -> int:
+    if fmt == "lerobot":
+        from .export_lerobot import export_lerobot
+        written = export_lerobot(episodes, out, show_progress=True)
+        print(f"wrote {out} (LeRobot v3 dataset: {written.episodes} episodes, {written.frames} frames, "
+              f"{written.bytes / 2**20:.1f} MB, {time.monotonic() - started:.2f} s)")
+        return 0
+    from .export_rrd import export_rrds
+    files = export_rrds(episodes, out, show_progress=True)
+    total = sum(path.stat().st_size for path in files)
+    print(f"wrote {len(files)} Rerun recording(s) in {out if out.suffix != '.rrd' else out.parent} "
+          f"({total / 2**20:.1f} MB, {time.monotonic() - started:.2f} s)")
+    return 0
+
+
+def export_episode(run, episode, out: Path, show_progress: bool = False, fmt: str | None = None) -> int:
+    """Write `episode` to `out` by `fmt` (default: its suffix); returns the frames (GIF, MP4) or steps (HTML)."""
+    fmt = fmt or out.suffix.lower()[1:]
+    if fmt == "gif":
         from .export_gif import export_gif
-        return export_gif(episode, out)
-    if suffix == ".mp4":
+        return export_gif(episode, out, show_progress=show_progress)
+    if fmt == "mp4":
         from .export_mp4 import export_mp4
-        return export_mp4(episode, out)
+        return export_mp4(episode, out, show_progress=show_progress)
     from .export_html import export_html
-    return export_html(run, episode, out)
+    return export_html(run, episode, out, show_progress=show_progress)

@@ -10,7 +10,13 @@ The 3D view is viser's own static viewer with a scene recording of the episode i
 (scene_recording.py), in an iframe whose `srcdoc` holds it: it plays on its own timeline, one
 second per step, with a "step N" label on the agent (viser's player cannot be driven from the
 page's slider). The CSP allows what that viewer needs and nothing from a network: eval and WebAssembly
-(its zstd decoder) and blob: workers and images.
+(its zstd decoder) and blob: workers and images. The viewer draws with WebGL, which Chromium
+offers in software (SwiftShader) where there is no GPU; where a browser offers none at all
+(switched off, or no renderer), the page removes the frame and says so in words instead of
+showing an empty box.
+
+A page is limited in size (export_limits.py): the images' share is checked from their files
+before anything is built, the whole page before it is written.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from .export_limits import ExportLimits, check_html, html_image_bytes, progress
 from .reader import ReplayEpisode, ReplayRun
 from .texts import step_texts, step_title
 
@@ -33,9 +40,10 @@ def _data_url(path: Path | None) -> str:
     return "data:image/jpeg;base64," + base64.b64encode(path.read_bytes()).decode("ascii")
 
 
-def episode_payload(run: ReplayRun, episode: ReplayEpisode) -> dict[str, Any]:
+def episode_payload(run: ReplayRun, episode: ReplayEpisode, show_progress: bool = False) -> dict[str, Any]:
     steps = []
-    for position, step in enumerate(episode.steps):
+    for position, step in progress(enumerate(episode.steps), len(episode.steps), f"html {episode.id}",
+                                   show_progress, unit="step"):
         texts = step_texts(step)
         steps.append({
             "title": step_title(episode, position), "chosen": texts.chosen, "outcome": texts.outcome,
@@ -55,11 +63,13 @@ def _script_json(data: dict[str, Any]) -> str:
     return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
 
 
-def export_html(run: ReplayRun, episode: ReplayEpisode, out: Path, with_3d: bool = True) -> int:
+def export_html(run: ReplayRun, episode: ReplayEpisode, out: Path, with_3d: bool = True,
+                limits: ExportLimits = ExportLimits(), show_progress: bool = False) -> int:
     """Write the page; returns its number of steps."""
     from .scene_recording import scene_recording_html
 
-    payload = episode_payload(run, episode)
+    check_html(episode, html_image_bytes(episode, IMAGE_KINDS), limits)
+    payload = episode_payload(run, episode, show_progress)
     title = html.escape(f"VLMnav replay: {episode.id} ({episode.scene})")
     viewer, note = scene_recording_html(run, episode) if with_3d else (None, "left out (--no-3d)")
     if viewer is not None:
@@ -68,10 +78,16 @@ def export_html(run: ReplayRun, episode: ReplayEpisode, out: Path, with_3d: bool
                  f'<iframe id="scene3d" title="3D view" srcdoc="{html.escape(viewer, quote=True)}"></iframe>')
     else:
         frame = f'<p class="note">3D view: {html.escape(note)}</p>'
-    page = PAGE.replace("__TITLE__", title).replace("__SCENE3D__", frame).replace("__DATA__", _script_json(payload))
-    out.write_text(page, encoding="utf-8")
+    page = PAGE.replace("__TITLE__", title).replace("__SCENE3D__", frame + NEEDS_WEBGL)
+    page = page.replace("__DATA__", _script_json(payload)).encode("utf-8")
+    check_html(episode, len(page), limits)
+    out.write_bytes(page)
     return len(payload["steps"])
 
+
+NEEDS_WEBGL = ('<p id="needs-webgl" class="note" hidden>The 3D view needs WebGL, which this browser does not '
+               'offer (switched off, or neither a GPU nor a software renderer): the images, the map and the '
+               'texts above are the whole replay.</p>')
 
 PAGE = """<!doctype html>
 <html lang="en"><head><meta charset="utf-8">
@@ -154,6 +170,11 @@ document.addEventListener("keydown", (e) => {
   if (e.key === "ArrowLeft") { stop(); show(position - 1); } else if (e.key === "ArrowRight") { stop(); show(position + 1); }
 });
 if (steps.length) { show(0); } else { $("title").textContent = "This episode has no steps."; }
+// The 3D viewer needs WebGL (a software one will do): without it, words instead of an empty frame.
+const webgl = (() => { try { const c = document.createElement("canvas");
+  return !!(c.getContext("webgl2") || c.getContext("webgl")); } catch (e) { return false; } })();
+document.body.dataset.webgl = webgl ? "1" : "0";
+if (!webgl && $("scene3d")) { $("scene3d").remove(); $("needs-webgl").hidden = false; }
 })();
 </script></body></html>
 """

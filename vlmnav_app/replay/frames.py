@@ -1,5 +1,7 @@
-"""The frames of a video export: the annotated view and the explored map side by side, a caption
+"""The frames of a video export: the annotated view and the map panel side by side, a caption
 band per step (goal, step, action chosen, by whom, outcome), and one last frame with the result.
+The map panel holds the whole episode's path (map_panel.py), not the stored agent-centred
+window. Frames are made one at a time (a generator): an export holds one frame, not the run.
 Pillow draws the text (its bundled font: nothing is fetched)."""
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from typing import Iterator
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from .map_panel import MapPanel
 from .reader import ReplayEpisode
 from .texts import caption
 
@@ -57,9 +60,11 @@ def step_frames(episode: ReplayEpisode, settings: FrameSettings = FrameSettings(
     """One RGB frame per step, then one frame with the result; all of one size."""
     size = None
     last_row = None
+    panel = MapPanel(episode, settings.height)
     for position, step in enumerate(episode.steps):
         left = _load(step.images.get("annotated") or step.images.get("raw"), settings.height, settings.height * 16 // 9)
-        right = _load(step.images.get("map"), settings.height, settings.height)
+        panel.add(step)
+        right = panel.image(position)
         row = Image.new("RGB", (left.width + right.width, settings.height))
         row.paste(left, (0, 0))
         row.paste(right, (left.width, 0))
