@@ -21,7 +21,7 @@ def resolve_scene(name: str | Path, base_dir: Path | None = None):
     from ..scenes import catalog
 
     text = str(name)
-    if text.endswith(".json") and base_dir is not None and not Path(text).is_absolute():
+    if catalog.is_scene_file(text) and base_dir is not None and not Path(text).is_absolute():
         return catalog.load_named(base_dir / text)
     return catalog.load_named(name)
 

@@ -10,6 +10,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from ..errors import UserError
+from .mesh_home import is_mesh_reference, load_mesh_home
 from .schema import Scene
 
 _PACKAGE = Path(__file__).resolve().parents[1]
@@ -23,6 +24,11 @@ def bundled_dir() -> Path:
     raise UserError(f"no bundled scenes found (looked in {', '.join(str(p) for p in CANDIDATE_DIRS)})")
 
 
+def is_scene_file(text: str) -> bool:
+    """A scene reference that is a file path (a JSON apartment or a mesh home), not a name."""
+    return str(text).endswith(".json") or is_mesh_reference(str(text))
+
+
 def list_scenes() -> list[str]:
     """Names of the bundled scenes, sorted."""
     return sorted(path.stem for path in bundled_dir().glob("*.json"))
@@ -32,7 +38,7 @@ def scene_path(name_or_path: str | Path) -> Path:
     """A bundled scene's file by name, or the given path when it names a file."""
     text = str(name_or_path)
     path = Path(text)
-    if text.endswith(".json") or path.is_file() or len(path.parts) > 1:
+    if is_scene_file(text) or path.is_file() or len(path.parts) > 1:
         if not path.is_file():
             raise UserError(f"scene file not found: {text}")
         return path
@@ -43,9 +49,12 @@ def scene_path(name_or_path: str | Path) -> Path:
 
 
 def load_named(name_or_path: str | Path) -> Scene:
-    """Load (and validate) a bundled scene by name, or a scene file by path."""
+    """Load (and validate) a bundled scene by name, a scene file by path, or a mesh home
+    (`mesh_home`: a .glb/.gltf/.obj/.ply path, maybe with `#up=y|z`)."""
     from .loader import load_scene
 
+    if is_mesh_reference(str(name_or_path)):
+        return load_mesh_home(name_or_path)
     path = scene_path(name_or_path)
     if path.parent == bundled_dir():
         return _load_bundled_cached(path.stem, path.stat().st_mtime_ns)

@@ -70,14 +70,14 @@ CATEGORIES: dict[str, Category] = {
     for c in (
         # --- the six ObjectNav categories ---
         Category("sofa", "sofa", (2.0, 0.9, 0.85), _LIVING + ("office",), (128, 128, 128), "upholstery",
-                 synonyms=("couch", "settee")),
+                 synonyms=("couch", "settee", "sectional", "sectional sofa", "loveseat", "love seat")),
         Category("toilet", "toilet", (0.4, 0.68, 0.8), ("bathroom",), (245, 245, 245), "bowl and tank",
                  synonyms=("wc", "loo")),
         Category("tv", "TV", (1.1, 0.4, 1.3), ("living_room", "bedroom", "office"), (30, 30, 30), "frame and stand",
-                 synonyms=("television", "tv set", "telly")),
+                 synonyms=("television", "tv set", "telly", "tv monitor", "tv screen", "flat screen tv")),
         Category("plant", "plant", (0.5, 0.5, 1.2), ALL_ROOMS, (190, 100, 60), "pot",
                  phrase="plant in a {color} pot", placement="corner",
-                 synonyms=("houseplant", "potted plant", "pot plant")),
+                 synonyms=("houseplant", "potted plant", "pot plant", "plant pot", "indoor plant")),
         Category("chair", "chair", (0.45, 0.5, 0.9), _SEATING_ROOMS, (120, 80, 45), "seat and back",
                  placement="center"),
         Category("bed", "bed", (1.6, 2.05, 1.0), ("bedroom",), (40, 80, 190), "blanket"),
@@ -110,7 +110,7 @@ CATEGORIES: dict[str, Category] = {
         Category("nightstand", "nightstand", (0.45, 0.4, 0.55), ("bedroom",), (120, 80, 45), "body",
                  synonyms=("night stand", "bedside table", "bedside cabinet")),
         Category("armchair", "armchair", (0.85, 0.85, 0.9), ("living_room", "bedroom", "office"), (190, 40, 40),
-                 "upholstery", synonyms=("arm chair", "easy chair")),
+                 "upholstery", synonyms=("arm chair", "easy chair", "sofa chair", "recliner")),
         Category("dresser", "dresser", (1.0, 0.5, 0.85), ("bedroom", "hallway"), (245, 245, 245), "drawers",
                  synonyms=("chest of drawers",)),
         Category("washing_machine", "washing machine", (0.6, 0.6, 0.85), ("bathroom", "kitchen"),
@@ -128,6 +128,14 @@ def category(name: str) -> Category:
         return CATEGORIES[name]
     except KeyError:
         raise UnknownCategory(name) from None
+
+
+def describable(name: str) -> Category:
+    """The category, or for a name outside the vocabulary (a scanned home's "picture", "towel")
+    a plain one that only names it: such an object can be described and found, not generated."""
+    if name in CATEGORIES:
+        return CATEGORIES[name]
+    return Category(name, name.replace("_", " "), (0.5, 0.5, 0.5), ALL_ROOMS, (128, 128, 128), "body")
 
 
 def room_label(room_type: str) -> str:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from .categories import category
+from .categories import describable
 from .colors import color_name
 from .geometry import gap, object_footprint
 from .schema import ObjectInstance, Room
@@ -29,7 +29,7 @@ def object_name(obj: ObjectInstance, objects: Sequence[ObjectInstance] = ()) -> 
     """"grey three-seat sofa"; with a size word when another instance of its category in the
     same room shares its colour, so that the name (with the room) singles it out."""
     word = color_name(obj.color)
-    name = category(obj.category).named(word)
+    name = describable(obj.category).named(word)
     kind = _kind_word(obj)
     twins = [
         o for o in objects

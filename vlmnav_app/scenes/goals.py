@@ -106,7 +106,7 @@ def resolve_goal(scene: Scene, text: str) -> Resolution:
         name = categories[0].value
         if name not in present:
             return Resolution(unlocated, _absent(scene, name))
-        return Resolution(Goal(kind="object", text=CATEGORIES[name].noun, category=name))
+        return Resolution(Goal.of_category(name, text=CATEGORIES[name].noun))
     if categories and categories[0].value not in present:
         return Resolution(unlocated, _absent(scene, categories[0].value))
     best = _best_candidate(scene, raw, words, mentions)
@@ -121,14 +121,17 @@ def located_goal(scene: Scene, text: str) -> Goal:
 
 
 def goal_instances(scene: Scene, goal: Goal | None) -> list[ObjectInstance]:
-    """The scene objects that satisfy the goal (every instance of a category goal)."""
+    """The one rule of what satisfies a goal, for every front end and the simulator (NavEnv's
+    success region and distances): an object goal, every instance of its category (its category,
+    or its text when it has none; an instance_id on it changes nothing: any instance counts); a
+    description or image goal, the one object its instance_id names. None when nothing does
+    (an unlocated goal)."""
     if goal is None:
         return []
-    if goal.instance_id:
-        return [obj for obj in scene.objects if obj.id == goal.instance_id]
-    if goal.category:
-        return [obj for obj in scene.objects if obj.category == goal.category]
-    return []
+    if goal.kind == "object":
+        category = goal.category or goal.text
+        return [obj for obj in scene.objects if obj.category == category]
+    return [obj for obj in scene.objects if goal.instance_id and obj.id == goal.instance_id]
 
 
 def object_choices(scene: Scene) -> dict[str, ObjectInstance]:
@@ -352,3 +355,17 @@ def _nothing_fits(scene: Scene, text: str, categories: list[_Mention]) -> str:
                  for o in scene.objects if o.category == name]
     return (f"no {CATEGORIES[name].noun} in scene {scene.name!r} fits {text!r}; "
             f"its {CATEGORIES[name].noun}s: {', '.join(instances)}")
+
+
+def category_of_phrase(text: str) -> str | None:
+    """An annotator's raw category ("couch", "tv_monitor", "dining chair") -> one of ours, by the
+    resolver's own phrases (names, nouns, synonyms): the whole phrase, else its longest ending
+    (English puts the head noun last: a "dining chair" is a chair, a "tv stand" is no TV). None
+    when nothing fits: the object stays describable under its raw name."""
+    words = _phrase(text)
+    phrases = _fixed_phrases()
+    for start in range(len(words)):
+        found = phrases.get(words[start:])
+        if found is not None and found[0] == "category":
+            return found[1]
+    return None

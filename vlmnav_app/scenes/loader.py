@@ -322,6 +322,7 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
             }
             for obj in scene.objects
         ],
+        **({"mesh": {"digest": scene.mesh.digest}} if scene.mesh is not None else {}),
     }
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 from .schema import Material, Scene, Wall
 
@@ -28,7 +28,7 @@ class Part:
     category: the owner's category ("floor", "wall", "sofa", ...).
     """
 
-    shape: Literal["box", "cylinder", "sphere"]
+    shape: Literal["box", "cylinder", "sphere", "mesh"]
     size: tuple[float, float, float]
     position: tuple[float, float, float]
     yaw: float
@@ -37,6 +37,9 @@ class Part:
     category: str
     texture: str | None = None
     texture_scale: float = 1.0
+    # shape "mesh": the owner's triangles (`scenes.mesh_home.home.MeshGeometry`); size, position
+    # and yaw are then its oriented box
+    mesh: Any = None
 
 
 def rgb01(color: tuple[int, int, int]) -> tuple[float, float, float]:
@@ -109,9 +112,12 @@ def wall_parts(scene: Scene) -> list[Part]:
 
 
 def scene_parts(scene: Scene) -> list[Part]:
-    """Every solid of the scene: floors, walls, then each object's furniture parts."""
+    """Every solid of the scene: floors, walls, then each object's furniture parts; a mesh
+    home's own parts (one triangle mesh per owner)."""
     from .furniture import object_parts
 
+    if scene.mesh is not None:
+        return list(scene.mesh.parts)
     parts = floor_parts(scene) + wall_parts(scene)
     for obj in scene.objects:
         parts.extend(object_parts(obj))

@@ -8,6 +8,7 @@ through `vlmnav_app.scenes.parts.scene_parts`. Loading and validation live in `l
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 ROOM_TYPES = ("living_room", "bedroom", "bathroom", "kitchen", "dining_room", "hallway", "office")
 
@@ -86,6 +87,9 @@ class Scene:
     description: str = ""
     version: int = 1
     source: str = field(default="", compare=False)  # file it was loaded from, for messages
+    # A mesh home's geometry (`scenes.mesh_home.home.MeshHome`): its parts replace the ones
+    # rooms, walls and objects would give; None for the JSON apartments.
+    mesh: Any = field(default=None, compare=False, repr=False)
 
     def room(self, room_id: str) -> Room:
         for room in self.rooms:

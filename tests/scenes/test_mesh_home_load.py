@@ -1,0 +1,116 @@
+"""Mesh homes load into the one Scene: HM3D-Semantics layout (semantic mesh by vertex colour and
+by texture), a plain mesh with this project's annotation, the up axis, and bad input as one-line
+SceneErrors. Fixtures are written with trimesh alone (mesh_home_fixtures.py)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import trimesh
+
+from tests.scenes.mesh_home_fixtures import items, write_hm3d_home, write_plain_home
+from vlmnav_app.errors import SceneError
+from vlmnav_app.scenes.catalog import is_scene_file, load_named
+from vlmnav_app.scenes.mesh_home import load_mesh_home, with_up
+from vlmnav_app.scenes.parts import scene_parts
+
+EXPECTED = {"couch": "sofa", "tv_monitor": "tv", "potted plant": "plant", "dining chair": "chair",
+            "picture": "picture", "bed": "bed"}
+
+
+@pytest.mark.parametrize("semantic", ["vertex", "texture"])
+def test_hm3d_layout_objects_rooms_and_frame(tmp_path, semantic):
+    path = write_hm3d_home(tmp_path, semantic=semantic)
+    scene = load_named(str(path))  # the general scene resolution takes the path
+    assert scene.mesh is not None and scene.mesh.up == "y"
+    by_category = {o.category: o for o in scene.objects}
+    assert sorted(by_category) == sorted(EXPECTED.values())
+    for item in items():
+        if item.raw not in EXPECTED:
+            continue
+        obj = by_category[EXPECTED[item.raw]]
+        # the file is Y-up (x, z, -y): back in the simulator frame the object is where it was built
+        assert obj.position == pytest.approx(item.center[:2], abs=0.02)
+        assert obj.size[2] == pytest.approx(item.size[2], abs=0.02)
+        assert obj.color == item.rgb  # the render mesh's colour, not the semantic one
+    assert {r.name for r in scene.rooms} == {"living room", "bedroom"}
+    assert by_category["bed"].room != by_category["sofa"].room
+    owners = {p.owner: p.category for p in scene_parts(scene)}
+    assert owners["floor:mesh"] == "floor" and owners["wall:mesh"] == "wall"
+    assert all(p.shape == "mesh" for p in scene_parts(scene))
+    assert "red" in by_category["sofa"].description and "living room" in by_category["sofa"].description
+
+
+def test_up_axis_detected_and_overridden(tmp_path):
+    z_up = write_hm3d_home(tmp_path / "z", up="z")
+    assert load_mesh_home(z_up).mesh.up == "z"
+    sofa = next(o for o in load_mesh_home(z_up).objects if o.category == "sofa")
+    assert sofa.position == pytest.approx((2.0, 0.6), abs=0.02)
+    forced = load_named(with_up(str(z_up), "y"))  # the override wins over the detection
+    assert forced.mesh.up == "y"
+    assert forced.mesh.digest != load_mesh_home(z_up).mesh.digest
+
+
+def test_plain_mesh_with_annotation(tmp_path):
+    for fmt in ("glb", "obj", "ply"):
+        scene = load_mesh_home(write_plain_home(tmp_path / fmt, fmt=fmt))
+        assert sorted(o.category for o in scene.objects) == sorted(EXPECTED.values()), fmt
+        assert {o.room for o in scene.objects if o.category == "bed"} != {o.room for o in scene.objects if o.category == "sofa"}
+        assert is_scene_file(f"x.{fmt}")
+
+
+def _write(path, data: bytes):
+    path.write_bytes(data)
+    return path
+
+
+def test_bad_input_is_one_line(tmp_path):
+    good = write_hm3d_home(tmp_path / "good")
+    cases = {
+        "not a GLB": _write(tmp_path / "a.glb", b"hello world, not a mesh at all"),
+        "truncated": _write(tmp_path / "b.glb", good.read_bytes()[:-40]),
+    }
+    for expected, path in cases.items():
+        with pytest.raises(SceneError, match=expected):
+            load_mesh_home(path)
+    # a semantic table whose colours the semantic mesh does not use
+    bad = write_hm3d_home(tmp_path / "bad")
+    table = bad.with_name("flat.semantic.txt")
+    lines = table.read_text().splitlines()
+    table.write_text("\n".join([lines[0]] + [f'{k},ABCD{k:02X},"thing",0' for k in range(1, len(lines))]) + "\n")
+    with pytest.raises(SceneError, match="disagree"):
+        load_mesh_home(bad)
+    table.unlink()
+    with pytest.raises(SceneError, match="semantic.txt is missing"):
+        load_mesh_home(bad)
+    annotation = write_plain_home(tmp_path / "plain")
+    note = annotation.with_name("blender_flat.annotation.json")
+    note.write_text(json.dumps({"objects": [{"id": "x", "category": "sofa", "center": [0, 0], "size": [1, 1, 1]}]}))
+    with pytest.raises(SceneError, match=r"objects\[0\].center"):
+        load_mesh_home(annotation)
+    for error in _all_errors(tmp_path):
+        assert "\n" not in str(error)
+
+
+def _all_errors(tmp_path):
+    errors = []
+    for name, data in (("c.glb", b"glTF" + b"\x02\x00\x00\x00" + b"\x00" * 12), ("d.obj", b"v 0 0 0\n")):
+        try:
+            load_mesh_home(_write(tmp_path / name, data))
+        except SceneError as error:
+            errors.append(error)
+    assert len(errors) == 2
+    return errors
+
+
+def test_missing_texture_is_named(tmp_path):
+    files = trimesh.load(str(write_hm3d_home(tmp_path / "src"))).export(file_type="gltf")
+    document = json.loads(files.pop("model.gltf"))
+    document["images"] = [{"uri": "floor_checker.png", "mimeType": "image/png"}]  # not written
+    for name, data in files.items():
+        (tmp_path / name).write_bytes(data)
+    path = tmp_path / "flat.gltf"
+    path.write_text(json.dumps(document))
+    with pytest.raises(SceneError, match="missing texture 'floor_checker.png'"):
+        load_mesh_home(path)
