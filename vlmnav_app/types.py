@@ -123,6 +123,13 @@ class Goal:
     instance_id: str | None = None
     image: np.ndarray | None = field(default=None, compare=False, repr=False)
 
+    @classmethod
+    def of_category(cls, category: str, text: str | None = None) -> "Goal":
+        """The one factory of object goals: any instance of `category` counts (what satisfies
+        a goal is scenes/goals.goal_instances). `text` is what a VLM is told (default: the
+        category name; the resolver passes the category's everyday noun)."""
+        return cls(kind="object", text=category if text is None else text, category=category)
+
     def label(self) -> str:
         """Short human-readable label for logs and the UI."""
         if self.kind == "object":

@@ -1,4 +1,5 @@
-"""NavEnv: the Gymnasium contract, goals, success, determinism."""
+"""NavEnv: the reset/step contract, goals, success regions, determinism (the measures are the
+core's: tests/core; the registered Gymnasium envs: tests/core/test_gym_env.py)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from vlmnav_app.types import Goal, PolarAction, Pose2D
 from .small_scenes import furnished_room, two_rooms_with_door
 
 SMALL = CameraConfig(width=160, height=90)
-INFO_KEYS = {"pose", "collided", "distance_travelled", "path_length", "distance_to_goal", "in_success_region", "stopped"}
+INFO_KEYS = {"pose", "collided", "distance_travelled", "distance_to_goal", "in_success_region"}
 ACTIONS = [PolarAction(0.3, 1.0), PolarAction(-1.2, 2.5), PolarAction(math.pi, 0.0), PolarAction(0.7, 3.0), PolarAction(0.0, 0.5)]
 
 
@@ -52,16 +53,15 @@ def test_same_seed_and_actions_give_the_same_poses_and_images():
 
 def test_info_keys_and_step_contract(env):
     obs, info = env.reset(seed=0, start=Pose2D(1.0, 1.0, 0.0), goal=Goal(kind="object", category="sofa"))
-    assert INFO_KEYS <= set(info) and info["path_length"] == 0.0 and not info["stopped"]
+    assert set(info) == INFO_KEYS and info["distance_travelled"] == 0.0
     assert obs.rgb.shape == (90, 160, 3) and env.observation_space["rgb"].shape == obs.rgb.shape
     obs, reward, terminated, truncated, info = env.step(PolarAction(0.0, 1.0))
-    assert INFO_KEYS <= set(info)
+    assert set(info) == INFO_KEYS  # no second set of measures: path length, steps, success are the core's
     assert not terminated and not truncated and not info["collided"]
-    assert math.isclose(info["pose"].x, 2.0) and math.isclose(info["path_length"], 1.0)
+    assert math.isclose(info["pose"].x, 2.0) and math.isclose(info["distance_travelled"], 1.0)
     assert reward > 0.5  # moved towards the sofa in the east room
     obs, reward, terminated, truncated, info = env.step(PolarAction(0.0, 5.0))  # into the wall
-    assert info["collided"] and info["distance_travelled"] < 5.0
-    assert math.isclose(info["path_length"], 1.0 + info["distance_travelled"])
+    assert info["collided"] and 0.0 < info["distance_travelled"] < 5.0
     assert obs.pose == info["pose"]
 
 
@@ -71,6 +71,10 @@ def test_array_actions_match_polar_actions(env):
     env.reset(seed=0, start=Pose2D(1.0, 1.0, 0.0))
     _, _, _, _, b = env.step(PolarAction(0.4, 1.0))
     assert a["pose"] == b["pose"]
+    env.reset(seed=0, start=Pose2D(1.0, 1.0, 0.0))
+    _, _, terminated, _, c = env.step(np.array([0.4, 1.0, 1.0], np.float32))  # (theta, r, stop)
+    assert terminated and c["pose"] == Pose2D(1.0, 1.0, 0.0)
+    assert env.action_space.contains(np.array([0.4, 1.0, 1.0], np.float32))
     with pytest.raises(UserError):
         env.step([1.0])
     with pytest.raises(UserError):
@@ -83,14 +87,14 @@ def test_stop_in_the_region_is_a_success(env):
     x, y = env.occupancy.cell_to_world(rows[len(rows) // 2], cols[len(cols) // 2])
     env.reset(seed=0, start=Pose2D(float(x), float(y), 0.0), goal=Goal(kind="object", category="sofa"))
     _, _, terminated, _, info = env.step(PolarAction.stop_action())
-    assert terminated and info["stopped"] and info["in_success_region"] and info["success"]
+    assert terminated and info["in_success_region"] and info["distance_travelled"] == 0.0
     assert info["distance_to_goal"] == 0.0
 
 
 def test_stop_far_away_is_not(env):
     env.reset(seed=0, start=Pose2D(1.0, 4.0, 0.0), goal=Goal(kind="object", category="sofa"))
     _, _, terminated, _, info = env.step(PolarAction.stop_action())
-    assert terminated and not info["success"] and info["distance_to_goal"] > 3.0
+    assert terminated and not info["in_success_region"] and info["distance_to_goal"] > 3.0
 
 
 def test_sampled_start_can_reach_the_goal(env):
@@ -112,16 +116,6 @@ def test_goals_that_cannot_be_met_are_user_errors(env):
         env.reset(start=Pose2D(4.0, 1.0, 0.0))  # in the dividing wall
 
 
-def test_truncation_after_max_steps():
-    env = NavEnv(two_rooms_with_door(), camera=SMALL, max_steps=2)
-    try:
-        env.reset(seed=1)
-        assert not env.step(PolarAction.turn(0.5))[3]
-        assert env.step(PolarAction.turn(0.5))[3]
-    finally:
-        env.close()
-
-
 def test_without_sliding_the_env_stops_at_contact():
     results = {}
     for slide in (True, False):
@@ -139,7 +133,7 @@ def test_set_goal_keeps_the_pose(env):
     env.reset(seed=0, start=Pose2D(2.0, 2.0, 0.0), goal=Goal(kind="object", category="sofa"))
     env.step(PolarAction.stop_action())
     info = env.set_goal(Goal(kind="object", category="sofa"))
-    assert info["pose"] == Pose2D(2.0, 2.0, 0.0) and not info["stopped"]
+    assert info["pose"] == Pose2D(2.0, 2.0, 0.0) and set(info) == INFO_KEYS
 
 
 def test_an_env_on_a_shared_world_costs_little_memory(env):

@@ -54,7 +54,7 @@ class GoalSpec:
     def to_goal(self) -> Goal:
         """The `Goal` the agent and the environment receive."""
         if self.kind == "object":
-            return Goal(kind="object", text=self.category, category=self.category)
+            return Goal.of_category(self.category)
         if self.kind == "description":
             return Goal(
                 kind="description", text=self.text, category=self.category, instance_id=self.instance_id

@@ -159,7 +159,7 @@ def _sample_start(ctx: _SceneContext, field_, rng: np.random.Generator, min_geod
 def _objectnav_episodes(ctx: _SceneContext, settings: GenerateSettings) -> list[Episode]:
     rng = _rng(settings.seed, "objectnav", ctx.name, ctx.digest)
     present = sorted({o.category for o in ctx.scene.objects} & set(OBJECTNAV))
-    usable = [c for c in present if not ctx.goal_field(Goal(kind="object", text=c, category=c)).empty]
+    usable = [c for c in present if not ctx.goal_field(Goal.of_category(c)).empty]
     if not usable:
         return []
     order = [usable[i] for i in rng.permutation(len(usable))]
@@ -168,7 +168,7 @@ def _objectnav_episodes(ctx: _SceneContext, settings: GenerateSettings) -> list[
     while len(episodes) < settings.episodes_per_scene and attempts < 4 * settings.episodes_per_scene + 8:
         category = order[attempts % len(order)]
         attempts += 1
-        field_ = ctx.goal_field(Goal(kind="object", text=category, category=category))
+        field_ = ctx.goal_field(Goal.of_category(category))
         start = _sample_start(ctx, field_, rng, settings.min_geodesic_m)
         if start is None:
             continue
@@ -293,7 +293,7 @@ def _plain_category(name: str) -> bool:
 
 def _goal_for(kind: str, obj) -> Goal:
     if kind == "object":
-        return Goal(kind="object", text=obj.category, category=obj.category)
+        return Goal.of_category(obj.category)
     return Goal(kind=kind, text=obj.description, category=obj.category, instance_id=obj.id)
 
 

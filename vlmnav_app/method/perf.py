@@ -94,7 +94,7 @@ def encode_jpeg(image: np.ndarray) -> bytes:
 def measure(method: str = "vlmnav", width: int = 640, height: int = 360, steps: int = 30, mode: str = "footprint", warmup: int = 2) -> PerfResult:
     settings = MethodSettings().with_overrides(navigability={"mode": mode})
     agent = make_agent(method, settings, InstantPolicy())
-    agent.reset(Goal(kind="object", category="sofa"))
+    agent.reset(Goal.of_category("sofa"))
     scene, k = synthetic.demo_room(), synthetic.intrinsics(width, height)
     observations = [synthetic.render(scene, pose, k) for pose in loop_poses(steps + warmup)]
     result = PerfResult(method, mode if method == "vlmnav" else "-", width, height, steps)

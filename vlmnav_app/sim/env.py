@@ -1,15 +1,19 @@
-"""`NavEnv`: the simulator as a Gymnasium environment.
+"""`NavEnv`: the simulator the core steps, with Gymnasium's reset/step shape.
 
     env = NavEnv(scene, camera=CameraConfig(), allow_slide=True, success_distance=1.0)
-    obs, info = env.reset(seed=0, goal=Goal(kind="object", category="sofa"))
+    obs, info = env.reset(seed=0, goal=Goal.of_category("sofa"))
     obs, reward, terminated, truncated, info = env.step(PolarAction(theta, r))
 
 Observations are `vlmnav_app.types.Observation` objects (their arrays are what
 `observation_space` describes). Actions are `PolarAction`s, or array-likes (theta, r[, stop])
 as `action_space` describes. `reward` is the geodesic progress towards the goal in metres
-(0 without a goal). An episode terminates when the agent stops; it is truncated after
-`max_steps` steps, if set. The success rule: the agent called stop while inside the goal's
-success region (see regions.py). Same scene, seed and actions give the same poses and images.
+(0 without a goal); a stop terminates. The simulator keeps no measures: path length, steps,
+success and the step budget are the core's (core/measures, core/stepper.py), and what satisfies
+a goal is scenes/goals.goal_instances. Same scene, seed and actions give the same poses and images.
+
+This is not a `gymnasium.Env` (its observations are dataclasses, its goals typed objects): the
+registered Gymnasium environments, `vlmnav/ObjectNav-v0` and `vlmnav/GOAT-v0`, wrap it
+(vlmnav_app/gym_env.py, docs/SIMULATOR.md).
 """
 
 from __future__ import annotations
@@ -19,12 +23,13 @@ import math
 from dataclasses import astuple
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import seeding
 
 from vlmnav_app.defaults import SUCCESS_DISTANCE_M
 from vlmnav_app.errors import UserError
+from vlmnav_app.scenes.goals import goal_instances
 from vlmnav_app.scenes.parts import scene_parts
 from vlmnav_app.scenes.schema import Scene
 from vlmnav_app.types import Goal, Observation, PolarAction, Pose2D
@@ -38,9 +43,10 @@ from .world import PybulletWorld
 
 MAX_START_TRIES = 500
 MIN_START_DISTANCE_M = 1.0  # sampled starts are at least this far (geodesic) from the goal
+MAX_MOVE_M = 10.0  # the action space's bound on r (a move is clipped by collisions long before)
 
 
-class NavEnv(gym.Env):
+class NavEnv:
     """One scene, one agent, one camera."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
@@ -52,7 +58,6 @@ class NavEnv(gym.Env):
         allow_slide: bool = True,
         success_distance: float = SUCCESS_DISTANCE_M,
         agent: AgentConfig | None = None,
-        max_steps: int | None = None,
         cell_m: float = DEFAULT_CELL_M,
         textures: bool = True,
         renderer: str | None = None,
@@ -66,14 +71,11 @@ class NavEnv(gym.Env):
         use one world); the env then leaves closing it to whoever built it."""
         if not success_distance > 0:
             raise UserError(f"success_distance must be positive, got {success_distance}")
-        if max_steps is not None and max_steps < 1:
-            raise UserError(f"max_steps must be at least 1, got {max_steps}")
         self.scene = scene
         self.camera = camera or CameraConfig()
         self.allow_slide = allow_slide
         self.success_distance = float(success_distance)
         self.agent = agent or AgentConfig()
-        self.max_steps = max_steps
         self.render_mode = render_mode
         self.parts = scene_parts(scene)
         self._owns_world = world is None
@@ -87,15 +89,18 @@ class NavEnv(gym.Env):
         self._map_key = MapKey(cell_m=float(cell_m), agent=astuple(self.agent),
                                success_distance_m=self.success_distance, eye_height_m=self.camera.height_m)
         self.observation_space = _observation_space(self.camera.height, self.camera.width)
-        self.action_space = spaces.Box(
-            low=np.array([-math.pi, 0.0], np.float32), high=np.array([math.pi, 10.0], np.float32)
-        )
+        self.action_space = action_space()
         self.pose: Pose2D | None = None
         self.goal: Goal | None = None
         self.last_observation: Observation | None = None
-        self._path_length = 0.0
-        self._steps = 0
-        self._stopped = False
+        self._np_random: np.random.Generator | None = None
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        """The generator of sampled starts, seeded by reset(seed=...) as gymnasium.Env seeds it."""
+        if self._np_random is None:
+            self._np_random, _ = seeding.np_random()
+        return self._np_random
 
     # ------------------------------------------------------------ cached maps
     @property
@@ -117,19 +122,17 @@ class NavEnv(gym.Env):
         return self._regions
 
     def goal_instances(self, goal: Goal) -> list[str]:
-        """The object instances that satisfy a goal: every instance of the category for an
-        object goal, the one named instance for description and image goals."""
-        if goal.kind == "object":
-            category = goal.category or goal.text
-            instances = self.regions.instance_ids(category)
-            if not instances:
-                raise UserError(f"scene {self.scene.name!r} has no {category!r} to navigate to")
+        """The ids of the objects that satisfy a goal (the one rule: scenes/goals.goal_instances),
+        or a one-line UserError saying why none does."""
+        known = set(self.regions.instance_ids())
+        instances = [obj.id for obj in goal_instances(self.scene, goal) if obj.id in known]
+        if instances:
             return instances
+        if goal.kind == "object":
+            raise UserError(f"scene {self.scene.name!r} has no {goal.category or goal.text!r} to navigate to")
         if not goal.instance_id:
             raise UserError(f"a {goal.kind} goal needs the instance_id of its object")
-        if goal.instance_id not in self.regions.instance_ids():
-            raise UserError(f"scene {self.scene.name!r} has no object {goal.instance_id!r}")
-        return [goal.instance_id]
+        raise UserError(f"scene {self.scene.name!r} has no object {goal.instance_id!r}")
 
     def object_distance(self, goal: Goal, x: float, y: float) -> float:
         """Straight-line metres from (x, y) to the nearest object that satisfies the goal
@@ -155,7 +158,8 @@ class NavEnv(gym.Env):
         """Start an episode. `start` / `goal` may also come in `options` (Gymnasium style).
         Without a start, one is drawn from the seeded generator: navigable and, with a goal,
         reachable from and at least MIN_START_DISTANCE_M away from its success region."""
-        super().reset(seed=seed)
+        if seed is not None:
+            self._np_random, _ = seeding.np_random(seed)
         options = options or {}
         start = start or options.get("start")
         goal = goal or options.get("goal")
@@ -166,19 +170,15 @@ class NavEnv(gym.Env):
         elif not self.body.is_free(start.x, start.y):
             raise UserError(f"start pose ({start.x:.2f}, {start.y:.2f}) is inside an obstacle or off the floor")
         self.pose = start
-        self._path_length, self._steps, self._stopped = 0.0, 0, False
         obs = self._observe()
         return obs, self._info(MoveResult(start, False, 0.0))
 
     def set_goal(self, goal: Goal | None) -> dict[str, Any]:
-        """Switch to a new goal without moving (GOAT's subtasks); clears the stop."""
+        """Switch to a new goal without moving (GOAT's subtasks)."""
         self._require_reset()
         self.goal = goal
         if goal is not None:
             self.goal_field(goal)
-        self._stopped = False
-        self._steps = 0
-        self._path_length = 0.0
         return self._info(MoveResult(self.pose, False, 0.0))
 
     def step(self, action) -> tuple[Observation, float, bool, bool, dict[str, Any]]:
@@ -189,23 +189,19 @@ class NavEnv(gym.Env):
         before = self._distance_to_goal()
         if action.stop:
             result = MoveResult(self.pose, False, 0.0)
-            self._stopped = True
         else:
             result = self.body.move(self.pose, action.theta, action.r, allow_slide=self.allow_slide)
             self.pose = result.pose
-            self._path_length += result.distance_travelled
-        self._steps += 1
         obs = self._observe()
         after = self._distance_to_goal()
         reward = 0.0
         if before is not None and after is not None and math.isfinite(before) and math.isfinite(after):
             reward = before - after
-        truncated = self.max_steps is not None and self._steps >= self.max_steps and not self._stopped
-        return obs, float(reward), self._stopped, bool(truncated), self._info(result)
+        return obs, float(reward), bool(action.stop), False, self._info(result)
 
     def dry_run_move(self, pose: Pose2D, theta: float, r: float) -> MoveResult:
         """Where the collision-checked move (this episode's sliding setting) from `pose` would
-        end, changing nothing: no pose, path length, step count or render; the pybullet world is
+        end, changing nothing: no pose or render; the pybullet world is
         not touched (the body's motion is numpy over the static footprints). Privileged ground
         truth for the oracle (`OracleBackend.set_ground_truth(field, env.dry_run_move)`)."""
         return self.body.move(pose, theta, r, allow_slide=self.allow_slide)
@@ -247,12 +243,8 @@ class NavEnv(gym.Env):
             "pose": self.pose,
             "collided": result.collided,
             "distance_travelled": result.distance_travelled,
-            "path_length": self._path_length,
             "distance_to_goal": distance,
             "in_success_region": in_region,
-            "stopped": self._stopped,
-            "success": bool(self._stopped and in_region),
-            "steps": self._steps,
         }
 
     def _sample_start(self, field: GeodesicField | None) -> Pose2D:
@@ -280,6 +272,12 @@ def as_polar_action(action) -> PolarAction:
     if len(values) not in (2, 3) or not np.isfinite(values).all():
         raise UserError(f"an action is (theta, r) or (theta, r, stop), got {action!r}")
     return PolarAction(theta=float(values[0]), r=float(values[1]), stop=len(values) == 3 and values[2] > 0.5)
+
+
+def action_space() -> spaces.Box:
+    """(theta, r, stop): heading change in radians, metres forward, a stop when stop > 0.5."""
+    return spaces.Box(low=np.array([-math.pi, 0.0, 0.0], np.float32),
+                      high=np.array([math.pi, MAX_MOVE_M, 1.0], np.float32))
 
 
 @functools.lru_cache(maxsize=16)
