@@ -12,6 +12,8 @@ examples:
   vlmnav-app eval --task objectnav --method vlmnav --vlm oracle --workers 2 --out runs/on-vlmnav
   vlmnav-app eval --task objectnav --method vlmnav --vlm oracle --no-slide --navigability footprint --out runs/x
   vlmnav-app eval --task goat --method pivot --vlm random --episodes 2 --out runs/goat-random
+  vlmnav-app eval --episode-file objectnav_hm3d_v2/val/val.json.gz --scene-dir data/scene_datasets \
+      --method vlmnav --vlm oracle --out runs/hm3d   (habitat's ObjectNav or GOAT-Bench files)
 
 The run directory is resumable: after Ctrl-C, a kill or a crash, run the same command again and
 it continues where it stopped (episodes.jsonl is the source of truth). Different settings in the
@@ -30,6 +32,9 @@ def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=None, metavar="N", help="run the first N episodes of the set")
     parser.add_argument("--scenes", nargs="+", default=(), metavar="NAME_OR_PATH", help="only these scenes' episodes")
     parser.add_argument("--episode-file", default="", metavar="FILE", help="an episode set (default: the bundled one)")
+    parser.add_argument("--scene-dir", default="", metavar="DIR",
+                        help="read --episode-file as habitat's ObjectNav v1/v2 or GOAT-Bench (.json or .json.gz) "
+                        "and find its scene_ids under DIR; converted into DIR_OUT/habitat_episodes.json")
     parser.add_argument("--no-replay-images", action="store_true",
                         help="do not write the replay images (DIR/images/, ~60 KB a step; for large sweeps)")
     parser.add_argument("--random-stop-probability", type=float, default=EvalSettings.random_stop_probability,
@@ -59,6 +64,8 @@ def _eval(args: argparse.Namespace) -> int:
 
     if args.concurrency > 1:
         limit_malloc_arenas()  # before any episode thread allocates (malloc_arenas.py)
+    if args.scene_dir or args.episode_file.endswith(".gz"):
+        args.episode_file = _converted_habitat_file(args)
 
     try:
         result = evaluate(
@@ -70,6 +77,27 @@ def _eval(args: argparse.Namespace) -> int:
         return 130  # evaluate already said how far it got and how to resume
     print(f"\nsummary: {result.run_dir / 'summary.json'}")
     return 0
+
+
+def _converted_habitat_file(args: argparse.Namespace) -> str:
+    """A habitat episode file becomes the product's own in the run directory (the same file
+    for the same input, so the run resumes); eval then reads that like any episode set."""
+    import sys
+
+    from ..errors import UserError
+    from .habitat_episodes import convert_for_run
+
+    if not args.episode_file:
+        raise UserError("--scene-dir: only with --episode-file (a habitat ObjectNav or GOAT-Bench file)")
+    if not args.scene_dir:
+        raise UserError(f"--episode-file {args.episode_file}: a habitat episode file needs --scene-dir DIR "
+                        "(where its scene_ids are)")
+    path, conversion = convert_for_run(args.episode_file, args.scene_dir, args.out)
+    count = len(conversion.episode_set.episodes)
+    print(f"read {count} {conversion.task} episodes from {args.episode_file} into {path}", file=sys.stderr)
+    for note in conversion.notes:
+        print(f"note: {note}", file=sys.stderr)
+    return str(path)
 
 
 def _generate(args: argparse.Namespace) -> int:

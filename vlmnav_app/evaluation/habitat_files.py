@@ -1,0 +1,133 @@
+"""Reading habitat's dataset files from outside: bounded, gzip or plain JSON, one-line errors;
+and finding an episode's `scene_id` under the user's scene folder.
+
+A habitat split file (`val/val.json.gz`) often holds no episodes itself: they are in
+`val/content/SCENE.json.gz` beside it, one file per scene, which habitat-lab reads in turn.
+`read_documents` does the same (sorted, at most MAX_CONTENT_FILES).
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+import zlib
+from pathlib import Path, PurePosixPath
+from typing import Any
+
+from .episode_io import EpisodeFileError
+
+MAX_FILE_BYTES = 200_000_000  # a file on disk; HM3D's and GOAT-Bench's are a few MB to tens of MB
+MAX_JSON_BYTES = 400_000_000  # after gunzip: a gzip bomb stops here, not at the memory limit
+MAX_CONTENT_FILES = 2000
+_CHUNK = 1 << 20
+DEFAULT_SCENE_PATH_PREFIX = "data/scene_datasets/"  # habitat-lab strips it before joining its scenes_dir
+# Suffixes a habitat scene file ends in: HM3D ships NAME.basis.glb (Basis textures) and NAME.glb.
+SCENE_SUFFIXES = (".basis.glb", ".glb")
+# What is tried, in order, for the stem of a scene id (our export writes DIR/NAME/NAME.glb; the
+# last, our own JSON apartments, lets a habitat-format file run on one of them unchanged).
+STEM_SUFFIXES = (".glb", ".json")
+
+
+def read_json_file(path: Path) -> Any:
+    """One JSON document from a .json or .json.gz file, refused past the size limits."""
+    source = str(path)
+    if path.is_dir():
+        raise EpisodeFileError(source, "", "is a directory, not an episode file")
+    if not path.is_file():
+        problem = "file not found" if not path.exists() else "not a regular file"
+        raise EpisodeFileError(source, "", problem)
+    if path.stat().st_size > MAX_FILE_BYTES:
+        raise EpisodeFileError(source, "", f"larger than {MAX_FILE_BYTES // 1_000_000} MB (not an episode file)")
+    raw = _read_bounded(path)
+    try:
+        return json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise EpisodeFileError(source, "", "not a text file (expected UTF-8 JSON, or gzip of it)") from None
+    except json.JSONDecodeError as error:
+        raise EpisodeFileError(source, "", f"not valid JSON (line {error.lineno}: {error.msg})") from None
+    except RecursionError:
+        raise EpisodeFileError(source, "", "not an episode file: nested too deeply") from None
+    except ValueError as error:  # an integer literal with thousands of digits
+        raise EpisodeFileError(source, "", f"not valid JSON ({str(error).split(':')[0]})") from None
+
+
+def _read_bounded(path: Path) -> bytes:
+    source = str(path)
+    with path.open("rb") as handle:
+        zipped = handle.read(2) == b"\x1f\x8b"
+    try:
+        opener = gzip.open if zipped else open
+        with opener(path, "rb") as handle:
+            parts, total = [], 0
+            while chunk := handle.read(_CHUNK):
+                total += len(chunk)
+                if total > MAX_JSON_BYTES:
+                    raise EpisodeFileError(source, "", f"more than {MAX_JSON_BYTES // 1_000_000} MB of JSON "
+                                           "(not an episode file)")
+                parts.append(chunk)
+    except (OSError, EOFError, zlib.error) as error:
+        if isinstance(error, EpisodeFileError):
+            raise
+        what = "a damaged gzip file" if zipped else f"cannot read ({error.__class__.__name__})"
+        raise EpisodeFileError(source, "", what) from None
+    return b"".join(parts)
+
+
+def read_documents(path: Path) -> list[tuple[Path, dict]]:
+    """The file's document, or, for a split file without episodes, its content files'."""
+    document = read_json_file(path)
+    if not isinstance(document, dict):
+        raise EpisodeFileError(str(path), "", "expected a JSON object at the top level")
+    if document.get("episodes") or not (path.parent / "content").is_dir():
+        return [(path, document)]
+    files = sorted(p for p in (path.parent / "content").iterdir() if p.name.endswith((".json", ".json.gz")))
+    if not files:
+        raise EpisodeFileError(str(path), "episodes", "the list is empty (and content/ holds no episode files)")
+    if len(files) > MAX_CONTENT_FILES:
+        raise EpisodeFileError(str(path), "", f"content/ holds {len(files)} files; at most {MAX_CONTENT_FILES}")
+    documents = []
+    for file in files:
+        content = read_json_file(file)
+        if not isinstance(content, dict):
+            raise EpisodeFileError(str(file), "", "expected a JSON object at the top level")
+        documents.append((file, content))
+    return documents
+
+
+def scene_stem(scene_id: str) -> str:
+    """`hm3d/val/00800-TEEsavR23oF/TEEsavR23oF.basis.glb` -> `TEEsavR23oF`."""
+    name = PurePosixPath(scene_id.replace("\\", "/")).name
+    for suffix in SCENE_SUFFIXES:
+        if name.endswith(suffix):
+            return name[: -len(suffix)]
+    return name.rsplit(".", 1)[0] if "." in name else name
+
+
+def scene_candidates(scene_id: str, scene_dir: Path) -> list[Path]:
+    """Where `scene_id` may be under `scene_dir`, most specific first: the id itself (habitat's
+    prefix dropped), then with its leading folders dropped one by one, then its stem's .glb
+    (and .json) in each of those folders and in DIR/STEM/."""
+    text = scene_id.replace("\\", "/")
+    if text.startswith(DEFAULT_SCENE_PATH_PREFIX):
+        text = text[len(DEFAULT_SCENE_PATH_PREFIX):]
+    relative = PurePosixPath(text)
+    if relative.is_absolute() or ".." in relative.parts or not relative.parts:
+        raise ValueError(f"scene_id must be a relative path without '..', got {scene_id!r}")
+    folders = [PurePosixPath(*relative.parts[i:-1]) for i in range(len(relative.parts))]
+    stem = scene_stem(text)
+    found = [scene_dir / PurePosixPath(*relative.parts[i:]) for i in range(len(relative.parts))]
+    for suffix in STEM_SUFFIXES:
+        found += [scene_dir / folder / f"{stem}{suffix}" for folder in folders]
+        found.append(scene_dir / stem / f"{stem}{suffix}")
+    unique: list[Path] = []
+    for path in found:
+        if path not in unique:
+            unique.append(path)
+    return unique
+
+
+def find_scene(scene_id: str, scene_dir: Path) -> Path | None:
+    for path in scene_candidates(scene_id, scene_dir):
+        if path.is_file():
+            return path.resolve()
+    return None
