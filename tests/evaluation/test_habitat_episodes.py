@@ -12,12 +12,14 @@ depend on the mesh-home loader.
 from __future__ import annotations
 
 import gzip
+import io
 import json
 import math
 import shutil
 from pathlib import Path
 
 import pytest
+from PIL import Image
 
 from vlmnav_app.cli import main
 from vlmnav_app.errors import UserError
@@ -141,6 +143,19 @@ def test_plain_json_and_a_split_with_content_files(tmp_path, scene_dir, scene):
         read_habitat_episodes(split / "val.json.gz", scene_dir)
 
 
+def camera_rotation(yaw: float, down_deg: float) -> list[float]:
+    """A heading (as habitat_rotation) then a tilt about the camera's own X axis (down: negative)."""
+    _, hy, _, hw = habitat_rotation(yaw)
+    half = math.radians(-down_deg) / 2
+    ax, aw = math.sin(half), math.cos(half)
+    return [hw * ax, hy * aw, -hy * ax, hw * aw]
+
+
+def image_camera(x, y, yaw, height=1.2, down=20.0) -> dict:
+    return {"position": habitat_position(x, y, height), "rotation": camera_rotation(yaw, down), "hfov": 90,
+            "image_dimensions": [96, 128], "frame_coverage": 0.2, "object_coverage": 0.9}
+
+
 def goat_document(scene) -> dict:
     sofa, chair_2 = scene.object("sofa_1"), scene.object("chair_2")
     goals = {
@@ -148,14 +163,12 @@ def goat_document(scene) -> dict:
                                 "children_object_categories": []}],
         f"{SCENE_FILE}_chair": [{**object_goal(scene.object("chair_1"), 76), "lang_desc": "a chair"},
                                 {**object_goal(chair_2, 77), "lang_desc": "the right-hand kitchen chair",
-                                 "image_goals": [{"position": habitat_position(6.7, 1.0, 1.2),
-                                                  "rotation": habitat_rotation(math.pi / 2), "hfov": 90,
-                                                  "image_dimensions": [512, 512], "frame_coverage": 0.2,
-                                                  "object_coverage": 0.9}]}],
+                                 # toward the chair from the kitchen's east side, then facing the wall
+                                "image_goals": [image_camera(7.6, 2.5, math.pi), image_camera(7.6, 2.5, 0.0)]}],
         f"{SCENE_FILE}_bed": [object_goal(scene.object("bed_1"), 9)],
     }
     tasks = [["bed", "object", 9], ["chair", "description", 77], ["chair", "image", 77, 0],
-             ["spaceship", "object", 1], ["sofa", "description", 5]]
+             ["spaceship", "object", 1], ["chair", "image", 77, 1], ["sofa", "description", 5]]
     episode = {"episode_id": "0", "scene_id": SCENE_ID, "start_position": habitat_position(3.5, 3.0),
                "start_rotation": habitat_rotation(0.0), "tasks": tasks, "goals": [], "object_category": None}
     return {"episodes": [episode], "goals": goals}
@@ -168,8 +181,16 @@ def test_goat_bench_subtasks(tmp_path, scene_dir, scene):
     kinds = [(g.kind, g.category, g.instance_id, g.text) for g in episode.goals]
     assert kinds == [("object", "bed", None, ""),
                      ("description", "chair", "chair_2", "the right-hand kitchen chair"),
+                     ("image", "chair", "chair_2", ""),
                      ("description", "sofa", "sofa_1", "the grey sofa facing the TV")]
-    assert any("image" in note for note in conversion.notes)
+    image = episode.goals[2]
+    assert (image.view.x, image.view.y) == pytest.approx((7.6, 2.5))
+    assert abs(abs(image.view.yaw_deg) - 180.0) < 1e-6
+    assert image.mask_fraction > 0.02
+    with Image.open(io.BytesIO(conversion.images[image.image])) as decoded:
+        assert decoded.size == (128, 96)
+    # The view facing the wall shows no chair: left out, said; so is the unknown category.
+    assert any("does not show" in note for note in conversion.notes)
     assert any("spaceship" in note for note in conversion.notes)
     assert (episode.start.x, episode.start.y) == pytest.approx((3.5, 3.0))
     assert episode.start.yaw == pytest.approx(0.0, abs=1e-9)

@@ -101,3 +101,17 @@ def test_a_small_tilt_keeps_the_heading():
 def test_bad_quaternions_are_refused(bad):
     with pytest.raises(ValueError, match="not a rotation quaternion"):
         hf.yaw_to_sim(bad)
+
+
+@pytest.mark.parametrize("tilt_deg", [-30.0, 0.0, 20.0])
+def test_pitch_of_a_camera_rotation(tilt_deg):
+    """A turn about +X by a tilts habitat's forward (0, 0, -1) to (0, sin a, -cos a): up for a > 0,
+    so the camera looks a degrees above the horizon (pitch_down = -a); a heading first keeps it."""
+    half = math.radians(tilt_deg) / 2
+    about_x = [math.sin(half), 0.0, 0.0, math.cos(half)]
+    assert hf.pitch_down_deg(about_x) == pytest.approx(-tilt_deg, abs=1e-9)
+    hx, hy, hz, hw = _quat_about_y(1.1)
+    ax, _, _, aw = about_x  # heading, then the tilt about the turned camera's own X axis
+    product = [hw * ax + hx * aw, hy * aw, -hy * ax, hw * aw - hx * ax]
+    assert hf.pitch_down_deg(product) == pytest.approx(-tilt_deg, abs=1e-9)
+    assert hf.yaw_to_sim(product) == pytest.approx(1.1 + math.pi / 2, abs=1e-9)

@@ -17,15 +17,17 @@ that reason in the run's episodes.jsonl and summary.json. Habitat's category nam
 through the goal resolver's phrases (`scenes.goals.category_of_phrase`: tv_monitor -> tv).
 A description goal's instance is the scene object `CATEGORY_OBJECTID` (the mesh-home loader's
 id for an HM3D object), else the nearest object of the category to the goal's position.
-What cannot run here is left out with a note, never guessed: a GOAT image goal (its image is a
-camera pose in habitat's renderer; rendering it here is not done yet), a description longer than
-GOAT-Bench's own limit, a category the home does not have.
+A GOAT image goal is rendered here from the file's camera (`habitat_images.py`).
+What cannot run here is left out with a note, never guessed: an image goal whose object the
+view does not show in this home, a description longer than GOAT-Bench's own limit, a category
+the home does not have.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any, Callable
@@ -38,10 +40,12 @@ from ..types import Pose2D
 from .episode_io import GOAT_SUBTASKS, EpisodeFileError, _Reader, save_episode_set
 from .episode_set import Episode, EpisodeSet, GoalSpec
 from .habitat_files import find_scene, read_documents, scene_candidates
+from .habitat_images import ImageRenderer, image_camera
 
 GOAT_MAX_DESCRIPTION_WORDS = 55  # GOAT-Bench leaves longer descriptions out of its own evaluation
 GOAL_MATCH_M = 0.5  # a file's goal position this near an object's footprint is that object
 CONVERTED_NAME = "habitat_episodes.json"  # written into the run directory, which eval then reads
+IMAGE_DIR = "habitat_images"  # GOAT image goals rendered here, beside the converted file
 GOAT_KINDS = ("object", "description", "image")
 
 
@@ -61,6 +65,7 @@ class Conversion:
     # episode id -> per subtask, the goal positions the file gives (for checks and tests)
     file_goals: dict[str, list[list[FileGoal]]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    images: dict[str, bytes] = field(default_factory=dict)  # path relative to the converted file -> JPEG
 
 
 SceneLoader = Callable[[str], Any]
@@ -75,8 +80,11 @@ def read_habitat_episodes(path: str | os.PathLike, scene_dir: str | os.PathLike,
     documents = read_documents(path)
     kind = _kind(path, documents)
     converter = _Converter(scene_dir, load_scene, kind)
-    for file, document in documents:
-        converter.document(file, document)
+    try:
+        for file, document in documents:
+            converter.document(file, document)
+    finally:
+        converter.renderer.close()
     return converter.finish(path)
 
 
@@ -102,6 +110,10 @@ class _Converter:
         self.file_goals: list[list[list[FileGoal]]] = []
         self.notes: list[str] = []
         self.left_out: dict[str, int] = {}
+        self.renderer = ImageRenderer()
+        self.images: dict[str, bytes] = {}
+        self.start_height = 0.0  # habitat's y of the episode being read: its floor
+        self.scene_path = ""  # the resolved scene of the episode being read
 
     def document(self, file: Path, document: dict) -> None:
         read = _Reader(str(file))
@@ -120,6 +132,8 @@ class _Converter:
         scene_id = read.get(raw, "scene_id", where, str)
         scene_path, scene = self._scene(read, scene_id, f"{where}.scene_id")
         start = _start(read, raw, where)
+        self.start_height = float(raw["start_position"][1])
+        self.scene_path = scene_path
         if self.kind == "objectnav":
             subtasks = [self._objectnav_goal(read, raw, where, table, scene_id, scene)]
         else:
@@ -183,12 +197,11 @@ class _Converter:
         file_goals = [_file_goal(read, g, ours, "goals") for g in goals]
         if kind == "object":
             return GoalSpec(kind="object", category=ours), file_goals
-        if kind == "image":
-            self._leave_out("GOAT image subtasks (a camera pose to render; not supported yet)")
-            return None
         chosen = [(g, f) for g, f in zip(goals, file_goals) if f.object_id == object_id]
         if not chosen:
             raise read.fail(spot, f"object {object_id!r} is not among the goals of {raw_category!r}")
+        if kind == "image":
+            return self._image_goal(read, task, spot, scene, ours, *chosen[0])
         text = chosen[0][0].get("lang_desc")
         if not isinstance(text, str) or not text.strip():
             self._leave_out("GOAT description subtasks without a lang_desc")
@@ -202,6 +215,30 @@ class _Converter:
             return None
         spec = GoalSpec(kind="description", category=ours, instance_id=instance.id, text=" ".join(text.split()))
         return spec, [chosen[0][1]]
+
+    def _image_goal(self, read, task, spot, scene, ours, goal: dict, file_goal: FileGoal):
+        index = task[3] if len(task) > 3 else 0
+        cameras = goal.get("image_goals")
+        if not isinstance(index, int) or not isinstance(cameras, list) or not 0 <= index < len(cameras) \
+                or not isinstance(cameras[index], dict):
+            raise read.fail(spot, f"image goal {index!r} is not among the object's image_goals")
+        try:
+            view = image_camera(cameras[index], self.start_height)
+        except ValueError as error:
+            raise read.fail(f"{spot}: image_goals[{index}]", str(error)) from None
+        instance = _instance(scene, ours, file_goal)
+        if instance is None:
+            self._leave_out("GOAT image subtasks whose object is not near any object of its category in the home")
+            return None
+        name = f"{IMAGE_DIR}/{_safe(_stem(Path(self.scene_path).name))}-{_safe(file_goal.object_id)}-{index}.jpg"
+        rendered = self.renderer.render(self.scene_path, scene, view, instance.id)
+        if rendered is None:
+            self._leave_out("GOAT image subtasks whose view does not show their object in this home")
+            return None
+        self.images[name], fraction = rendered
+        spec = GoalSpec(kind="image", category=ours, instance_id=instance.id, image=name, view=view.view(),
+                        mask_fraction=fraction)
+        return spec, [file_goal]
 
     def _leave_out(self, what: str) -> None:
         self.left_out[what] = self.left_out.get(what, 0) + 1
@@ -224,7 +261,7 @@ class _Converter:
             source=str(path),
         )
         file_goals = {e.id: goals for e, goals in zip(self.episodes, self.file_goals)}
-        return Conversion(episode_set, self.kind, file_goals, notes)
+        return Conversion(episode_set, self.kind, file_goals, notes, self.images)
 
 
 def _start(read: _Reader, raw: dict, where: str) -> Pose2D:
@@ -329,6 +366,10 @@ def _stem(name: str) -> str:
     return name
 
 
+def _safe(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_-]+", "_", text) or "_"
+
+
 def _said(left_out: dict[str, int]) -> str:
     return "; left out: " + ", ".join(f"{n} {what}" for what, n in left_out.items()) if left_out else ""
 
@@ -342,5 +383,5 @@ def convert_for_run(episode_file: str, scene_dir: str, out_dir: str) -> tuple[Pa
     conversion = read_habitat_episodes(episode_file, scene_dir)
     out.mkdir(parents=True, exist_ok=True)
     target = out / CONVERTED_NAME
-    save_episode_set(conversion.episode_set, target)
+    save_episode_set(conversion.episode_set, target, images=conversion.images)
     return target, conversion

@@ -45,15 +45,19 @@ def points_to_habitat(points) -> np.ndarray:
 def heading_about_y(quaternion_xyzw: Sequence[float]) -> float:
     """The rotation about +Y (radians) of a habitat quaternion [x, y, z, w]; any tilt is
     dropped (an agent's start rotation is a pure heading)."""
-    x, y, z, w = (float(v) for v in quaternion_xyzw)
-    norm = math.sqrt(x * x + y * y + z * z + w * w)
-    if not math.isfinite(norm) or norm < 1e-9:
-        raise ValueError(f"not a rotation quaternion: {list(quaternion_xyzw)}")
-    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    x, y, z, w = _unit(quaternion_xyzw)
     # The image of the agent's forward (-Z) under the rotation, projected on the floor (X, Z).
     fx = -(2.0 * (x * z + w * y))
     fz = -(1.0 - 2.0 * (x * x + y * y))
     return math.atan2(-fx, -fz)
+
+
+def pitch_down_deg(quaternion_xyzw: Sequence[float]) -> float:
+    """How far (degrees) a habitat camera rotation looks below the horizon (negative: above);
+    the simulator's `CameraConfig.pitch_deg` has the same sign."""
+    x, y, z, w = _unit(quaternion_xyzw)
+    up = -(2.0 * (y * z - w * x))  # the rotated forward (-Z)'s Y (up) component
+    return math.degrees(-math.asin(max(-1.0, min(1.0, up))))
 
 
 def yaw_to_sim(quaternion_xyzw: Sequence[float]) -> float:
@@ -65,6 +69,14 @@ def yaw_to_habitat(yaw: float) -> list[float]:
     """The simulator's yaw -> habitat's quaternion [x, y, z, w] about +Y."""
     phi = _wrap(yaw - math.pi / 2.0)
     return [0.0, math.sin(phi / 2.0), 0.0, math.cos(phi / 2.0)]
+
+
+def _unit(quaternion_xyzw: Sequence[float]) -> tuple[float, float, float, float]:
+    x, y, z, w = (float(v) for v in quaternion_xyzw)
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if not math.isfinite(norm) or norm < 1e-9:
+        raise ValueError(f"not a rotation quaternion: {list(quaternion_xyzw)}")
+    return x / norm, y / norm, z / norm, w / norm
 
 
 def _wrap(angle: float) -> float:
