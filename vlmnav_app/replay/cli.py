@@ -10,9 +10,9 @@ from pathlib import Path
 from vlmnav_app.errors import UserError
 from vlmnav_app.terminal import for_terminal
 
+from .exports import EXPORT_FORMATS, export_episode
 from .settings import ReplaySettings
 
-EXPORT_FORMATS = (".html", ".gif", ".mp4")  # one episode, by the suffix of --out
 FORMATS = ("gif", "mp4", "html", "lerobot", "rrd")
 
 
@@ -56,8 +56,7 @@ def register(subparsers) -> None:
     perf.add_argument("run", metavar="RUN")
     perf.add_argument("--steps", type=int, default=20, help="steps to time per variant (default %(default)s)")
     perf.add_argument("--json", type=Path, metavar="FILE", help="also write the figures as JSON")
-    perf.set_defaults(handler=lambda args: __import__("vlmnav_app.replay.perf", fromlist=["main"]).main(
-        Path(args.run), args.steps, args.json))
+    perf.set_defaults(handler=_perf)
 
 
 def _replay(args: argparse.Namespace) -> int:
@@ -71,6 +70,12 @@ def _replay(args: argparse.Namespace) -> int:
                         "images you did not mean to publish); use an SSH tunnel to share it")
     run = open_run(args.dir)
     return serve_replay(run, ReplaySettings(host=args.host, port=args.port))
+
+
+def _perf(args: argparse.Namespace) -> int:
+    from .perf import main  # deferred: it brings the browser and the console in (start-up time)
+
+    return main(Path(args.run), args.steps, args.json)
 
 
 def _export(args: argparse.Namespace) -> int:
@@ -150,16 +155,3 @@ def _export_many(fmt: str, episodes: list, out: Path, started: float) -> int:
     print(f"wrote {len(files)} Rerun recording(s) in {out if out.suffix != '.rrd' else out.parent} "
           f"({total / 2**20:.1f} MB, {time.monotonic() - started:.2f} s)")
     return 0
-
-
-def export_episode(run, episode, out: Path, show_progress: bool = False, fmt: str | None = None) -> int:
-    """Write `episode` to `out` by `fmt` (default: its suffix); returns the frames (GIF, MP4) or steps (HTML)."""
-    fmt = fmt or out.suffix.lower()[1:]
-    if fmt == "gif":
-        from .export_gif import export_gif
-        return export_gif(episode, out, show_progress=show_progress)
-    if fmt == "mp4":
-        from .export_mp4 import export_mp4
-        return export_mp4(episode, out, show_progress=show_progress)
-    from .export_html import export_html
-    return export_html(run, episode, out, show_progress=show_progress)

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .exports import EXPORT_FORMATS, export_episode
 from .reader import ReplayRun, open_run
 
 ANNOTATED_LABEL = "What the VLM saw (annotated; executed arrow highlighted)"
@@ -82,8 +83,6 @@ def browser_latency(run: ReplayRun, steps: int, reencode: bool = False, pause_ms
 
 
 def export_figures(run: ReplayRun, out_dir: Path) -> dict[str, dict[str, float]]:
-    from .cli import EXPORT_FORMATS, export_episode
-
     episode = max(run.episodes, key=lambda e: len(e.steps))
     figures = {}
     for suffix in EXPORT_FORMATS:
