@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from typing import Callable
 
-from .parts import Part, rgb01
+from .primitive import Part, rgb01
 from .schema import ObjectInstance
 
 Color = tuple[float, float, float]

@@ -7,43 +7,13 @@ consume `scene_parts(scene)`; nothing else describes geometry.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any, Literal
 
+from .furniture import object_parts
+from .primitive import Part, rgb01
 from .schema import Material, Scene, Wall
 
 DOOR_HEIGHT = 2.05  # metres; the lintel above a door opening starts here
 FLOOR_THICKNESS = 0.05
-
-
-@dataclass(frozen=True)
-class Part:
-    """A primitive solid in world coordinates.
-
-    size: full extents along the part's local x, y, z. A cylinder's axis is local z and its
-          radius is size[0] / 2; a sphere's radius is size[0] / 2.
-    position: centre of the solid (world, metres). yaw: rotation about world z (radians).
-    owner: the scene object id the part belongs to ("floor:<room id>" and "wall:<n>" for
-           structure); all parts of one owner form one pybullet body / one instance id.
-    category: the owner's category ("floor", "wall", "sofa", ...).
-    """
-
-    shape: Literal["box", "cylinder", "sphere", "mesh"]
-    size: tuple[float, float, float]
-    position: tuple[float, float, float]
-    yaw: float
-    color: tuple[float, float, float]  # 0..1
-    owner: str
-    category: str
-    texture: str | None = None
-    texture_scale: float = 1.0
-    # shape "mesh": the owner's triangles (`scenes.mesh_home.home.MeshGeometry`); size, position
-    # and yaw are then its oriented box
-    mesh: Any = None
-
-
-def rgb01(color: tuple[int, int, int]) -> tuple[float, float, float]:
-    return (color[0] / 255.0, color[1] / 255.0, color[2] / 255.0)
 
 
 def floor_parts(scene: Scene) -> list[Part]:
@@ -114,11 +84,12 @@ def wall_parts(scene: Scene) -> list[Part]:
 def scene_parts(scene: Scene) -> list[Part]:
     """Every solid of the scene: floors, walls, then each object's furniture parts; a mesh
     home's own parts (one triangle mesh per owner)."""
-    from .furniture import object_parts
-
     if scene.mesh is not None:
         return list(scene.mesh.parts)
     parts = floor_parts(scene) + wall_parts(scene)
     for obj in scene.objects:
         parts.extend(object_parts(obj))
     return parts
+
+
+__all__ = ["DOOR_HEIGHT", "FLOOR_THICKNESS", "Part", "floor_parts", "rgb01", "scene_parts", "wall_parts"]
