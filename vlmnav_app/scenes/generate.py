@@ -22,63 +22,30 @@ open plans and rooms of very different proportions; steps 4-5 are shared.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..errors import SceneError
+from . import variety
 from .categories import CATEGORIES, room_label
 from .colors import PALETTE
 from .describe import describe
+from .floorplan import (
+    DEFAULT_MIN_SIDE_M,
+    Bounds,
+    GeneratorSettings,
+    Retry,
+    adjacency,
+    door_requests,
+    programme,
+    split_rooms,
+)
 from .geometry import overlaps, rectangle
 from .layout import DoorRequest, build_walls, shared_edge
 from .loader import dumps_scene, load_scene
-from .variety_settings import LAYOUTS, VarietySettings
 
-Bounds = tuple[float, float, float, float]
 WALL_HALF = 0.05  # half the wall thickness: furniture stands this far inside a room's bounds
-
-
-@dataclass(frozen=True)
-class GeneratorSettings:
-    door_width_m: float = 0.9
-    door_margin_m: float = 0.25  # an opening starts at least this far from a wall's corner
-    door_clearance_m: float = 0.9  # kept free of furniture on both sides of a door
-    min_area_m2: float = 50.0
-    max_area_m2: float = 120.0
-    aspect_range: tuple[float, float] = (1.0, 1.6)  # apartment outline, long side / short side
-    max_room_aspect: float = 2.6
-    grid_m: float = 0.05  # room coordinates snap to this
-    attempts: int = 60
-    wall_color: tuple[int, int, int] = (236, 232, 224)
-    # target area ranges per room type, m^2
-    areas: dict[str, tuple[float, float]] = field(
-        default_factory=lambda: {
-            "living_room": (22.0, 30.0),
-            "kitchen": (9.0, 14.0),
-            "bathroom": (5.0, 8.0),
-            "bedroom": (11.0, 16.0),
-            "dining_room": (10.0, 14.0),
-            "office": (7.0, 10.0),
-        }
-    )
-    min_side_m: dict[str, float] = field(
-        default_factory=lambda: {"bathroom": 1.9, "office": 2.4, "kitchen": 2.5}
-    )
-    # "classic": the treemap above, unchanged since the first generator (same seed, same file);
-    # "varied": hallways, hub rooms with several doors, open plans and rooms of very different
-    # proportions (`variety.py`, tuned by `variety`).
-    layout: str = "classic"
-    variety: VarietySettings = field(default_factory=VarietySettings)
-
-    def __post_init__(self) -> None:
-        if self.layout not in LAYOUTS:
-            raise ValueError(f"layout: expected one of {', '.join(LAYOUTS)}, got {self.layout!r}")
-
-
-DEFAULT_MIN_SIDE_M = 2.8
-OPTIONAL_ROOMS = ("bedroom", "dining_room", "office")
 
 FLOORS = {
     "living_room": ("wood", [(150, 110, 70), (165, 125, 85), (130, 95, 60), (175, 135, 90)]),
@@ -118,67 +85,13 @@ COLORS = {
 PLANT_HEIGHTS = (0.5, 0.7, 1.0, 1.3, 1.6, 1.8)
 
 
-class _Retry(Exception):
-    """This draw did not work out; draw again."""
-
-
 # --- 1-2. programme and layout ----------------------------------------------------------------
-
-
-def _programme(rng: np.random.Generator, settings: GeneratorSettings) -> list[tuple[str, float]]:
-    rooms = ["living_room", "kitchen", "bathroom", "bedroom"]
-    extra = int(rng.integers(0, 4))
-    rooms += [str(t) for t in rng.choice(OPTIONAL_ROOMS, size=extra, replace=False)]
-    return [(t, float(rng.uniform(*settings.areas[t]))) for t in rooms]
-
-
-def _split(rect: Bounds, items: list[tuple], settings: GeneratorSettings, badness=None) -> tuple[float, list[tuple[str, Bounds]]]:
-    """The slicing of `rect` for `items` ((room type, area, ...) in this order) whose worst room
-    is best: every cut (between items[:k] and items[k:], across x or y) is tried, recursively.
-    `badness(rect, item)` scores one room (default: `_room_badness`). Returns (badness of its
-    worst room, rooms)."""
-    if badness is None:
-        badness = lambda rect, item: _room_badness(rect, item[0], settings)  # noqa: E731
-    if len(items) == 1:
-        return badness(rect, items[0]), [(items[0][0], rect)]
-    total = sum(item[1] for item in items)
-    best: tuple[float, list[tuple[str, Bounds]]] = (math.inf, [])
-    for k in range(1, len(items)):
-        share = sum(item[1] for item in items[:k]) / total
-        for vertical in (True, False):
-            first, second = _cut(rect, share, vertical, settings.grid_m)
-            left = _split(first, items[:k], settings, badness)
-            if left[0] >= best[0]:
-                continue
-            right = _split(second, items[k:], settings, badness)
-            score = max(left[0], right[0])
-            if score < best[0]:
-                best = (score, left[1] + right[1])
-    return best
-
-
-def _cut(rect: Bounds, share: float, vertical: bool, grid: float) -> tuple[Bounds, Bounds]:
-    x0, y0, x1, y1 = rect
-    if vertical:
-        cut = x0 + round(share * (x1 - x0) / grid) * grid
-        return (x0, y0, cut, y1), (cut, y0, x1, y1)
-    cut = y0 + round(share * (y1 - y0) / grid) * grid
-    return (x0, y0, x1, cut), (x0, cut, x1, y1)
-
-
-def _room_badness(rect: Bounds, room_type: str, settings: GeneratorSettings) -> float:
-    """1 for a square room, more the more elongated; +100 when too narrow for its type."""
-    short, long = sorted((rect[2] - rect[0], rect[3] - rect[1]))
-    if short <= 0:
-        return math.inf
-    narrow = short < settings.min_side_m.get(room_type, DEFAULT_MIN_SIDE_M)
-    return long / short + (100.0 if narrow or long / short > settings.max_room_aspect else 0.0)
 
 
 def _layout(rng, settings: GeneratorSettings) -> list[tuple[str, Bounds]]:
     """Rooms of a random programme tiling a rectangle; orders of the rooms are tried until
     every room is wide enough and not too elongated."""
-    items = _programme(rng, settings)
+    items = programme(rng, settings)
     total = min(settings.max_area_m2, max(settings.min_area_m2, sum(a for _, a in items)))
     aspect = rng.uniform(*settings.aspect_range)
     grid = settings.grid_m
@@ -187,12 +100,12 @@ def _layout(rng, settings: GeneratorSettings) -> list[tuple[str, Bounds]]:
     best: tuple[float, list[tuple[str, Bounds]]] = (math.inf, [])
     for _ in range(4):  # a few room orders; the living room stays first (it is rooms[0])
         order = [items[0]] + [items[i] for i in rng.permutation(len(items) - 1) + 1]
-        found = _split((0.0, 0.0, width, depth), order, settings)
+        found = split_rooms((0.0, 0.0, width, depth), order, settings)
         if found[0] < best[0]:
             best = found
     problem = _layout_problem(best[1], settings)
     if problem:
-        raise _Retry(problem)
+        raise Retry(problem)
     # Pieces come out in the order of `order`, so the living room is rooms[0].
     return [(t, tuple(round(v, 3) for v in b)) for t, b in best[1]]  # type: ignore[misc]
 
@@ -232,24 +145,6 @@ def _area(b: Bounds) -> float:
 # --- 3. doors -----------------------------------------------------------------------------------
 
 
-def door_need_m(settings: GeneratorSettings) -> float:
-    """The shortest shared wall that takes a door (its width and a margin at both corners)."""
-    return settings.door_width_m + 2 * settings.door_margin_m
-
-
-def adjacency(rooms: list[dict[str, Any]], settings: GeneratorSettings) -> dict[int, list[tuple[int, tuple]]]:
-    """For each room index, the rooms it shares a wall long enough for a door with, and that wall."""
-    need = door_need_m(settings)
-    adjacent: dict[int, list[tuple[int, tuple]]] = {i: [] for i in range(len(rooms))}
-    for i in range(len(rooms)):
-        for j in range(i + 1, len(rooms)):
-            edge = shared_edge(tuple(rooms[i]["bounds"]), tuple(rooms[j]["bounds"]))
-            if edge is not None and edge[3] - edge[2] >= need:
-                adjacent[i].append((j, edge))
-                adjacent[j].append((i, edge))
-    return adjacent
-
-
 def _doors(rooms: list[dict[str, Any]], rng, settings: GeneratorSettings) -> list[DoorRequest]:
     adjacent = adjacency(rooms, settings)
     connected, frontier, pairs = {0}, [0], []
@@ -262,26 +157,13 @@ def _doors(rooms: list[dict[str, Any]], rng, settings: GeneratorSettings) -> lis
                 frontier.append(j)
                 pairs.append((i, j, edge))
     if len(connected) != len(rooms):
-        raise _Retry("a room shares no wall long enough for a door")
+        raise Retry("a room shares no wall long enough for a door")
     tree = {frozenset((i, j)) for i, j, _ in pairs}
     for i in adjacent:  # an open kitchen or a second way round, sometimes
         for j, edge in adjacent[i]:
             if i < j and frozenset((i, j)) not in tree and rng.random() < 0.25:
                 pairs.append((i, j, edge))
     return door_requests(rooms, pairs, rng, settings)
-
-
-def door_requests(rooms: list[dict[str, Any]], pairs, rng, settings: GeneratorSettings) -> list[DoorRequest]:
-    """A door of ordinary width (sometimes 20 cm wider) at a random point of each pair's wall."""
-    need = door_need_m(settings)
-    doors = []
-    for i, j, (_, _, lo, hi) in pairs:
-        wide = rng.random() < 0.2 and hi - lo >= need + 0.2
-        width = settings.door_width_m + (0.2 if wide else 0.0)
-        margin = settings.door_margin_m + width / 2
-        at = round(float(rng.uniform(lo + margin, hi - margin)) / settings.grid_m) * settings.grid_m
-        doors.append(DoorRequest(rooms[i]["id"], rooms[j]["id"], round(width, 3), round(at, 3)))
-    return doors
 
 
 def _door_keepouts(rooms: list[dict[str, Any]], doors: list[DoorRequest], settings: GeneratorSettings) -> list[Bounds]:
@@ -584,7 +466,7 @@ def _furnish(rooms, doors, rng, settings: GeneratorSettings) -> list[dict]:
         present = {o["category"] for o in placed if o["room"] == room["id"]}
         missing = [c for c in REQUIRED.get(room["type"], ()) if c not in present]
         if missing:
-            raise _Retry(f"no room for a {missing[0]} in the {room['name']}")
+            raise Retry(f"no room for a {missing[0]} in the {room['name']}")
     for needed in ("chair", "plant"):  # every ObjectNav category somewhere in the apartment
         for room in rooms:
             if any(o["category"] == needed for o in placed):
@@ -592,7 +474,7 @@ def _furnish(rooms, doors, rng, settings: GeneratorSettings) -> list[dict]:
             if room["type"] in CATEGORIES[needed].rooms:
                 _Furnisher(room, keepouts, placed, rng, counts).place_on_wall(needed, corner=needed == "plant")
         else:
-            raise _Retry(f"no room for a {needed}")
+            raise Retry(f"no room for a {needed}")
     return placed
 
 
@@ -601,8 +483,6 @@ def _furnish(rooms, doors, rng, settings: GeneratorSettings) -> list[dict]:
 
 def _attempt(seed: int, rng, settings: GeneratorSettings, plan=None) -> dict[str, Any]:
     if plan is not None:  # the varied layout
-        from . import variety
-
         rooms = _room_dicts(variety.varied_layout(rng, settings, plan), rng)
         doors = variety.varied_doors(rooms, rng, settings, plan.open_plan)
         name, kind = f"varied_{seed}", "varied layout, "
@@ -632,14 +512,12 @@ def generate_scene_dict(seed: int, settings: GeneratorSettings = GeneratorSettin
     rng = np.random.default_rng(seed)
     plan = None
     if settings.layout == "varied":
-        from .variety import flat_plan
-
-        plan = flat_plan(seed, settings)
+        plan = variety.flat_plan(seed, settings)
     last_error: Exception | None = None
     for _ in range(settings.attempts):
         try:
             return _attempt(seed, rng, settings, plan)
-        except _Retry as error:
+        except Retry as error:
             last_error = error
         except SceneError as error:  # e.g. furniture that cuts a room off: draw again
             last_error = error
@@ -648,3 +526,6 @@ def generate_scene_dict(seed: int, settings: GeneratorSettings = GeneratorSettin
 
 def generate_scene_json(seed: int, settings: GeneratorSettings = GeneratorSettings()) -> str:
     return dumps_scene(generate_scene_dict(seed, settings))
+
+
+__all__ = ["GeneratorSettings", "generate_scene_dict", "generate_scene_json"]

@@ -22,15 +22,15 @@ from typing import Any
 
 import numpy as np
 
-from .generate import (
+from .floorplan import (
     DEFAULT_MIN_SIDE_M,
     Bounds,
     GeneratorSettings,
-    _programme,
-    _Retry,
-    _split,
+    Retry,
     adjacency,
     door_requests,
+    programme,
+    split_rooms,
 )
 from .layout import DoorRequest
 
@@ -63,7 +63,7 @@ def varied_layout(rng, settings: GeneratorSettings, plan: FlatPlan) -> list[tupl
     v = settings.variety
     local = replace(settings, max_room_aspect=v.max_room_aspect,
                     min_side_m={**settings.min_side_m, "hallway": v.hallway_min_side_m})
-    items: list[Item] = [(t, a, float(rng.uniform(*v.room_aspect_targets))) for t, a in _programme(rng, settings)]
+    items: list[Item] = [(t, a, float(rng.uniform(*v.room_aspect_targets))) for t, a in programme(rng, settings)]
     open_plan = plan.open_plan
     if open_plan:  # the partner goes second: the orders below keep it beside the living room
         partners = [k for k, item in enumerate(items) if item[0] in ("kitchen", "dining_room")]
@@ -78,7 +78,7 @@ def varied_layout(rng, settings: GeneratorSettings, plan: FlatPlan) -> list[tupl
     checked = rooms[:-1] if corridor else rooms  # a corridor is long by design
     problem = _problem(checked, local)
     if problem:
-        raise _Retry(problem)
+        raise Retry(problem)
     if rng.random() < v.transpose_probability:
         rooms = [(t, (b[1], b[0], b[3], b[2])) for t, b in rooms]
     return [(t, tuple(round(c, 3) for c in b)) for t, b in rooms]  # type: ignore[misc]
@@ -128,7 +128,7 @@ def _treemap_layout(rng, items: list[Item], settings: GeneratorSettings, open_pl
     best: tuple[float, list] = (math.inf, [])
     for _ in range(4):  # a few room orders; the living room (and an open-plan partner) first
         order = _shuffled(rng, items, 2 if open_plan else 1)
-        found = _split((0.0, 0.0, width, depth), order, settings, score)
+        found = split_rooms((0.0, 0.0, width, depth), order, settings, score)
         if found[0] < best[0]:
             best = found
     return best[1]
@@ -162,13 +162,13 @@ def _corridor_layout(rng, items: list[Item], settings: GeneratorSettings, open_p
         for k in range(1, len(order)):
             south_depth = _snap(sum(i[1] for i in order[:k]) / total * (depth - corridor), grid)
             south_items = order[:k][::-1] if end_room and open_plan else order[:k]
-            south = _split((0.0, 0.0, row_end, south_depth), south_items, settings, score)
-            north = _split((0.0, south_depth + corridor, row_end, depth), order[k:], settings, score)
+            south = split_rooms((0.0, 0.0, row_end, south_depth), south_items, settings, score)
+            north = split_rooms((0.0, south_depth + corridor, row_end, depth), order[k:], settings, score)
             worst = max(south[0], north[0], end_score)
             if worst < best[0]:
                 best = (worst, south[1] + north[1], south_depth)
     if not best[1]:
-        raise _Retry("no two rows of rooms")
+        raise Retry("no two rows of rooms")
     rooms += best[1]
     rooms.sort(key=lambda room: room[0] != "living_room")  # reachability starts in the living room
     return rooms + [("hallway", (0.0, best[2], row_end, best[2] + corridor))]
@@ -232,7 +232,7 @@ def _spanning_tree(adjacent, linked: set[frozenset], rng) -> list[tuple[int, int
                 connected |= group_of[j]
                 frontier += sorted(group_of[j])
     if len(connected) != len(adjacent):
-        raise _Retry("a room shares no wall long enough for a door")
+        raise Retry("a room shares no wall long enough for a door")
     return pairs
 
 
