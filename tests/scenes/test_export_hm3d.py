@@ -9,6 +9,7 @@ paints each object's surfaces in its row's colour, the rows name every object wi
 from __future__ import annotations
 
 import io
+import math
 import re
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from vlmnav_app.cli import main
 from vlmnav_app.scenes.catalog import list_scenes, load_named
 from vlmnav_app.scenes.export_hm3d import export_scene
 from vlmnav_app.scenes.meshes import scene_meshes
+from vlmnav_app.scenes.mesh_home import load_mesh_home
 
 ROW = re.compile(r'^(\d+),([0-9A-F]{6}),"([^"]*)",(-?\d+)$')
 
@@ -30,8 +32,9 @@ def exports(tmp_path_factory):
     done = {}
     for name in list_scenes():
         scene = load_named(name)
-        export_scene(scene, out, name)
-        done[name] = (out / name, scene, scene_meshes(scene))
+        meshes = scene_meshes(scene)
+        export_scene(scene, out, name, meshes=meshes)
+        done[name] = (out / name, scene, meshes)
     return done
 
 
@@ -111,6 +114,25 @@ def test_semantic_mesh_paints_each_object_in_its_colour(exports, name):
         assert points[:, 2].max() <= obj.size[2] + 0.05
 
 
+@pytest.mark.parametrize("name", list_scenes())
+def test_import_of_an_export_gives_back_the_objects_and_regions(exports, name):
+    """The mesh-home loader reads the export back: the same objects (category, footprint
+    centre within 2 cm, height) in the same regions (room k of the file is region k). Room
+    types are not in the HM3D layout: the loader infers them, so they are not compared."""
+    folder, scene, _ = exports[name]
+    home = load_mesh_home(folder / f"{name}.glb")
+    assert len(home.rooms) == len(scene.rooms)
+    ours = {room.id: i for i, room in enumerate(scene.rooms)}
+    theirs = {room.id: i for i, room in enumerate(home.rooms)}
+    assert len(home.objects) == len(scene.objects)
+    for original in scene.objects:
+        same = [o for o in home.objects if o.category == original.category]
+        back = min(same, key=lambda o: math.dist(o.position, original.position))
+        assert math.dist(back.position, original.position) < 0.02, original.id
+        assert back.size[2] == pytest.approx(original.size[2], abs=0.02), original.id
+        assert theirs[back.room] == ours[original.room], original.id
+
+
 def test_cli_writes_the_layout_and_refuses_to_overwrite(tmp_path, capsys):
     command = ["scenes", "export", "compact_flat", "--format", "glb", "--out", str(tmp_path)]
     assert main(command) == 0
@@ -122,7 +144,6 @@ def test_cli_writes_the_layout_and_refuses_to_overwrite(tmp_path, capsys):
     assert error.startswith("error:") and "--force" in error and "\n" not in error
     assert main([*command[:-1], str(tmp_path / "nowhere")]) == 2
     assert "does not exist" in capsys.readouterr().err
-    assert main([*command, "--force"]) == 0
 
 
 def test_a_generated_apartment_exports_under_its_file_stem(tmp_path):

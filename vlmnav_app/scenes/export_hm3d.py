@@ -128,8 +128,11 @@ def semantic_txt(objects: list[SemanticObject]) -> str:
     return "\n".join([SEMANTIC_HEADER, *(o.row() for o in objects)]) + "\n"
 
 
-def export_scene(scene: Scene, out_dir: Path, name: str, *, force: bool = False) -> ExportResult:
-    """Write the three files into out_dir/name/ (refusing to overwrite without `force`)."""
+def export_scene(scene: Scene, out_dir: Path, name: str, *, force: bool = False,
+                 meshes: dict[str, trimesh.Trimesh] | None = None) -> ExportResult:
+    """Write the three files into out_dir/name/ (refusing to overwrite without `force`).
+    `meshes`: the scene's `owner_meshes`, when the caller has built them already (they are
+    most of an export's time)."""
     if not out_dir.is_dir():
         raise UserError(f"--out: folder {out_dir} does not exist")
     folder = out_dir / name
@@ -137,7 +140,7 @@ def export_scene(scene: Scene, out_dir: Path, name: str, *, force: bool = False)
     existing = [p for p in paths if p.exists()]
     if existing and not force:
         raise UserError(f"{existing[0]} exists; pass --force to overwrite it")
-    meshes = owner_meshes(scene_parts(scene))
+    meshes = meshes if meshes is not None else owner_meshes(scene_parts(scene))
     objects = semantic_objects(scene, list(meshes))
     contents = (render_glb(meshes), semantic_glb(meshes, objects), semantic_txt(objects).encode("utf-8"))
     folder.mkdir(exist_ok=True)
