@@ -14,6 +14,14 @@ the access token elsewhere. Three rules, enforced here so that no call site can 
 - `markdown(template, **values)`: the console's own markdown with outside values put in
   through `text()` (numbers are left as they are; `Markdown` values are already safe).
 
+viser's markdown handle also rewrites every `![alt](path)` in an element's content, code blocks
+included, by reading `path` from the server's disk (relative paths under viser's package folder,
+so `../` walks out) and inlining it as a PNG data URL sent to every tab. The console never shows
+a markdown image, so no content handed to viser holds "!" and "[" side by side: inline text
+cannot (both are escaped), and everywhere else, code blocks included, an invisible word joiner
+(U+2060) goes between them as the content is handed over (`_require`). The text reads the same;
+no outside text is ever read as a path.
+
 Every markdown element is made with `add_markdown` and its `content` only takes a `Markdown`
 (a str made by this module): assigning a plain str raises TypeError, so outside text cannot
 slip through unescaped. tests/reliability/test_console_markup.py checks that no other file
@@ -33,6 +41,9 @@ _MARKDOWN_PUNCTUATION = re.compile(r"([\\`*_{}\[\]()#!|~])")
 _LINE_START = re.compile(r"^(\s*)([-+=]|\d+[.)])")
 _LINE_BREAKS = re.compile(r"[\r\n\u2028\u2029\x0b\x0c\x85]+")
 _BACKTICK_RUN = re.compile(r"`+")
+# viser reads a file for each `![alt](path)`: "![" never reaches it whole.
+_IMAGE_OPENER = "!["
+_IMAGE_OPENER_BROKEN = "!\u2060["  # a word joiner: zero width, no break, shown as nothing
 
 
 class Markdown(str):
@@ -62,7 +73,7 @@ def code_block(value: object) -> Markdown:
     body = str(value)
     longest = max((len(run) for run in _BACKTICK_RUN.findall(body)), default=0)
     fence = "`" * max(3, longest + 1)
-    return Markdown(f"{fence}\n{body}\n{fence}")
+    return _without_image_syntax(f"{fence}\n{body}\n{fence}")
 
 
 def markdown(template: str, **values: object) -> Markdown:
@@ -75,10 +86,7 @@ def markdown(template: str, **values: object) -> Markdown:
 
 def join(pieces, separator: str = "\n") -> Markdown:
     """Markdown pieces joined by the console's own `separator`."""
-    pieces = list(pieces)
-    for piece in pieces:
-        _require(piece)
-    return Markdown(separator.join(pieces))
+    return Markdown(separator.join(_require(piece) for piece in pieces))
 
 
 def _safe(value: object) -> str:
@@ -89,11 +97,17 @@ def _safe(value: object) -> str:
     return text(value)
 
 
+def _without_image_syntax(content: str) -> Markdown:
+    return Markdown(content.replace(_IMAGE_OPENER, _IMAGE_OPENER_BROKEN))
+
+
 def _require(content: object) -> Markdown:
+    """The content as viser may get it: only `Markdown`, and never with image syntax (checked
+    here too, the one way to viser, so that a `Markdown(...)` made by hand cannot read a file)."""
     if not isinstance(content, Markdown):
         raise TypeError(f"markdown content must come from console.safe_text (text, markdown, code_block), "
                         f"not a plain {type(content).__name__}: outside text would render as HTML")
-    return content
+    return _without_image_syntax(content)
 
 
 class SafeMarkdown:
