@@ -44,7 +44,7 @@ def test_every_step_has_its_images_and_scalars(fixture, request, tmp_path):
     assert len(files) == len(run.episodes)
     for episode, file in zip(run.episodes, files):
         found = read_back(file)
-        assert -1 in found["/episode"]  # the static summary
+        assert -1 in found["/episode"] and -1 in found["/world/scene"]  # the summary, the scene's meshes
         for position, step in enumerate(episode.steps):
             for kind, entity in (("raw", "/camera"), ("annotated", "/annotated"), ("map", "/map")):
                 if kind in step.images:

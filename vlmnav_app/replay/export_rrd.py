@@ -5,7 +5,8 @@ On the timeline "step" (one tick per step): the camera image, the annotated imag
 explored map (the stored JPEGs as they are: nothing is re-encoded), the agent's pose and path so
 far and the step's candidates in 3D (world metres, z up), the prompt and the raw answer as text,
 the executed action and the measures as scalars. Static: what produced the episode and how it
-ended. Texts from the run are logged as plain text, never as Markdown.
+ended, and the scene's meshes (binary glTF) where the scene still loads (with a note when its
+content changed since the run). Texts from the run are logged as plain text, never as Markdown.
 """
 
 from __future__ import annotations
@@ -15,9 +16,11 @@ import re
 from pathlib import Path
 
 from ..errors import UserError
+from ..scenes.meshes import scene_mesh_glb
 from . import export_fields as fields
 from .export_limits import progress
 from .reader import ReplayEpisode, ReplayRun, ReplayStep
+from .scene_check import check_scene
 from .texts import step_texts
 
 try:
@@ -77,8 +80,14 @@ def _static(recording, run: ReplayRun, episode: ReplayEpisode) -> None:
     about = (f"{run.kind} run {run.path.name}, episode {episode.id}\nscene: {episode.scene}\n"
              f"method: {episode.method}\nbackend: {episode.backend}\ngoal(s): {', '.join(episode.goals)}\n"
              f"{len(episode.steps)} steps; result: {episode.outcome_text()}")
+    check = check_scene(episode, run)  # the stored scene, as the replay's 3D view loads it
+    if check.note:
+        about += f"\nscene note: {check.note}"
     recording.log("episode", rr.TextDocument(about, media_type="text/plain"), static=True)
     recording.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    if check.scene is not None:
+        recording.log("world/scene", rr.Asset3D(contents=scene_mesh_glb(check.scene), media_type="model/gltf-binary"),
+                      static=True)
 
 
 def _images(recording, step: ReplayStep) -> None:
