@@ -6,7 +6,7 @@ The home (simulator frame, metres): an 8 x 5 m flat, a living room (x 0..5) and 
 (x 5..8) split by a wall with a door opening (y 2..3, lintel at 2.05 m), outer walls 2.5 m
 high, a ceiling slab on top, a floor quad with a checker texture. Objects carry raw annotator
 names that need the goal resolver's synonyms ("couch", "tv_monitor", "potted plant",
-"dining chair") and one that maps to nothing ("picture"). Files are Y-up as glTF says:
+"dining chair", "wall shelf") and one that maps to nothing ("picture"). Files are Y-up as glTF says:
 file (x, y, z) = (sim x, sim z, -sim y).
 """
 
@@ -51,6 +51,8 @@ def items() -> list[Item]:
         Item("dining chair", "box", (0.8, 3.0, 0.45), (0.45, 0.5, 0.9), (120, 80, 45), 0),
         Item("picture", "box", (0.03, 2.0, 1.5), (0.04, 0.8, 0.6), (200, 180, 40), 0),
         Item("bed", "box", (6.9, 1.1, 0.3), (1.6, 2.0, 0.6), (40, 80, 190), 1),
+        # a wall shelf hanging at 1.0-1.2 m: a low overhang the agent cannot pass under
+        Item("wall shelf", "box", (7.7, 4.3, 1.1), (0.5, 0.8, 0.2), (240, 240, 240), 1),
     ]
     return out
 

@@ -16,7 +16,7 @@ from vlmnav_app.scenes.mesh_home import load_mesh_home, with_up
 from vlmnav_app.scenes.parts import scene_parts
 
 EXPECTED = {"couch": "sofa", "tv_monitor": "tv", "potted plant": "plant", "dining chair": "chair",
-            "picture": "picture", "bed": "bed"}
+            "picture": "picture", "bed": "bed", "wall shelf": "bookshelf"}
 
 
 @pytest.mark.parametrize("semantic", ["vertex", "texture"])

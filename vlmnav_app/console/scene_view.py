@@ -93,7 +93,7 @@ def scene_glb(scene: Scene) -> bytes:
     Cached: scenes are immutable and building it takes ~0.5 s."""
     from vlmnav_app.scenes.meshes import scene_mesh
 
-    return shaded_glb(scene_mesh(scene))
+    return shaded_glb(scene_mesh(scene, cut_ceiling=True))  # a mesh home's ceiling hides the view
 
 
 class SceneView:

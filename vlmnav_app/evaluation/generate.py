@@ -35,6 +35,7 @@ import numpy as np
 
 from ..defaults import SUCCESS_DISTANCE_M
 from ..errors import UserError
+from ..scenes.catalog import is_scene_file
 from ..types import Goal, Pose2D
 from .episode_io import save_episode_set
 from .episode_set import Episode, EpisodeSet, GoalSpec, ViewPose
@@ -125,7 +126,7 @@ def image_stem(scene: str) -> str:
 
 def scene_reference(requested: str) -> str:
     """A bundled scene's name as it is; a scene file's path resolved (".." and symlinks gone)."""
-    if not requested.endswith(".json"):
+    if not is_scene_file(requested):
         return requested
     return Path(requested).resolve().as_posix()
 
@@ -446,7 +447,7 @@ def _scene_paths_relative_to(episode_set: EpisodeSet, folder: Path) -> EpisodeSe
     import os
 
     def ref(scene: str) -> str:
-        if not scene.endswith(".json"):
+        if not is_scene_file(scene):
             return scene
         return Path(os.path.relpath(Path(scene).resolve(), folder.resolve())).as_posix()
 

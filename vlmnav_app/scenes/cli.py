@@ -26,7 +26,10 @@ def register(subparsers) -> None:
         description="Check scene files (structure, names, overlaps, reachability). Prints one OK line per "
         "valid file; for an invalid one, one line naming the file, the field and the problem, and exits 2.",
     )
-    validate.add_argument("files", nargs="+", metavar="FILE", help="scene JSON file(s)")
+    validate.add_argument("files", nargs="+", metavar="FILE",
+                          help="scene JSON file(s) or mesh homes (NAME.glb/.gltf/.obj/.ply, docs/SCENES.md)")
+    validate.add_argument("--up", choices=("y", "z"), default=None,
+                          help="a mesh home's up axis (default: detected from its horizontal surfaces)")
     validate.set_defaults(handler=_validate)
 
     generate = commands.add_parser(
@@ -89,13 +92,19 @@ def _validate(args) -> int:
 
     from ..errors import SceneError
     from . import validation  # noqa: F401  (import scipy before timing)
+    from ..sim.mesh_check import check_mesh_home
     from .loader import load_scene
+    from .mesh_home import is_mesh_reference, load_mesh_home
 
     failed = 0
     for file in args.files:
         start = time.perf_counter()
         try:
-            scene = load_scene(Path(file))
+            if is_mesh_reference(file):
+                scene = load_mesh_home(file, up=args.up)
+                report = check_mesh_home(scene).lines()
+            else:
+                scene, report = load_scene(Path(file)), []
         except SceneError as error:
             print(f"error: {error}", file=sys.stderr)
             failed += 1
@@ -104,6 +113,8 @@ def _validate(args) -> int:
         categories = len({o.category for o in scene.objects})
         print(f"OK {file}: {len(scene.rooms)} rooms, {len(scene.objects)} objects in {categories} categories "
               f"({seconds:.2f} s)")
+        for line in report:
+            print(f"  {line}")
     return 2 if failed else 0
 
 

@@ -1,7 +1,7 @@
 """Parts -> trimesh meshes for the console's 3D view: the same solids the simulator renders.
 
 Colours are per vertex (each primitive has its own vertices, so no colour bleeds between
-parts). Procedural textures are not drawn here: textured parts show their base colour.
+parts); a mesh home's triangles are coloured per face, as the camera draws them. Procedural textures are not drawn here: textured parts show their base colour.
 """
 
 from __future__ import annotations
@@ -18,10 +18,13 @@ CYLINDER_SECTIONS = 20
 SPHERE_SUBDIVISIONS = 2
 
 
-def part_mesh(part: Part):
-    """One part as a coloured trimesh in world coordinates."""
+def part_mesh(part: Part, cut_above: float | None = None):
+    """One part as a coloured trimesh in world coordinates (a mesh part: its own triangles,
+    without those lying wholly above `cut_above`)."""
     import trimesh
 
+    if part.shape == "mesh":
+        return mesh_part_mesh(part, cut_above)
     if part.shape == "box":
         mesh = trimesh.creation.box(extents=part.size)
     elif part.shape == "cylinder":
@@ -38,13 +41,30 @@ def part_mesh(part: Part):
     return mesh
 
 
-def owner_meshes(parts: Iterable[Part]) -> dict[str, object]:
+def mesh_part_mesh(part: Part, cut_above: float | None = None):
+    """A mesh home's owner as a face-coloured trimesh: each triangle in its colour as drawn (its
+    texel at the centroid times its tint), the ceiling cut away above `cut_above`."""
+    import trimesh
+
+    from .mesh_home.home import face_colours
+
+    soup = part.mesh.soup
+    keep = np.ones(soup.triangles, bool) if cut_above is None else soup.positions[..., 2].min(axis=1) <= cut_above
+    soup = soup.subset(np.nonzero(keep)[0])
+    vertices = soup.positions.reshape(-1, 3).astype(np.float64)
+    mesh = trimesh.Trimesh(vertices, np.arange(len(vertices)).reshape(-1, 3), process=False)
+    rgb = np.clip(np.rint(face_colours(soup) * 255), 0, 255).astype(np.uint8)
+    mesh.visual.face_colors = np.column_stack([rgb, np.full(len(rgb), 255, np.uint8)])
+    return mesh
+
+
+def owner_meshes(parts: Iterable[Part], cut_above: float | None = None) -> dict[str, object]:
     """One mesh per owner ("sofa_1", "wall:3", "floor:kitchen"), in the order owners appear."""
     import trimesh
 
     grouped: dict[str, list] = defaultdict(list)
     for part in parts:
-        grouped[part.owner].append(part_mesh(part))
+        grouped[part.owner].append(part_mesh(part, cut_above))
     return {owner: trimesh.util.concatenate(meshes) for owner, meshes in grouped.items()}
 
 
@@ -52,11 +72,13 @@ def scene_meshes(scene: Scene) -> dict[str, object]:
     return owner_meshes(scene_parts(scene))
 
 
-def scene_mesh(scene: Scene):
-    """The whole scene as one coloured trimesh."""
+def scene_mesh(scene: Scene, cut_ceiling: bool = False):
+    """The whole scene as one coloured trimesh; `cut_ceiling`: without a mesh home's ceiling
+    (the console's view from above; JSON apartments have none)."""
     import trimesh
 
-    return trimesh.util.concatenate([part_mesh(part) for part in scene_parts(scene)])
+    cut = scene.mesh.ceiling_cut_m if cut_ceiling and scene.mesh is not None else None
+    return trimesh.util.concatenate([part_mesh(part, cut) for part in scene_parts(scene)])
 
 
 def scene_mesh_glb(scene: Scene) -> bytes:

@@ -88,8 +88,9 @@ class Scene:
     version: int = 1
     source: str = field(default="", compare=False)  # file it was loaded from, for messages
     # A mesh home's geometry (`scenes.mesh_home.home.MeshHome`): its parts replace the ones
-    # rooms, walls and objects would give; None for the JSON apartments.
-    mesh: Any = field(default=None, compare=False, repr=False)
+    # rooms, walls and objects would give; None for the JSON apartments. Compared (and hashed)
+    # by its content digest, so two homes with the same annotations are still two scenes.
+    mesh: Any = field(default=None, repr=False)
 
     def room(self, room_id: str) -> Room:
         for room in self.rooms:

@@ -11,6 +11,9 @@ geodesics run on and the moves the agent makes agree.
 
 Floors are not obstacles; instead the agent's centre must stay on some floor rectangle: a scene
 whose walls leave a gap does not let the agent walk off into the void.
+
+A mesh home's parts (shape "mesh") are triangles: their obstacles and floor come from a raster
+(`mesh_raster.py`), merged here with the exact footprints, so every caller stays as it is.
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ from typing import Sequence
 import numpy as np
 
 from vlmnav_app.scenes.parts import Part
+
+from .mesh_raster import MeshRaster, raster_for
 
 # Rooms that should touch may be a rounding error apart in a scene file; the centre may be this
 # far off every floor.
@@ -46,6 +51,7 @@ class Footprints:
     floor_center: np.ndarray
     floor_half: np.ndarray
     floor_axis: np.ndarray
+    raster: MeshRaster | None = None  # a mesh home's triangles (mesh_raster.py)
 
     # ----------------------------------------------------------------- building
     @classmethod
@@ -53,8 +59,11 @@ class Footprints:
         cls, parts: Sequence[Part], z_min: float = -math.inf, z_max: float = math.inf
     ) -> "Footprints":
         """Footprints of the non-floor parts whose z range overlaps (z_min, z_max), and the floors."""
-        rects, circles, floors = [], [], []
+        rects, circles, floors, meshes = [], [], [], []
         for part in parts:
+            if part.shape == "mesh":
+                meshes.append(part)
+                continue
             if part.category == "floor":
                 if part.shape == "box":
                     floors.append(part)
@@ -76,13 +85,18 @@ class Footprints:
             floor_center=np.array([p.position[:2] for p in floors], float).reshape(-1, 2),
             floor_half=np.array([(p.size[0] / 2, p.size[1] / 2) for p in floors], float).reshape(-1, 2),
             floor_axis=np.array([(math.cos(p.yaw), math.sin(p.yaw)) for p in floors], float).reshape(-1, 2),
+            raster=raster_for(meshes, z_min, z_max) if meshes else None,
         )
 
     def bounds(self) -> tuple[float, float, float, float]:
         """xmin, ymin, xmax, ymax of the floors (what the agent can ever reach)."""
         c, h, a = self.floor_center, self.floor_half, self.floor_axis
         extent = np.abs(a) * h[:, :1] + np.abs(a[:, ::-1]) * h[:, 1:]
-        lo, hi = (c - extent).min(axis=0), (c + extent).max(axis=0)
+        lo, hi = (c - extent), (c + extent)
+        if self.raster is not None and self.raster.floor_bounds is not None:
+            x0, y0, x1, y1 = self.raster.floor_bounds
+            lo, hi = np.vstack([lo, [[x0, y0]]]), np.vstack([hi, [[x1, y1]]])
+        lo, hi = lo.min(axis=0), hi.max(axis=0)
         return (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
 
     def select(self, lo: np.ndarray, hi: np.ndarray, margin: float) -> "Footprints":
@@ -102,6 +116,7 @@ class Footprints:
             floor_center=self.floor_center,
             floor_half=self.floor_half,
             floor_axis=self.floor_axis,
+            raster=self.raster,
         )
 
     # ----------------------------------------------------------------- queries
@@ -126,18 +141,28 @@ class Footprints:
             closer = d[rows, i] < best
             best = np.where(closer, d[rows, i], best)
             grad = np.where(closer[:, None], g[rows, i], grad)
+        if self.raster is not None:
+            d, g = self.raster.obstacle_distance(points)
+            closer = d < best
+            best = np.where(closer, d, best)
+            grad = np.where(closer[:, None], g, grad)
         return best, grad
 
     def floor_depth(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """How far inside the floors each point is (negative off every floor), and the unit
         gradient of that depth (pointing into the floor). -inf when the scene has no floor."""
         points = np.asarray(points, float).reshape(-1, 2)
-        if not len(self.floor_center):
-            return np.full(len(points), -np.inf), np.zeros((len(points), 2))
-        d, g = _rect_sdf(points, self.floor_center, self.floor_half, self.floor_axis)
-        i = np.argmin(d, axis=1)  # the floor the point is deepest in
-        rows = np.arange(len(points))
-        return -d[rows, i], -g[rows, i]
+        depth, grad = np.full(len(points), -np.inf), np.zeros((len(points), 2))
+        if len(self.floor_center):
+            d, g = _rect_sdf(points, self.floor_center, self.floor_half, self.floor_axis)
+            i = np.argmin(d, axis=1)  # the floor the point is deepest in
+            rows = np.arange(len(points))
+            depth, grad = -d[rows, i], -g[rows, i]
+        if self.raster is not None:
+            d, g = self.raster.floor_depth(points)
+            deeper = d > depth
+            depth, grad = np.where(deeper, d, depth), np.where(deeper[:, None], g, grad)
+        return depth, grad
 
     def clearance(self, points: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
         """Margin of an agent of `radius` centred at each point: >= 0 is free. With the unit
@@ -165,6 +190,9 @@ class Footprints:
             extent = np.array([r + reach, r + reach])
             self._paint(obstacle, xs, ys, center, extent, lambda p: np.linalg.norm(p - center, axis=1) - r)
         grid = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+        if self.raster is not None:
+            meshed, _ = self.raster.obstacle_distance(grid)
+            np.minimum(obstacle, meshed.reshape(obstacle.shape), out=obstacle)
         floor, _ = self.floor_depth(grid)
         return np.minimum(obstacle - radius, floor.reshape(obstacle.shape) + FLOOR_TOLERANCE)
 

@@ -14,6 +14,9 @@ same silhouettes and shading:
   here the same way (scipy's hull of the same points gives the same triangles). Normal =
   position.
 
+- mesh (a mesh home's owner): its own triangles, flat-shaded, with their corner colours and
+  base-colour textures.
+
 Everything is pre-transformed to world coordinates once (the scene is static), so one draw
 call with one matrix draws the whole scene. Each vertex carries the pybullet body id of its
 owner (the instance mask value) and a texture layer (-1: untextured).
@@ -171,8 +174,19 @@ def _to_world(part: Part, points: np.ndarray, is_direction: bool = False) -> np.
     return out if is_direction else out + np.asarray(part.position, float)
 
 
+def mesh_triangles(part: Part):
+    """A mesh part's own triangles (already in world coordinates), flat-shaded by face normal."""
+    soup = part.mesh.soup
+    positions = soup.positions.astype(np.float64)
+    a, b, c = positions[:, 0], positions[:, 1], positions[:, 2]
+    normals = _unit_rows(_cross(b - a, c - a))
+    return positions.reshape(-1, 3), np.repeat(normals, 3, axis=0), soup.uvs.reshape(-1, 2)
+
+
 def part_triangles(part: Part):
     """(positions, normals, uvs) of one part's triangles in world coordinates, 3 rows each."""
+    if part.shape == "mesh":
+        return mesh_triangles(part)
     if part.shape == "box":
         scale = max(part.texture_scale, 1e-3)
         vertices, indices, uvs, normals = _box(part, scale)
@@ -192,15 +206,25 @@ def scene_mesh(
     body_of_owner: dict[str, int],
     texture_layer: Callable[[Part], int],
     tie_rank: Callable[[int, int], int],
+    image_layer: Callable[[np.ndarray], int] = lambda image: -1,
 ) -> SceneMesh:
     """All parts as one triangle list. `texture_layer(part)` gives the part's layer in the
     renderer's texture array, or -1 to draw its flat colour; `tie_rank(body, link)` the
     depth steps that decide exact depth ties (render_gl.py), link being the part's index
-    among its owner's parts (its pybullet link)."""
+    among its owner's parts (its pybullet link). A mesh part's triangles keep their own
+    corner colours and base-colour textures (`image_layer(image)`: the image's layer)."""
     floats, ints = [], []
     links: dict[str, int] = {}
     for part in parts:
         link = links[part.owner] = links.get(part.owner, -1) + 1
+        if part.shape == "mesh":
+            block, layers = _mesh_block(part, image_layer)
+            floats.append(block)
+            body = body_of_owner[part.owner]
+            ids = np.empty((len(block), 3), np.int32)
+            ids[:, 0], ids[:, 1], ids[:, 2] = body, layers, tie_rank(body, link)
+            ints.append(ids)
+            continue
         layer = texture_layer(part)
         positions, normals, uvs = part_triangles(part)
         # a textured surface takes its colour from the texture (pybullet: white tint)
@@ -213,3 +237,15 @@ def scene_mesh(
     if not floats:
         return SceneMesh(np.zeros((0, VERTEX_FLOATS), np.float32), np.zeros((0, 3), np.int32))
     return SceneMesh(np.vstack(floats), np.vstack(ints))
+
+
+def _mesh_block(part: Part, image_layer: Callable[[np.ndarray], int]):
+    """(V, 11) floats and (V,) texture layers of a mesh part: corner colours as they are (a
+    texture's tint where textured), each triangle's texture mapped to its renderer layer."""
+    soup = part.mesh.soup
+    positions, normals, uvs = mesh_triangles(part)
+    block = np.empty((len(positions), VERTEX_FLOATS), np.float32)
+    block[:, 0:3], block[:, 3:6], block[:, 6:8] = positions, normals, uvs
+    block[:, 8:11] = soup.colours.reshape(-1, 3)
+    table = np.array([image_layer(image) for image in soup.textures] + [-1], np.int32)
+    return block, np.repeat(table[soup.texture], 3)  # index -1 picks the trailing -1

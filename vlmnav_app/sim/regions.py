@@ -124,6 +124,8 @@ def target_points(parts: Sequence[Part], limit: int) -> np.ndarray:
     """Points inside the object for the visibility rays: each part's centre first (largest
     parts first, at most half the budget), then points at 60 % of each part's half extents
     towards its corners."""
+    if any(p.shape == "mesh" for p in parts):
+        return mesh_target_points(parts, limit)
     ordered = sorted(parts, key=lambda p: -p.size[0] * p.size[1] * p.size[2])
     centres = [np.asarray(p.position, float) for p in ordered]
     corners = []
@@ -138,3 +140,19 @@ def target_points(parts: Sequence[Part], limit: int) -> np.ndarray:
                 corners.append(np.asarray(p.position) + np.array([c * lx - s * ly, s * lx + c * ly, sz * hz]))
     centres = centres[: max(1, limit // 2)]
     return np.array(centres + corners[: max(0, limit - len(centres))])
+
+
+def mesh_target_points(parts: Sequence[Part], limit: int) -> np.ndarray:
+    """A mesh object's points for the visibility rays: centroids of its triangles drawn by area
+    (a fixed draw: the same points every time), the largest triangle's first. Its box's centre
+    may be air (between a chair's legs); its surface never is."""
+    triangles = np.concatenate([p.mesh.soup.positions for p in parts if p.shape == "mesh"]).astype(float)
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    areas = np.linalg.norm(np.cross(b - a, c - a), axis=1) / 2
+    centroids = triangles.mean(axis=1)
+    usable = np.nonzero(areas > 0)[0]
+    if len(usable) <= limit:
+        return centroids[usable[np.argsort(-areas[usable])]] if len(usable) else centroids[:limit]
+    weights = areas[usable] / areas[usable].sum()
+    picked = np.random.default_rng(0).choice(usable, size=limit - 1, replace=False, p=weights)
+    return np.vstack([centroids[np.argmax(areas)][None], centroids[picked]])

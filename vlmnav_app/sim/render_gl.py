@@ -100,6 +100,7 @@ void main() {
     }
     vec3 base = floor(texel * v_colour + 1e-3);  // TinyRenderer keeps colours as bytes
     vec3 n = normalize(v_normal);
+    if (!gl_FrontFacing) n = -n;  // a mesh home's surfaces are two-sided (culling is off there)
     float nl = dot(n, light_dir);
     float diffuse = max(0.0, nl);
     vec3 reflected = normalize(n * (2.0 * nl) - light_dir);
@@ -218,19 +219,25 @@ class GLRenderer:
     def __init__(self, parts: Sequence[Part], body_of_owner: dict[str, int], lighting, textures: bool = True):
         self.ctx = _SharedContext.get()
         self._targets: dict[tuple[int, int], _Target] = {}
+        # Scans and artists' meshes are not reliably wound: draw both sides of a mesh home.
+        self.cull = not any(part.shape == "mesh" for part in parts)
         with context_lock(), self.ctx:
             layers = _texture_layers(parts) if textures else {}
-            mesh = scene_mesh(parts, body_of_owner, lambda part: layers.get(part_texture_key(part), -1), tie_rank)
+            images = _mesh_images(parts, first=len(layers)) if textures else {}
+            mesh = scene_mesh(parts, body_of_owner, lambda part: layers.get(part_texture_key(part), -1), tie_rank,
+                              image_layer=lambda image: images.get(id(image), (None, -1))[1])
             self.triangles = mesh.triangles
             self._program = self.ctx.program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
-            self._textures = self._upload_textures(layers)
+            self._textures = self._upload_textures(layers, [image for image, _ in images.values()])
             self._buffers, self._vao = self._upload_mesh(mesh)
             self._set_lighting(lighting)
 
     # ------------------------------------------------------------------ setup
-    def _upload_textures(self, layers: dict):
+    def _upload_textures(self, layers: dict, mesh_images: Sequence[np.ndarray] = ()):
         ctx = self.ctx
         images = [texture_pixels(*key) for key in sorted(layers, key=layers.get)]
+        if mesh_images:  # a mesh home's own textures: one square layer size for all
+            images = [_resampled(im, _layer_side(images, mesh_images)) for im in [*images, *mesh_images]]
         if not images:
             images = [np.full((1, 1, 3), 255, np.uint8)]  # a sampler needs some texture
         size = images[0].shape[0]
@@ -295,6 +302,8 @@ class GLRenderer:
                 framebuffer.clear(*colour, depth=1.0)  # no depth attachment: ignored
             target.framebuffer.use()
             ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+            if not self.cull:
+                ctx.disable(moderngl.CULL_FACE)
             # rows run top to bottom in the framebuffer (see world_to_clip): the image's
             # counter-clockwise triangles arrive clockwise
             ctx.front_face = "cw"
@@ -337,6 +346,42 @@ def _texture_layers(parts: Sequence[Part]) -> dict:
         if key is not None and key not in layers:
             layers[key] = len(layers)
     return layers
+
+
+MESH_TEXTURE_BYTES = 512 * 2**20  # all texture layers together, when a mesh home brings its own
+MAX_LAYER_SIDE = 1024
+
+
+def _mesh_images(parts: Sequence[Part], first: int) -> dict[int, tuple[np.ndarray, int]]:
+    """id(image) -> (image, layer) for every base-colour texture of the mesh parts."""
+    found: dict[int, tuple[np.ndarray, int]] = {}
+    for part in parts:
+        if part.shape == "mesh":
+            for image in part.mesh.soup.textures:
+                if id(image) not in found:
+                    found[id(image)] = (image, first + len(found))
+    return found
+
+
+def _layer_side(procedural: Sequence[np.ndarray], images: Sequence[np.ndarray]) -> int:
+    """The square side every layer is resampled to: the largest image's, a power of two, at
+    most MAX_LAYER_SIDE, and small enough that all layers fit MESH_TEXTURE_BYTES."""
+    largest = max(max(im.shape[:2]) for im in [*procedural, *images])
+    side = 1 << max(0, int(np.ceil(np.log2(max(largest, 1)))))
+    count = len(procedural) + len(images)
+    while side > 16 and (side > MAX_LAYER_SIDE or count * side * side * 4 > MESH_TEXTURE_BYTES):
+        side //= 2
+    return side
+
+
+def _resampled(image: np.ndarray, side: int) -> np.ndarray:
+    """Nearest-texel resampling to side x side (uvs are relative: a stretch changes nothing)."""
+    h, w = image.shape[:2]
+    if (h, w) == (side, side):
+        return image
+    rows = (np.arange(side) * h // side).clip(0, h - 1)
+    cols = (np.arange(side) * w // side).clip(0, w - 1)
+    return np.ascontiguousarray(image[rows][:, cols])
 
 
 def world_to_clip(camera: CameraConfig, cam_to_world: np.ndarray) -> np.ndarray:

@@ -120,7 +120,10 @@ class PybulletWorld:
     # ------------------------------------------------------------------ bodies
     def _add_body(self, parts: list[Part]) -> int:
         """One multi-link body: an empty base at the origin and one fixed link per part, so
-        that each part keeps its own colour and the whole owner is one instance id."""
+        that each part keeps its own colour and the whole owner is one instance id. A mesh
+        owner is one static body of its triangles instead."""
+        if parts[0].shape == "mesh":
+            return self._add_mesh_body(parts)
         collision, visual, positions, orientations = [], [], [], []
         for part in parts:
             collision.append(self._collision_shape(part))
@@ -153,6 +156,20 @@ class PybulletWorld:
                         body, link, textureUniqueId=texture, physicsClientId=self.client
                     )
         return body
+
+    def _add_mesh_body(self, parts: list[Part]) -> int:
+        """A static concave triangle mesh (GEOM_FORCE_CONCAVE_TRIMESH: exact rays, no hull)
+        with the owner's mean colour as its visual (TinyRenderer's; GL draws the real colours)."""
+        positions = np.concatenate([p.mesh.soup.positions for p in parts]).reshape(-1, 3).astype(float)
+        vertices, indices = _welded(positions)
+        kw = dict(vertices=vertices, indices=indices, physicsClientId=self.client)
+        collision = pb.createCollisionShape(pb.GEOM_MESH, flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, **kw)
+        visual = -1
+        if self.renderer != "gl":
+            visual = pb.createVisualShape(pb.GEOM_MESH, rgbaColor=(*parts[0].color, 1.0),
+                                          specularColor=(0.0, 0.0, 0.0), **kw)
+        return pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=collision, baseVisualShapeIndex=visual,
+                                  basePosition=(0.0, 0.0, 0.0), physicsClientId=self.client)
 
     def _collision_shape(self, part: Part) -> int:
         sx, sy, sz = part.size
@@ -324,6 +341,12 @@ def _group_by_owner(parts: Iterable[Part]) -> dict[str, list[Part]]:
     for part in parts:
         groups[part.owner].append(part)
     return dict(groups)
+
+
+def _welded(positions: np.ndarray) -> tuple[list, list]:
+    """Corner positions (3N, 3) -> shared vertices and triangle indices (pybullet's lists)."""
+    unique, inverse = np.unique(np.round(positions, 5), axis=0, return_inverse=True)
+    return unique.tolist(), inverse.reshape(-1).astype(int).tolist()
 
 
 def _metric_depth(buffer: np.ndarray, near: float, far: float) -> np.ndarray:

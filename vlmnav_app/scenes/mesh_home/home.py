@@ -61,6 +61,12 @@ class MeshHome:
     triangles: int
     notes: tuple[str, ...] = field(default=())  # what `scenes validate` reports beside OK
 
+    def __eq__(self, other) -> bool:
+        return isinstance(other, MeshHome) and other.digest == self.digest
+
+    def __hash__(self) -> int:
+        return hash(self.digest)
+
 
 def face_colours(soup: MeshSoup) -> np.ndarray:
     """(F, 3) float 0..1: each triangle's colour as drawn (texel at its centroid x tint)."""
@@ -99,7 +105,7 @@ def build_scene(name: str, soup: MeshSoup, objects: Sequence[OwnerSpec], floor_f
             parts.append(_structure_part(owner, category, soup.subset(faces), colours[faces], areas[faces], digest))
     home = MeshHome(digest, source, up, tuple(parts), ceiling_cut(soup), soup.triangles, tuple(notes))
     return Scene(name=name, rooms=tuple(rooms), walls=(), objects=tuple(instances),
-                 description=f"mesh home from {source}", source=source, mesh=home)
+                 description=f"mesh home {name}", source=source, mesh=home)
 
 
 def floor_faces_of(soup: MeshSoup) -> np.ndarray:
