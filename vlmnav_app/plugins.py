@@ -20,6 +20,9 @@ class PluginSpec:
     name: str
     entry_point: str | None  # "module:attribute", or None for a plain choice (a mode)
     summary: str = ""
+    # Capability flags, read instead of name checks. privileged: reads ground truth (the goal's
+    # geodesic field) that no VLM has, so its numbers are an upper bound, never a VLM's result.
+    privileged: bool = False
 
     def load(self) -> Any:
         if self.entry_point is None:
@@ -35,10 +38,11 @@ class Registry:
         self.kind = kind
         self._specs: dict[str, PluginSpec] = {}
 
-    def register(self, name: str, entry_point: str | None = None, summary: str = "") -> None:
+    def register(self, name: str, entry_point: str | None = None, summary: str = "", *,
+                 privileged: bool = False) -> None:
         if name in self._specs:
             raise ValueError(f"{self.kind} {name!r} is already registered")
-        self._specs[name] = PluginSpec(name, entry_point, summary)
+        self._specs[name] = PluginSpec(name, entry_point, summary, privileged)
 
     def names(self) -> tuple[str, ...]:
         return tuple(self._specs)
@@ -69,8 +73,20 @@ METHODS.register("pivot", "vlmnav_app.method.agents.pivot:PivotAgent", "PIVOT: i
 BACKENDS = Registry("VLM backend")
 BACKENDS.register("gemini", "vlmnav_app.vlm.registry:build_gemini", "Google Gemini (GEMINI_API_KEY)")
 BACKENDS.register("openai", "vlmnav_app.vlm.registry:build_openai", "OpenAI-compatible server")
-BACKENDS.register("oracle", "vlmnav_app.vlm.registry:build_oracle", "privileged offline policy, not a VLM")
+BACKENDS.register("oracle", "vlmnav_app.vlm.registry:build_oracle", "privileged offline policy, not a VLM",
+                  privileged=True)
 BACKENDS.register("random", "vlmnav_app.vlm.registry:build_random", "seeded random policy (the floor)")
+
+
+
+def backend_display(name: str, model: str = "") -> str:
+    """A backend as every table, summary and plot names it: "gemini (gemini-flash-latest)",
+    "oracle (privileged, not a VLM)"."""
+    details = [model] if model else []
+    if name in BACKENDS and BACKENDS.spec(name).privileged:
+        details.append("privileged, not a VLM")
+    return f"{name} ({', '.join(details)})" if details else name
+
 
 NAVIGABILITY_MODES = Registry("navigability mode")
 NAVIGABILITY_MODES.register("footprint", summary="top-down grid inflated by the agent's radius (default)")

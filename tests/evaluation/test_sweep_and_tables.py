@@ -9,6 +9,7 @@ from vlmnav_app.evaluation.plots import plot_sweep
 from vlmnav_app.evaluation.summary import summarize
 from vlmnav_app.evaluation.sweep import load_sweep, plot_axis
 from vlmnav_app.evaluation.tables import details_table, results_table
+from vlmnav_app.plugins import backend_display
 
 
 def subtask(kind, success, spl, steps=10):
@@ -48,11 +49,26 @@ def test_tables_have_the_papers_columns():
         return [c.strip() for c in line.split("|")[1:-1]]
 
     lines = goat.splitlines()
-    assert cells(lines[0]) == ["Method", "SR", "SPL", "Image SR", "Object SR", "Description SR"]
-    assert cells(lines[2]) == ["vlmnav", "50.0%", "0.105", "0.0%", "100.0%", "-"]
-    objectnav = results_table("objectnav", [("vlmnav", summary), ("pivot", summary)])
-    assert [cells(line) for line in objectnav.splitlines()[2:]] == [["vlmnav", "50.0%", "0.105"], ["pivot", "50.0%", "0.105"]]
-    assert "Collisions/step" in details_table([("vlmnav", summary)])
+    assert cells(lines[0]) == ["Method", "Backend", "SR", "SPL", "Image SR", "Object SR", "Description SR"]
+    assert cells(lines[2]) == ["vlmnav", "-", "50.0%", "0.105", "0.0%", "100.0%", "-"]  # a summary without a backend
+    oracle = {**summary, "backend": backend_display("oracle")}
+    gemini = {**summary, "backend": backend_display("gemini", "gemini-flash-latest")}
+    objectnav = results_table("objectnav", [("vlmnav", oracle), ("pivot", gemini)])
+    assert [cells(line) for line in objectnav.splitlines()[2:]] == [
+        ["vlmnav", "oracle (privileged, not a VLM)", "50.0%", "0.105"],
+        ["pivot", "gemini (gemini-flash-latest)", "50.0%", "0.105"]]
+    details = details_table([("vlmnav", oracle)])
+    assert "Collisions/step" in details and "| oracle (privileged, not a VLM) |" in details
+
+
+def test_every_backend_is_named_and_only_the_privileged_ones_are_marked():
+    from vlmnav_app.plugins import BACKENDS
+
+    for name in BACKENDS.names():
+        shown = backend_display(name)
+        assert shown.startswith(name)
+        assert ("privileged" in shown) == BACKENDS.spec(name).privileged
+    assert [name for name in BACKENDS.names() if BACKENDS.spec(name).privileged] == ["oracle"]
 
 
 def test_a_grid_sweep_expands_to_the_product_with_labels(tmp_path):
@@ -103,3 +119,19 @@ def test_the_plot_is_a_png(tmp_path):
     points = [("vlmnav", x, {"sr": x / 200, "spl": x / 1000}) for x in (82.0, 100.0, 131.0)]
     out = plot_sweep(points, "hfov_deg", tmp_path / "fov.png", title="FOV")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 2000
+
+
+def test_an_oracle_evals_table_and_summary_say_it_is_privileged_not_a_vlm(tmp_path):
+    """`eval --vlm oracle` printed "vlmnav (footprint) | 100.0%", readable as a VLM's result."""
+    import json
+
+    from tests.conftest import run_cli
+
+    process = run_cli("eval", "--task", "objectnav", "--method", "vlmnav", "--vlm", "oracle", "--episodes", "1",
+                      "--max-steps", "3", "--width", "128", "--height", "72", "--quiet", "--out", str(tmp_path / "run"))
+    assert process.returncode == 0, process.stderr[-2000:]
+    header, _, row = process.stdout.strip().splitlines()[:3]
+    assert [c.strip() for c in header.split("|")[1:3]] == ["Method", "Backend"]
+    assert row.split("|")[2].strip() == "oracle (privileged, not a VLM)"
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["backend"] == "oracle (privileged, not a VLM)"

@@ -273,7 +273,7 @@ def _evaluate_open(settings, run, episode_set, selected_ids, path, notes, worker
 
     def summary_now() -> dict[str, Any]:
         summary = summarize([records[i] for i in selected_ids if i in records], selected=len(selected_ids))
-        return {**summary, "label": label, "task": settings.task, "notes": notes}
+        return {**summary, "label": label, "backend": settings.backend(), "task": settings.task, "notes": notes}
 
     bar = _Progress(len(selected_ids), len(selected_ids) - len(todo), progress, label)
 

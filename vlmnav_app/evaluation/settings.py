@@ -21,7 +21,7 @@ from ..errors import UserError
 
 # Where `eval` runs episodes: this machine's processes, or shards on a Ray cluster (an extra).
 EXECUTORS = ("local", "ray")
-from ..plugins import METHODS, NAVIGABILITY_MODES
+from ..plugins import METHODS, NAVIGABILITY_MODES, backend_display
 
 # The episode fields EvalSettings shares with EpisodeSettings (same names, same checks).
 _EPISODE_FIELDS = ("method", "vlm", "success_distance_m", "allow_slide", "hfov_deg", "width", "height",
@@ -119,6 +119,10 @@ class EvalSettings:
         if self.vlm != "random":
             data.pop("random_stop_probability")
         return data
+
+    def backend(self) -> str:
+        """Who chooses the actions, as tables, summaries and plots name it."""
+        return backend_display(self.vlm, self.model)
 
     def label(self) -> str:
         """A short row label for tables: the method plus whatever differs from the defaults."""

@@ -220,7 +220,7 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, *, progress: bool = True
             x = getattr(run.settings, axis)
             if x is None:
                 continue
-            group = run.settings.with_(**{axis: None}).label()
+            group = f"{run.settings.with_(**{axis: None}).label()}, {run.settings.backend()}"  # legends name the backend
             points.append((group, float(x), result["summary"]))
         if points:
             combined["plot"] = str(plot_sweep(points, axis, out / f"{axis}.png", title=config.name).relative_to(out))

@@ -1,5 +1,7 @@
-"""Markdown tables in the shape of the paper's: ObjectNav `Method | SR | SPL`, GOAT with the
-per-modality columns (Image SR, Object SR, Description SR), plus an optional details table."""
+"""Markdown tables in the shape of the paper's: ObjectNav `Method | Backend | SR | SPL`, GOAT with
+the per-modality columns (Image SR, Object SR, Description SR), plus an optional details table.
+The Backend column names who chose the actions (a privileged oracle is marked as one), so that
+no oracle row can be read as a VLM's result."""
 
 from __future__ import annotations
 
@@ -16,6 +18,10 @@ def _fixed(value: Any, digits: int = 3) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
+def _backend(summary: dict[str, Any]) -> str:
+    return summary.get("backend") or "-"  # runs written before the column: not recorded
+
+
 def _markdown(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     widths = [max(len(str(c)) for c in column) for column in zip(header, *rows)]
     def line(cells: Sequence[str]) -> str:
@@ -27,24 +33,24 @@ def _markdown(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 def results_table(task: str, rows: Sequence[Row]) -> str:
     """The paper's table: Method | SR | SPL (GOAT: + Image SR | Object SR | Description SR)."""
     if task == "goat":
-        header = ["Method", "SR", "SPL", "Image SR", "Object SR", "Description SR"]
+        header = ["Method", "Backend", "SR", "SPL", "Image SR", "Object SR", "Description SR"]
         body = [
-            [label, _percent(s["sr"]), _fixed(s["spl"]), _percent(s.get("sr_image")),
+            [label, _backend(s), _percent(s["sr"]), _fixed(s["spl"]), _percent(s.get("sr_image")),
              _percent(s.get("sr_object")), _percent(s.get("sr_description"))]
             for label, s in rows
         ]
     else:
-        header = ["Method", "SR", "SPL"]
-        body = [[label, _percent(s["sr"]), _fixed(s["spl"])] for label, s in rows]
+        header = ["Method", "Backend", "SR", "SPL"]
+        body = [[label, _backend(s), _percent(s["sr"]), _fixed(s["spl"])] for label, s in rows]
     return _markdown(header, body)
 
 
 def details_table(rows: Sequence[Row]) -> str:
     """What the paper's tables leave out: how many episodes, failures, collisions, calls, cost."""
-    header = ["Method", "Episodes", "Failed", "Subtasks", "Stop rate", "Steps/subtask",
+    header = ["Method", "Backend", "Episodes", "Failed", "Subtasks", "Stop rate", "Steps/subtask",
               "Collisions/step", "Invalid answers", "VLM calls/step", "Tokens/step", "Cost (USD)"]
     body = [
-        [label, str(s["episodes_run"]), str(s["episodes_failed"]), str(s["subtasks"]),
+        [label, _backend(s), str(s["episodes_run"]), str(s["episodes_failed"]), str(s["subtasks"]),
          _percent(s.get("stop_rate")), _fixed(s.get("steps_per_subtask"), 1),
          _fixed(s.get("collisions_per_step")), _percent(s.get("invalid_answer_rate")),
          _fixed(s.get("vlm_calls_per_step"), 2), _fixed(s.get("tokens_per_step"), 0),
