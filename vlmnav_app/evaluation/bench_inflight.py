@@ -13,7 +13,9 @@ Each mode runs `vlmnav-app eval` as a child process into a fresh run directory; 
 counted at the server (steps = requests / 2, from the first request to the last answer), and
 peak memory is the summed RSS of the eval process and its children, sampled every 0.1 s; CPU
 per step is the eval's (its workers included) user + system time over its steps, and the fake
-server's (this process) beside it.
+server's (this process) beside it. Each row also holds the roofline (`evaluation/roofline.py`):
+c (the eval's CPU a step, all in), the cores, the latency bound N/L, the CPU bound cores/c, which
+of them binds, and the achieved rate as a fraction of the smaller (`fraction_of_roofline`).
 `--baseline-code DIR` (a `git archive` of another commit) runs every mode with that tree's eval
 too, alternating with this tree's, against this tree's fake server: the side-by-side figures of
 docs/BENCHMARKS.md; `--repeat N` runs each N times and prints the medians last.
@@ -34,6 +36,8 @@ import threading
 import time
 from pathlib import Path
 from typing import Callable
+
+from .roofline import roofline
 
 
 def tree_usage(pid: int) -> tuple[int, float]:
@@ -190,7 +194,8 @@ def run_mode(mode: str, args, episodes_path: Path, folder: Path, code: str | Non
             "eval_cpu_ms_per_step": round(1000 * eval_cpu / max(steps, 1), 1),
             "server_cpu_ms_per_step": round(1000 * bench_cpu / max(steps, 1), 1),
             "window_cpu_cores": round(busy / window, 2) if window > 0 else 0.0,
-            "failed": summary["episodes_failed"]}
+            "failed": summary["episodes_failed"],
+            **roofline(min(in_flight, episodes), args.latency, eval_cpu, steps, throughput).as_row()}
 
 
 def _cpu_seconds() -> tuple[float, float]:
@@ -237,7 +242,8 @@ def main(argv=None) -> None:
                 print(json.dumps({"median_of": len(runs), "mode": mode, "code": code,
                                   **{key: statistics.median(r[key] for r in runs)
                                      for key in ("steps_per_s", "fraction_of_ideal", "peak_rss_mb", "wall_s",
-                                                 "eval_cpu_ms_per_step")}}))
+                                                 "eval_cpu_ms_per_step", "cpu_ms_per_step", "cpu_bound",
+                                                 "latency_bound", "fraction_of_roofline")}}))
 
 if __name__ == "__main__":
     main()
