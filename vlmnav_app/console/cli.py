@@ -8,7 +8,7 @@ from pathlib import Path
 
 from vlmnav_app.errors import UserError
 
-from vlmnav_app.core.cli_args import add_episode_arguments
+from vlmnav_app.core.cli_args import add_episode_arguments, add_up_argument, scene_with_up
 
 from .settings import ConsoleSettings
 
@@ -42,8 +42,10 @@ def _register_serve(subparsers) -> None:
                         "only to localhost, 127.0.0.1 and ::1)")
     parser.add_argument("--port", type=int, default=DEFAULTS.port,
                         help="port (default %(default)s; 0 picks a free one)")
-    parser.add_argument("--scene", help="bundled scene name or a scene JSON file (default: the first bundled scene)")
+    parser.add_argument("--scene", help="bundled scene name, a scene JSON file or a mesh home (NAME.glb, "
+                        "docs/SCENES.md) (default: the first bundled scene)")
     add_episode_arguments(parser)  # --method --vlm --model ... --hfov --navigability --seed, as `episode`
+    add_up_argument(parser)
     parser.add_argument("--record", type=Path, metavar="DIR",
                         help="record every human-vs-VLM decision into DIR (also a toggle in the UI)")
     parser.add_argument("--mode", default=DEFAULTS.mode, choices=("auto", "suggest", "manual"),
@@ -181,7 +183,7 @@ def _serve(args: argparse.Namespace) -> int:
         token=token,
         allowed_hosts=tuple(allowed_host_name(name) for name in args.allow_host),
         port=args.port,
-        scene=args.scene,
+        scene=scene_with_up(args.scene, args.up),
         episode=episode,
         record_dir=args.record,
         mode=args.mode,

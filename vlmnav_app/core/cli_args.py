@@ -12,6 +12,7 @@ from typing import Any
 
 from ..errors import UserError
 from ..plugins import BACKENDS, METHODS, NAVIGABILITY_MODES
+from ..scenes.mesh_home import is_mesh_reference, with_up
 from .settings import EpisodeSettings
 
 DEFAULTS = EpisodeSettings()
@@ -59,6 +60,19 @@ def add_episode_arguments(
     add("--set", dest="method_set", action="append", default=[], metavar="SECTION.NAME=VALUE",
         help="any other method setting (vlmnav_app/method/settings.py), e.g. --set proposer.r_max=1.2 "
         "--set projection.line_color=0,0,255; repeatable")
+
+
+def add_up_argument(parser: argparse.ArgumentParser) -> None:
+    """`--up y|z` beside a `--scene` flag: a mesh home's up axis (docs/SCENES.md)."""
+    parser.add_argument("--up", choices=("y", "z"), default=None,
+                        help="a mesh home's up axis (default: detected from its large horizontal surfaces)")
+
+
+def scene_with_up(scene: str | None, up: str | None) -> str | None:
+    """The scene reference with `--up` applied (`home.glb#up=z`); other scenes as they are."""
+    if scene is None or up is None or not is_mesh_reference(scene):
+        return scene
+    return with_up(scene, up)
 
 
 def episode_fields_from_args(args: argparse.Namespace) -> dict[str, Any]:

@@ -7,7 +7,7 @@ import dataclasses
 import json
 import sys
 
-from ..core.cli_args import add_episode_arguments
+from ..core.cli_args import add_episode_arguments, add_up_argument, scene_with_up
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -37,6 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "('the red armchair next to the sofa') for a description goal",
     )
     add_episode_arguments(parser)
+    add_up_argument(parser)
     parser.add_argument("--no-images", action="store_true", help="do not write the replay images (images/*.jpg: annotated, raw, map per step)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory (must not hold a previous run)")
     parser.set_defaults(handler=run_command)
@@ -51,7 +52,7 @@ def run_command(args: argparse.Namespace) -> int:
 
     settings = episode_settings_from_args(args)  # checks every value before anything is built
     check_out_dir(args.out)
-    scene = resolve_scene(args.scene)
+    scene = resolve_scene(scene_with_up(args.scene, args.up))
     goal = located_goal(scene, args.goal)
     parts = build_episode(settings, scene, seed=args.seed)
     print(
