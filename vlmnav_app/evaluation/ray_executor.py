@@ -21,6 +21,9 @@ from typing import Any
 
 from ..core.replay_log import ReplayImageWriter
 from ..errors import UserError
+from .settings import EvalSettings
+from .shares import scene_shares
+from .worker import EpisodeWorker, crash_record
 
 CRASH_RETRIES = 1  # as for a local worker process
 
@@ -42,16 +45,13 @@ class ShardWorker:
     """One shard's episodes, run on a Ray node (made a Ray actor by `run_on_ray`)."""
 
     def __init__(self, settings_json: dict[str, Any], episode_file: str, episode_text: str):
-        from .runner import _EpisodeWorker
-        from .settings import EvalSettings
-
         self._scratch = Path(tempfile.mkdtemp(prefix="vlmnav_shard_"))
         path = Path(episode_file)
         if not path.exists():  # another machine: the shipped copy, in a folder of its own
             path = self._scratch / path.name
             path.write_text(episode_text)
         # The replay images are written here, then handed back with the episode's steps.
-        self._worker = _EpisodeWorker(EvalSettings.from_json(settings_json), path, steps_path=None,
+        self._worker = EpisodeWorker(EvalSettings.from_json(settings_json), path, steps_path=None,
                                       replay_dir=self._scratch)
 
     def run(self, episode_id: str) -> dict[str, Any]:
@@ -80,8 +80,6 @@ def run_on_ray(settings, path: Path, run, episode_set, todo: list[str], shards: 
     """Run `todo` on Ray in `shards` actors; `finish(record)` as each episode ends. Returns the
     scenes each actor built."""
     ray = _import_ray()
-    from .runner import _crash_record
-    from .shares import scene_shares
 
     started_here = not ray.is_initialized()
     if started_here:
@@ -93,7 +91,7 @@ def run_on_ray(settings, path: Path, run, episode_set, todo: list[str], shards: 
             raise UserError(f"--executor ray: cannot connect to {where}: {str(error).splitlines()[0]}") from None
     try:
         return _run_shards(ray, settings, path, run, episode_set, todo, shards, concurrency, finish,
-                           _crash_record, scene_shares)
+                           crash_record, scene_shares)
     finally:
         if started_here:
             ray.shutdown()

@@ -14,7 +14,6 @@ from __future__ import annotations
 import os
 import signal
 import sys
-import threading
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
@@ -24,14 +23,15 @@ from typing import Any
 
 from ..errors import UserError
 from .calling_threads import compute_in_calling_threads, workers_compute_in_caller
-from .cpu_turns import CpuTurns
 from .episode_io import load_episode_set
 from .episode_set import EpisodeSet
 from .malloc_arenas import limit_malloc_arenas
 from .settings import EXECUTORS, EvalSettings, file_digest, fingerprint
-from .store import RunDirectory, append_lines, dumps_line
+from .ray_executor import require_ray, run_on_ray
+from .store import RunDirectory
 from .summary import summarize
 from .tables import details_table, results_table
+from .worker import EpisodeWorker, crash_record
 
 BUNDLED_SETS = {"objectnav": "objectnav_v1.json", "goat": "goat_v1.json"}
 CRASH_RETRIES = 1  # an episode whose worker process dies is retried once, then recorded as failed
@@ -103,60 +103,7 @@ class EvalResult:
 # ------------------------------------------------------------------------------- one process
 
 
-class _EpisodeWorker:
-    """Runs episodes of one set in one process and streams their steps to steps.jsonl."""
-
-    def __init__(self, settings: EvalSettings, episode_file: Path, steps_path: Path | None,
-                 replay_dir: Path | None = None):
-        from ..core.replay_log import StepReplayLog
-        from .resources import WorkerResources
-
-        self.settings = settings
-        self.episode_set = load_episode_set(episode_file)
-        self.by_id = {e.id: (i, e) for i, e in enumerate(self.episode_set.episodes)}
-        self.resources = WorkerResources(settings, episode_file.parent)
-        self.steps_path = steps_path
-        # The step images go beside steps.jsonl, or (a Ray actor: no run directory here) into
-        # `replay_dir`, from where the actor hands them back with the episode.
-        self.replay = StepReplayLog(replay_dir or steps_path.parent, images=settings.replay_images)
-        self.parent = os.getppid()
-        # Episodes in flight in threads work in turns (cpu_turns.py); one at a time holds its
-        # turn unchallenged.
-        self.turns = CpuTurns()
-
-        # Episodes in flight in threads (--concurrency) write through this gate: once the runner
-        # closes it (Ctrl-C) no step line is written any more, so the run directory can be made
-        # consistent while the threads still wait for their model calls.
-        self._gate = threading.Lock()
-        self._closed = False
-
-    def _write_steps(self, steps: list[dict[str, Any]], in_subprocess: bool) -> None:
-        if in_subprocess and os.getppid() != self.parent:
-            os._exit(0)  # the runner died (kill -9): stop before writing into a resumed run
-        with self._gate:
-            if self._closed:
-                raise _Cancelled()
-            append_lines(self.steps_path, [dumps_line(s) for s in steps])
-
-    def close_gate(self) -> None:
-        with self._gate:
-            self._closed = True
-
-    def run(self, episode_id: str, in_subprocess: bool = False, sink=None) -> dict[str, Any]:
-        """Run one episode; its step lines go to steps.jsonl, or to `sink` (a list's extend)
-        where the runner writes them itself (a Ray actor on another machine)."""
-        from .episode_loop import run_episode
-
-        index, episode = self.by_id[episode_id]
-        on_steps = sink or (lambda steps: self._write_steps(steps, in_subprocess))
-        return run_episode(episode, index, self.settings, self.resources, on_steps, self.replay, self.turns)
-
-
-class _Cancelled(BaseException):
-    """Ends an episode thread after Ctrl-C (a BaseException: never recorded as a failure)."""
-
-
-_WORKER: _EpisodeWorker | None = None
+_WORKER: EpisodeWorker | None = None
 _RESULTS: Any = None  # the runner's queue: ("start", id), ("done", record), ("scenes", [names])
 
 
@@ -169,7 +116,7 @@ def _init_worker(settings_json: dict[str, Any], episode_file: str, steps_path: s
     if hasattr(signal, "SIGHUP"):
         signal.signal(signal.SIGHUP, signal.SIG_IGN)  # a closed terminal: likewise (stop_signals.py)
     global _WORKER, _RESULTS
-    _WORKER = _EpisodeWorker(EvalSettings.from_json(settings_json), Path(episode_file), Path(steps_path))
+    _WORKER = EpisodeWorker(EvalSettings.from_json(settings_json), Path(episode_file), Path(steps_path))
     _RESULTS = results
 
 
@@ -200,14 +147,6 @@ def _run_share_in_worker(episode_ids: list[str], concurrency: int) -> int:
 
 
 # ------------------------------------------------------------------------------- the runner
-
-
-def _crash_record(episode_set: EpisodeSet, episode_id: str, message: str) -> dict[str, Any]:
-    from .episode_loop import failed_subtasks
-
-    index, episode = next((i, e) for i, e in enumerate(episode_set.episodes) if e.id == episode_id)
-    return {"episode_id": episode_id, "index": index, "scene": episode.scene, "status": "error", "error": message,
-            "success": 0.0, "spl": 0.0, "subtasks": failed_subtasks(episode), "steps": 0, "wall_time_s": 0.0}
 
 
 class _Progress:
@@ -254,8 +193,6 @@ def evaluate(
     if address and executor != "ray":
         raise UserError("--address: only with --executor ray")
     if executor == "ray":
-        from .ray_executor import require_ray
-
         require_ray()  # before the run directory is touched
     run, episode_set, selected_ids, path, notes = _prepare(settings, out_dir, retry_failed)
     try:  # the run directory stays locked (one eval at a time) until this run ends
@@ -288,8 +225,6 @@ def _evaluate_open(settings, run, episode_set, selected_ids, path, notes, worker
     worker_scenes: list[list[str]] = []
     try:
         if todo and executor == "ray":
-            from .ray_executor import run_on_ray
-
             # Shards: --workers of them, or one per scene by default.
             scene_of = {e.id: e.scene for e in episode_set.episodes}
             shards = workers if workers > 1 else len({scene_of[i] for i in todo})
@@ -351,7 +286,7 @@ def _run_here(settings: EvalSettings, path: Path, run: RunDirectory, todo: list[
     episodes end; each episode's numbers depend only on its own seed, never on that order."""
     from ..sim.scene_maps import save_all
 
-    worker = _EpisodeWorker(settings, path, run.steps_path)
+    worker = EpisodeWorker(settings, path, run.steps_path)
     try:
         if concurrency == 1:
             for episode_id in todo:
@@ -363,7 +298,7 @@ def _run_here(settings: EvalSettings, path: Path, run: RunDirectory, todo: list[
         worker.resources.close()
 
 
-def _run_threads(worker: _EpisodeWorker, todo: list[str], concurrency: int, finish) -> None:
+def _run_threads(worker: EpisodeWorker, todo: list[str], concurrency: int, finish) -> None:
     from concurrent.futures import ThreadPoolExecutor
 
     pool = ThreadPoolExecutor(max_workers=concurrency, thread_name_prefix="episode")
@@ -468,11 +403,11 @@ def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, f
                 crashes[episode_id] = crashes.get(episode_id, 0) + 1
                 if crashes[episode_id] > CRASH_RETRIES:
                     pending.remove(episode_id)
-                    finish(_crash_record(episode_set, episode_id, "worker process died (crash or out of memory)"))
+                    finish(crash_record(episode_set, episode_id, "worker process died (crash or out of memory)"))
         elif pending:  # a share ended without reporting an episode: never loop on it silently
             for episode_id in list(pending):
                 pending.remove(episode_id)
-                finish(_crash_record(episode_set, episode_id, "its worker process ended without a result"))
+                finish(crash_record(episode_set, episode_id, "its worker process ended without a result"))
     return worker_scenes
 
 
