@@ -12,7 +12,6 @@ import base64
 import contextlib
 import io
 import logging
-import socket
 import threading
 import time
 import traceback
@@ -44,7 +43,7 @@ from .session import EpisodeSession
 from .settings import MODES, RECORDINGS_ENV, ConsoleSettings, GuardLimits, Mode, UploadLimits
 from .uploads import check_declared_size, decode_goal_image
 from .worker import Worker
-from .serving import serve_until_interrupted
+from .serving import port_is_free, serve_until_interrupted
 
 log = logging.getLogger(__name__)
 
@@ -608,19 +607,6 @@ def quiet_server(host: str, port: int) -> viser.ViserServer:
     """A viser server without viser's own start-up banner (the console prints one URL)."""
     with contextlib.redirect_stdout(io.StringIO()):
         return viser.ViserServer(host=host, port=port, label=TITLE, verbose=False)
-
-
-def port_is_free(host: str, port: int) -> bool:
-    """Can a server listen on host:port now? SO_REUSEADDR as the server itself binds (asyncio
-    sets it): connections of a console that just stopped linger in TIME_WAIT for about 60 s and
-    must not block a restart, while a port another server listens on is still refused."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            probe.bind((host, port))
-        except OSError:
-            return False
-    return True
 
 
 def serve_forever(settings: ConsoleSettings, port_fallback: bool = False, study: Path | None = None) -> int:

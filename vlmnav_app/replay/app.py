@@ -35,7 +35,7 @@ from .reader import ReplayEpisode, ReplayRun
 from .scene_check import SceneCheck, check_scene
 from .settings import ReplaySettings
 from .texts import step_texts, step_title
-from vlmnav_app.console.serving import serve_until_interrupted
+from vlmnav_app.console.serving import port_is_free, serve_until_interrupted
 
 TITLE = "VLMnav Replay"
 
@@ -261,8 +261,6 @@ class ReplayApp:
 
 
 def serve_replay(run: ReplayRun, settings: ReplaySettings) -> int:
-    from vlmnav_app.console.app import port_is_free
-
     if settings.port != 0 and not port_is_free(settings.host, settings.port):
         raise UserError(f"port {settings.port} on {settings.host} is already in use: pass --port N (0: any free port)")
     app = ReplayApp(run, settings)
