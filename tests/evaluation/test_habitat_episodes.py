@@ -27,6 +27,7 @@ from vlmnav_app.evaluation import habitat_files
 from vlmnav_app.evaluation.episode_io import load_episode_set
 from vlmnav_app.evaluation.habitat_episodes import read_habitat_episodes
 from vlmnav_app.scenes.catalog import bundled_dir, load_named
+from vlmnav_app.scenes.export_hm3d import export_scene
 
 SCENE_ID = "hm3d/val/00001-compact/compact_flat.basis.glb"
 SCENE_FILE = "compact_flat.basis.glb"
@@ -276,3 +277,37 @@ def test_eval_flags_give_one_line_errors(tmp_path, scene_dir, scene, capsys):
     assert main([*base, "--episode-file", str(path), "--scene-dir", str(tmp_path / "none")]) == 2
     error = capsys.readouterr().err
     assert "not a folder" in error and "Traceback" not in error
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory) -> Path:
+    """compact_flat exported in the HM3D layout: DIR/compact_flat/compact_flat.glb + siblings."""
+    folder = tmp_path_factory.mktemp("exported")
+    export_scene(load_named("compact_flat"), folder, "compact_flat")
+    return folder
+
+
+def test_a_habitat_file_over_an_exported_home(tmp_path, exported, scene):
+    """The file's starts and goals land where it says on the home read back from the export
+    (found as DIR/STEM/STEM.glb for the scene id's .basis.glb), and eval runs it."""
+    starts = STARTS[:2]
+    path = write(tmp_path / "val.json.gz", objectnav_document(scene, starts))
+    conversion = read_habitat_episodes(path, exported)
+    home_path = (exported / "compact_flat" / "compact_flat.glb").resolve()
+    home = load_named(home_path)
+    assert home.mesh is not None  # the mesh home, not the JSON apartment
+    for episode, (eid, x, y, yaw, _) in zip(conversion.episode_set.episodes, starts):
+        assert Path(episode.scene) == home_path
+        assert (episode.id, episode.start.x, episode.start.y) == pytest.approx((eid, x, y), abs=1e-9)
+        assert math.cos(episode.start.yaw - yaw) == pytest.approx(1.0)
+    for subtasks in conversion.file_goals.values():
+        for goal in subtasks[0]:
+            nearest = min(math.dist(o.position, goal.position[:2]) for o in home.objects if o.category == goal.category)
+            assert nearest < 0.05
+    assert conversion.notes == []
+    out = tmp_path / "run"
+    assert main(["eval", "--episode-file", str(path), "--scene-dir", str(exported), "--method", "vlmnav", "--vlm",
+                 "oracle", "--max-steps", "2", "--no-replay-images", "--quiet", "--out", str(out)]) == 0
+    records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    assert [(r["episode_id"], r["status"], r["scene"]) for r in records] == [
+        ("0", "ok", str(home_path)), ("1", "ok", str(home_path))]

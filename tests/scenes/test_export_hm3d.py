@@ -9,6 +9,7 @@ paints each object's surfaces in its row's colour, the rows name every object wi
 from __future__ import annotations
 
 import io
+import json
 import math
 import re
 from pathlib import Path
@@ -18,10 +19,16 @@ import pytest
 import trimesh
 
 from vlmnav_app.cli import main
+from vlmnav_app.core.build import build_env
+from vlmnav_app.core.settings import EpisodeSettings
+from vlmnav_app.evaluation.runner import bundled_episodes_dir, evaluate
+from vlmnav_app.evaluation.settings import EvalSettings
 from vlmnav_app.scenes.catalog import list_scenes, load_named
 from vlmnav_app.scenes.export_hm3d import export_scene
 from vlmnav_app.scenes.meshes import scene_meshes
 from vlmnav_app.scenes.mesh_home import load_mesh_home
+from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
+from vlmnav_app.types import Goal
 
 ROW = re.compile(r'^(\d+),([0-9A-F]{6}),"([^"]*)",(-?\d+)$')
 
@@ -154,3 +161,81 @@ def test_a_generated_apartment_exports_under_its_file_stem(tmp_path):
     result = export_scene(load_named(scene_file), tmp_path, "my_flat")
     assert [p.name for p in result.paths] == ["my_flat.glb", "my_flat.semantic.glb", "my_flat.semantic.txt"]
     assert len(_rows(result.folder, "my_flat")) == len(result.objects)
+
+
+# ------------------------------------------------------------------ the simulator on an export
+
+CELL_M = 0.05  # the occupancy grid's cell (sim/occupancy.py's default)
+
+
+@pytest.fixture(scope="module")
+def compact_envs(exports):
+    """compact_flat and its export in the simulator (one env each, for the tests below)."""
+    folder, scene, _ = exports["compact_flat"]
+    settings = EpisodeSettings()
+    envs = build_env(scene, settings), build_env(load_named(folder / "compact_flat.glb"), settings)
+    yield envs
+    for env in envs:
+        env.close()
+
+
+def test_geodesics_on_an_export_match_the_apartments(exports, compact_envs):
+    """Geodesic distances to each ObjectNav category's success region, at 80 seeded points
+    navigable in both: the same reachability, and within one cell at the median. Measured
+    2026-12-22 on compact_flat: median 0.01-0.02 m, max 0.12 m (2.4 cells; the mesh raster's
+    grid starts 1.5 cells off the apartment's and its obstacles are up to a raster cell larger)."""
+    original, imported = compact_envs
+    scene = exports["compact_flat"][1]
+    rng = np.random.default_rng(0)
+    x0, y0, x1, y1 = scene.bounds()
+    points = []
+    while len(points) < 80:
+        x, y = rng.uniform(x0, x1), rng.uniform(y0, y1)
+        if original.occupancy.is_navigable(x, y) and imported.occupancy.is_navigable(x, y):
+            points.append((x, y))
+    categories = sorted({o.category for o in scene.objects} & set(OBJECTNAV_CATEGORIES))
+    assert len(categories) == 6
+    for category in categories:
+        goal = Goal(kind="object", text=category, category=category)
+        ours, theirs = original.goal_field(goal), imported.goal_field(goal)
+        a = np.array([ours.distance(*p) for p in points])
+        b = np.array([theirs.distance(*p) for p in points])
+        both = np.isfinite(a) & np.isfinite(b)
+        assert np.mean(np.isfinite(a) == np.isfinite(b)) >= 0.95, category
+        assert np.median(np.abs(a[both] - b[both])) <= CELL_M, category
+        assert np.max(np.abs(a[both] - b[both])) <= 3 * CELL_M, category
+
+
+def _episodes_file(folder: Path, scene: str, ids: list[str], tag: str) -> Path:
+    bundled = json.loads((bundled_episodes_dir() / "objectnav_v1.json").read_text())
+    chosen = [{**e, "scene": scene} for e in bundled["episodes"] if e["id"] in ids]
+    path = folder / f"{tag}_episodes.json"
+    path.write_text(json.dumps({**bundled, "scenes": {}, "episodes": chosen}))
+    return path
+
+
+def test_eval_on_an_export_gives_the_same_success(exports, tmp_path):
+    """The same bundled ObjectNav episodes on compact_flat and on its export, with the oracle."""
+    folder = exports["compact_flat"][0].parent
+    ids = ["compact_flat-001", "compact_flat-005"]
+    results = {}
+    for tag, scene in (("json", "compact_flat"), ("glb", "compact_flat/compact_flat.glb")):
+        path = _episodes_file(folder, scene, ids, tag)
+        settings = EvalSettings(task="objectnav", method="vlmnav", vlm="oracle", episode_file=str(path),
+                                replay_images=False)
+        result = evaluate(settings, tmp_path / tag, progress=False, print_table=False)
+        records = [json.loads(line) for line in (result.run_dir / "episodes.jsonl").read_text().splitlines()]
+        results[tag] = (result.summary["sr"], {r["episode_id"]: (r["status"], r["success"]) for r in records})
+    assert results["json"] == results["glb"]
+    assert results["json"][0] == 1.0
+
+
+@pytest.mark.xfail(strict=True, reason="the mesh raster's obstacle distance is one raster cell (0.025 m) short "
+                   "in a corner: compact_flat-000's start, 0.175 m from two kitchen walls (radius 0.17), is "
+                   "blocked on the export")
+def test_every_bundled_start_is_navigable_on_the_export(compact_envs):
+    original, imported = compact_envs
+    bundled = json.loads((bundled_episodes_dir() / "objectnav_v1.json").read_text())
+    starts = [e["start"] for e in bundled["episodes"] if e["scene"] == "compact_flat"]
+    assert all(original.body.is_free(s["x"], s["y"]) for s in starts)
+    assert all(imported.body.is_free(s["x"], s["y"]) for s in starts)
