@@ -311,3 +311,10 @@ def test_a_habitat_file_over_an_exported_home(tmp_path, exported, scene):
     records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert [(r["episode_id"], r["status"], r["scene"]) for r in records] == [
         ("0", "ok", str(home_path)), ("1", "ok", str(home_path))]
+
+
+def test_a_goat_file_with_nothing_to_run_is_one_line(tmp_path, scene_dir, scene):
+    document = goat_document(scene)
+    document["episodes"][0]["tasks"] = [["spaceship", "object", 1], ["rocket", "object", 2]]
+    message = _bad(tmp_path, scene_dir, document)
+    assert "no episode can run here" in message and "2 GOAT subtasks whose category the home lacks" in message

@@ -108,8 +108,7 @@ class _Converter:
         self.episodes: list[Episode] = []
         self.stems: list[str] = []
         self.file_goals: list[list[list[FileGoal]]] = []
-        self.notes: list[str] = []
-        self.left_out: dict[str, int] = {}
+        self.left_out: dict[str, list[str]] = {}  # what was left out -> examples (one entry each)
         self.renderer = ImageRenderer()
         self.images: dict[str, bytes] = {}
         self.start_height = 0.0  # habitat's y of the episode being read: its floor
@@ -191,7 +190,7 @@ class _Converter:
         raw_category, kind, object_id = task[0], task[1], str(task[2])
         ours = _ours(scene, raw_category)
         if ours is None:
-            self._leave_out(f"GOAT subtasks whose category the home lacks ({raw_category})")
+            self._leave_out("GOAT subtasks whose category the home lacks", raw_category)
             return None
         goals = _goal_list(read, table, scene_id, raw_category, "goals")
         file_goals = [_file_goal(read, g, ours, "goals") for g in goals]
@@ -240,8 +239,8 @@ class _Converter:
                         mask_fraction=fraction)
         return spec, [file_goal]
 
-    def _leave_out(self, what: str) -> None:
-        self.left_out[what] = self.left_out.get(what, 0) + 1
+    def _leave_out(self, what: str, example: str = "") -> None:
+        self.left_out.setdefault(what, []).append(example)
 
     def finish(self, path: Path) -> Conversion:
         if not self.episodes:
@@ -252,7 +251,7 @@ class _Converter:
             ids = [episode.id for episode in self.episodes]
             if len(set(ids)) < len(ids):
                 raise EpisodeFileError(str(path), "episodes", "episode_id repeats within one scene")
-        notes = [f"left out: {count} {what}" for what, count in self.left_out.items()]
+        notes = [f"left out: {len(examples)} {what}{_examples(examples)}" for what, examples in self.left_out.items()]
         notes += goal_position_notes(self.episodes, self.file_goals, {p: s for p, s in self.scenes.values()})
         episode_set = EpisodeSet(
             name=_stem(path.name), task=self.kind, episodes=tuple(self.episodes),  # type: ignore[arg-type]
@@ -370,8 +369,15 @@ def _safe(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_-]+", "_", text) or "_"
 
 
-def _said(left_out: dict[str, int]) -> str:
-    return "; left out: " + ", ".join(f"{n} {what}" for what, n in left_out.items()) if left_out else ""
+def _examples(examples: list[str]) -> str:
+    named = sorted({e for e in examples if e})
+    if not named:
+        return ""
+    return f" ({', '.join(named[:5])}{', ...' if len(named) > 5 else ''})"
+
+
+def _said(left_out: dict[str, list[str]]) -> str:
+    return "; left out: " + ", ".join(f"{len(e)} {what}" for what, e in left_out.items()) if left_out else ""
 
 
 def convert_for_run(episode_file: str, scene_dir: str, out_dir: str) -> tuple[Path, Conversion]:
