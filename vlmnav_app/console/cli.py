@@ -173,7 +173,7 @@ def _serve(args: argparse.Namespace) -> int:
               f"only browsers with the access token (--token or {TOKEN_ENV}) get in", file=sys.stderr)
     from vlmnav_app.core.cli_args import episode_settings_from_args
 
-    from .app import serve_forever
+    from .serve import serve_forever
     from .origin import allowed_host_name
 
     episode = episode_settings_from_args(args)  # a bad value: one line, before the server starts

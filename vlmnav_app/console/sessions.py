@@ -29,6 +29,7 @@ import viser
 from . import safe_text
 from vlmnav_app.lab.quiz import QuizClass, QuizSeat
 
+from .app import ConsoleApp, install_server_pieces, quiet_server
 from .client_scope import ClientScope
 from .gui_guard import GuiGuard
 from .recording import Recorder
@@ -36,7 +37,6 @@ from .safe_text import add_markdown, markdown
 from .session import EpisodeSession
 from .session_cookie import SessionCookie
 from .settings import ConsoleSettings, GuardLimits, UploadLimits
-from .serving import serve_until_interrupted
 
 log = logging.getLogger(__name__)
 
@@ -67,8 +67,6 @@ class SessionHost:
     def __init__(self, settings: ConsoleSettings, server: viser.ViserServer | None = None,
                  build_session: Callable[[int], EpisodeSession] | None = None,
                  on_show: Callable[[ClientSession, object], None] | None = None, with_lab: bool = True):
-        from .app import install_server_pieces, quiet_server
-
         self.settings = settings
         self.limits = settings.sessions
         self.with_lab = with_lab
@@ -146,8 +144,6 @@ class SessionHost:
 
     def _show(self, cs: ClientSession, client: viser.ClientHandle) -> None:
         """Draw session `cs` on `client` (a new connection; a reload or a second tab)."""
-        from .app import ConsoleApp
-
         with self.lock:
             previous = self._detach(cs)
             cs.client_id = client.client_id
@@ -246,27 +242,3 @@ class SessionHost:
             self._detach(cs)
             cs.session.close()
         self.server.stop()
-
-
-def serve_sessions(settings: ConsoleSettings, study: Path | None = None) -> int:
-    """`serve --sessions per-client` (or `--study FILE`) until Ctrl+C."""
-    from .access import TOKEN_PARAM
-
-    if study is not None:
-        from vlmnav_app.studies.host import start_study
-
-        host = start_study(settings, study)
-    else:
-        host = SessionHost(settings)
-    port = host.server.get_port()
-    shown_host = "127.0.0.1" if settings.host in ("0.0.0.0", "") else settings.host
-    query = f"/?{TOKEN_PARAM}={settings.token}" if settings.token else ""
-    print(f"VLMnav console: http://{shown_host}:{port}{query}")
-    limits = host.limits
-    print(f"  a session per browser: at most {limits.max_sessions}, freed after "
-          f"{limits.idle_timeout_s / 60:g} minutes without activity")
-    if study is not None:
-        print(f"  study {host.protocol.title!r}: records in {host.record_root}")
-    elif settings.record_dir is not None:
-        print(f"  recording each session's decisions to {settings.record_dir}/session-NNN")
-    return serve_until_interrupted(host.close)

@@ -1,0 +1,190 @@
+"""The package's import graph, read from the code (ast: module-level AND function-level imports,
+TYPE_CHECKING ones too): no import circle, and no arrow from a lower floor up to a higher one.
+
+The floors, ground first: a module may import its own floor and those below; a circle is refused
+on every floor. A module's floor is that of the longest name in FLOORS it falls under
+("scenes.gallery" before "scenes"), and a package's command-line module (`*.cli`) is a front end,
+on the command line's floor. Every module of the package must be on one: a new top-level module
+or package fails here until it is given a floor.
+"""
+
+from __future__ import annotations
+
+import ast
+from functools import lru_cache
+from pathlib import Path
+
+PACKAGE = "vlmnav_app"
+ROOT = Path(__file__).resolve().parents[1] / PACKAGE
+
+FLOORS: tuple[tuple[str, ...], ...] = (
+    # 0: shared types, errors, numbers and small helpers that import nothing of the package above
+    ("types", "errors", "defaults", "jsonsafe", "jsonl", "plugins", "stop_signals", "csv_cells", "terminal"),
+    # 1: the VLM backends behind vlm.protocol (the method asks its backend through that protocol;
+    #    the oracle is handed its ground truth at run time, it imports no simulator)
+    ("vlm",),
+    # 2: the pure method; the scene format
+    ("method", "scenes"),
+    # 3: the simulator; the scene gallery, which renders scenes through it (docs/gallery)
+    ("sim", "scenes.gallery"),
+    # 4: the core under every front end
+    ("core",),
+    # 5: the headless front ends and the Gymnasium env
+    ("runner", "evaluation", "lab", "gym_env"),
+    # 6: the browser front ends
+    ("replay", "studies", "console"),
+    # 7: the command line
+    ("cli", "__main__"),
+)
+FLOOR_OF = {part: level for level, parts in enumerate(FLOORS) for part in parts}
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT.parent).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _resolve(current: str, is_package: bool, node: ast.ImportFrom) -> str:
+    if not node.level:
+        return node.module or ""
+    base = current.split(".") if is_package else current.split(".")[:-1]
+    base = base[: len(base) - (node.level - 1)]
+    return ".".join([*base, node.module] if node.module else base)
+
+
+@lru_cache(maxsize=1)
+def modules() -> dict[str, Path]:
+    return {module_name(path): path for path in sorted(ROOT.rglob("*.py"))}
+
+
+def imports_of(name: str) -> set[str]:
+    path = modules()[name]
+    return targets(ast.parse(path.read_text(), str(path)), name, path.name == "__init__.py", set(modules()))
+
+
+def targets(tree: ast.AST, name: str, is_package: bool, known: set[str]) -> set[str]:
+    """The package's modules that module `name` imports anywhere in its tree, functions included
+    ("from .x import y" is an arrow to x.y when that is a module, else to x), and those named by
+    a literal in `__import__("...")` or `importlib.import_module("...")`."""
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and _imported_by_call(node):
+            targets = [_imported_by_call(node)]
+        elif isinstance(node, ast.Import):
+            targets = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            target = _resolve(name, is_package, node)
+            targets = [f"{target}.{a.name}" if f"{target}.{a.name}" in known else target for a in node.names]
+        else:
+            continue
+        for target in targets:
+            while target and target not in known:  # "import vlmnav_app.sim.env" -> the module
+                target = target.rpartition(".")[0]
+            if target.startswith(PACKAGE + ".") and target != name:
+                found.add(target)
+    return found
+
+
+def _imported_by_call(node: ast.Call) -> str | None:
+    func = node.func
+    called = func.id if isinstance(func, ast.Name) else func.attr if isinstance(func, ast.Attribute) else ""
+    if called in ("__import__", "import_module") and node.args and isinstance(node.args[0], ast.Constant) \
+            and isinstance(node.args[0].value, str) and not node.args[0].value.startswith("."):
+        return node.args[0].value
+    return None
+
+
+@lru_cache(maxsize=1)
+def graph() -> dict[str, set[str]]:
+    return {name: imports_of(name) for name in modules()}
+
+
+def floor(name: str) -> int | None:
+    parts = name.split(".")[1:]
+    if not parts:
+        return -1  # the package's own __init__: ground
+    if len(parts) > 1 and parts[-1] == "cli":
+        return FLOOR_OF["cli"]
+    for end in range(len(parts), 0, -1):
+        level = FLOOR_OF.get(".".join(parts[:end]))
+        if level is not None:
+            return level
+    return None
+
+
+def circles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan's, iterative)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+    for root in sorted(edges):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(edges[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, children = work[-1]
+            child = next(children, None)
+            if child is not None:
+                if child not in index:
+                    index[child] = low[child] = len(index)
+                    stack.append(child)
+                    on_stack.add(child)
+                    work.append((child, iter(sorted(edges.get(child, ())))))
+                elif child in on_stack:
+                    low[node] = min(low[node], index[child])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                component = []
+                while True:
+                    member = stack.pop()
+                    on_stack.discard(member)
+                    component.append(member)
+                    if member == node:
+                        break
+                if len(component) > 1:
+                    found.append(sorted(component))
+    return found
+
+
+def test_every_module_has_a_floor():
+    assert [name for name in modules() if floor(name) is None] == []
+
+
+def test_no_import_circles():
+    found = circles(graph())
+    assert found == [], "import circles:\n" + "\n".join(" <-> ".join(c) for c in found)
+
+
+def test_no_arrow_runs_up_a_floor():
+    upward = sorted(f"{a} (floor {floor(a)}) -> {b} (floor {floor(b)})"
+                    for a, targets in graph().items() for b in targets
+                    if floor(a) is not None and floor(b) is not None and floor(b) > floor(a))
+    assert upward == [], "imports from a lower floor up to a higher one:\n" + "\n".join(upward)
+
+
+def test_the_checks_can_fail():
+    # The reader sees function-level, relative and absolute imports (and TYPE_CHECKING ones)...
+    known = {"vlmnav_app.core", "vlmnav_app.core.stepper", "vlmnav_app.sim", "vlmnav_app.sim.env",
+             "vlmnav_app.sim.world", "vlmnav_app.types"}
+    source = ("from typing import TYPE_CHECKING\nimport numpy\nfrom . import world\n"
+              "if TYPE_CHECKING:\n    from vlmnav_app.types import Goal\n"
+              "def f():\n    from ..core.stepper import EpisodeStepper\n    import vlmnav_app.core\n"
+              "g = lambda: __import__('vlmnav_app.sim', fromlist=['x'])\n")
+    assert targets(ast.parse(source), "vlmnav_app.sim.env", False, known) == {
+        "vlmnav_app.sim.world", "vlmnav_app.types", "vlmnav_app.core.stepper", "vlmnav_app.core", "vlmnav_app.sim"}
+    # ...the circle finder finds a loop and only the loop...
+    assert circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    # ...and that import would run up from the simulator to the core.
+    assert floor("vlmnav_app.core.stepper") > floor("vlmnav_app.sim.env")
+    assert floor("vlmnav_app.scenes.gallery") > floor("vlmnav_app.scenes.parts")
+    assert floor("vlmnav_app.scenes.cli") == floor("vlmnav_app.cli") and floor("vlmnav_app.nothing") is None
