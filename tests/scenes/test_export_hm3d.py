@@ -151,6 +151,9 @@ def test_cli_writes_the_layout_and_refuses_to_overwrite(tmp_path, capsys):
     assert error.startswith("error:") and "--force" in error and "\n" not in error
     assert main([*command[:-1], str(tmp_path / "nowhere")]) == 2
     assert "does not exist" in capsys.readouterr().err
+    home = tmp_path / "compact_flat" / "compact_flat.glb"
+    assert main(["scenes", "export", str(home), "--out", str(tmp_path)]) == 2
+    assert "is a mesh home" in capsys.readouterr().err
 
 
 def test_a_generated_apartment_exports_under_its_file_stem(tmp_path):

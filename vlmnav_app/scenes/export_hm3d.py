@@ -133,6 +133,9 @@ def export_scene(scene: Scene, out_dir: Path, name: str, *, force: bool = False,
     """Write the three files into out_dir/name/ (refusing to overwrite without `force`).
     `meshes`: the scene's `owner_meshes`, when the caller has built them already (they are
     most of an export's time)."""
+    if scene.mesh is not None:  # its own files are already a mesh layout; its parts are not primitives
+        raise UserError(f"{scene.source or name} is a mesh home: only apartments made of parts (scene JSON) "
+                        "are exported")
     if not out_dir.is_dir():
         raise UserError(f"--out: folder {out_dir} does not exist")
     folder = out_dir / name
