@@ -99,6 +99,8 @@ def _export(args: argparse.Namespace) -> int:
     if fmt in ("lerobot", "rrd"):
         return _export_many(fmt, episodes, out, started)
     run, episode = episodes[0]
+    if out.suffix.lower() != f".{fmt}" or out.is_dir():
+        raise UserError(f"--out {out}: --format {fmt} writes one file named *.{fmt}")
     if not out.parent.is_dir():
         raise UserError(f"--out {out}: the folder {out.parent} does not exist")
     count = export_episode(run, episode, out, show_progress=True, fmt=fmt)
