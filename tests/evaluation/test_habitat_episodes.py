@@ -19,6 +19,8 @@ import shutil
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from PIL import Image
 
 from vlmnav_app.cli import main
@@ -318,3 +320,40 @@ def test_a_goat_file_with_nothing_to_run_is_one_line(tmp_path, scene_dir, scene)
     document["episodes"][0]["tasks"] = [["spaceship", "object", 1], ["rocket", "object", 2]]
     message = _bad(tmp_path, scene_dir, document)
     assert "no episode can run here" in message and "2 GOAT subtasks whose category the home lacks" in message
+
+
+JSON_VALUES = st.recursive(
+    st.none() | st.booleans() | st.integers(-10**6, 10**6) | st.floats(allow_nan=True) | st.text(max_size=12),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
+    max_leaves=12,
+)
+FIELDS = ("episode_id", "scene_id", "start_position", "start_rotation", "object_category", "tasks", "info",
+          "a task", "a task's object id", "a goal's position", "a goal's lang_desc", "the goal table")
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(kind=st.sampled_from(["objectnav", "goat"]), field=st.sampled_from(FIELDS), value=JSON_VALUES)
+def test_any_value_in_any_field_is_read_or_refused_in_one_line(tmp_path, scene_dir, scene, kind, field, value):
+    document = objectnav_document(scene, STARTS[:1]) if kind == "objectnav" else goat_document(scene)
+    episode = document["episodes"][0]
+    if kind == "goat":  # image goals build a simulator: kept out of the 80 examples (tested above)
+        episode["tasks"] = [task for task in episode["tasks"] if task[1] != "image"]
+    table = document["goals" if kind == "goat" else "goals_by_category"]
+    first_goal = next(iter(table.values()))[-1]
+    if field == "a task":
+        episode.setdefault("tasks", [[]])[0] = value
+    elif field == "a task's object id":
+        episode.setdefault("tasks", [["chair", "description", 0]])[-1][2] = value
+    elif field == "a goal's position":
+        first_goal["position"] = value
+    elif field == "a goal's lang_desc":
+        first_goal["lang_desc"] = value
+    elif field == "the goal table":
+        document["goals" if kind == "goat" else "goals_by_category"] = value
+    else:
+        episode[field] = value
+    path = write(tmp_path / "fuzz.json", document, zipped=False)
+    try:
+        read_habitat_episodes(path, scene_dir, load_scene=lambda _: scene)
+    except UserError as error:
+        assert "\n" not in str(error)
