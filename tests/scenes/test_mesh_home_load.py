@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 import trimesh
 
@@ -13,6 +14,7 @@ from tests.scenes.mesh_home_fixtures import items, write_hm3d_home, write_plain_
 from vlmnav_app.errors import SceneError
 from vlmnav_app.scenes.catalog import is_scene_file, load_named
 from vlmnav_app.scenes.mesh_home import load_mesh_home, with_up
+from vlmnav_app.scenes.mesh_home.load import _load
 from vlmnav_app.scenes.parts import scene_parts
 
 EXPECTED = {"couch": "sofa", "tv_monitor": "tv", "potted plant": "plant", "dining chair": "chair",
@@ -114,3 +116,25 @@ def test_missing_texture_is_named(tmp_path):
     path.write_text(json.dumps(document))
     with pytest.raises(SceneError, match="missing texture 'floor_checker.png'"):
         load_mesh_home(path)
+
+
+def test_second_load_reads_the_disk_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("VLMNAV_CACHE_DIR", str(tmp_path / "cache"))
+    path = write_hm3d_home(tmp_path / "home")
+    first = load_mesh_home(path)
+    entries = list((tmp_path / "cache" / "mesh_homes").glob("*.npz"))
+    assert len(entries) == 1
+    # the entry is what a second load builds from: moved by a metre in it, the home moves
+    with np.load(entries[0], allow_pickle=False) as data:
+        arrays = {key: data[key] for key in data.files}
+    arrays["positions"] = arrays["positions"] + np.float32(1.0) * np.array([1, 0, 0], np.float32)
+    np.savez(entries[0], **arrays)
+    _load.cache_clear()
+    moved = load_mesh_home(path)
+    sofa = [o for o in first.objects if o.category == "sofa"][0]
+    assert moved.object(sofa.id).position[0] == pytest.approx(sofa.position[0] + 1.0, abs=1e-3)
+    entries[0].write_bytes(b"damaged")  # a damaged entry is recomputed, never an error
+    _load.cache_clear()
+    again = load_mesh_home(path)
+    assert again.object(sofa.id).position == pytest.approx(sofa.position, abs=1e-4)
+    assert again == first

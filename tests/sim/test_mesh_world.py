@@ -14,6 +14,7 @@ from tests.scenes.mesh_home_fixtures import write_hm3d_home
 from tests.sim.gl_support import skip_without_gl
 from vlmnav_app.scenes.mesh_home import load_mesh_home
 from vlmnav_app.scenes.parts import scene_parts
+from vlmnav_app.sim import mesh_raster
 from vlmnav_app.sim.camera import CameraConfig
 from vlmnav_app.sim.env import NavEnv
 from vlmnav_app.sim.motion import AgentBody
@@ -92,3 +93,16 @@ def test_success_region_of_an_annotated_object(home):
         assert info["distance_to_goal"] > 1.0 and obs.rgb.shape == (96, 160, 3)
     finally:
         env.close()
+
+
+def test_raster_kept_in_the_disk_cache(home, tmp_path, monkeypatch):
+    monkeypatch.setenv("VLMNAV_CACHE_DIR", str(tmp_path))
+    parts = [p for p in scene_parts(home) if p.owner == "wall:mesh"]
+    mesh_raster._CACHE.clear()
+    made = mesh_raster.raster_for(parts, 0.0, 1.5)
+    assert len(list((tmp_path / mesh_raster.CACHE_KIND).glob("*.npz"))) == 1
+    mesh_raster._CACHE.clear()
+    read = mesh_raster.raster_for(parts, 0.0, 1.5)
+    assert read is not made and np.array_equal(read.obstacle.value, made.obstacle.value)
+    points = np.array([[4.0, 2.5], [5.0, 1.0]])
+    assert np.allclose(read.obstacle_distance(points)[0], made.obstacle_distance(points)[0])

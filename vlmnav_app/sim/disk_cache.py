@@ -20,17 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from vlmnav_app.scenes.cache_folder import cache_dir
+
 _CODE = ("occupancy.py", "regions.py", "footprint.py", "motion.py", "scene_maps.py", "disk_cache.py")
-
-
-def cache_dir() -> Path | None:
-    value = os.environ.get("VLMNAV_CACHE_DIR", "").strip()
-    if value.lower() in ("off", "0", "none"):
-        return None
-    if value:
-        return Path(value)
-    base = os.environ.get("XDG_CACHE_HOME", "").strip() or str(Path.home() / ".cache")
-    return Path(base) / "vlmnav"
 
 
 @lru_cache(maxsize=1)

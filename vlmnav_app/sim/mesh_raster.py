@@ -14,18 +14,24 @@ Both become signed distance fields (scipy's exact Euclidean distance transform; 
 outside, negative inside, zero on the cells' boundary), sampled bilinearly, with the gradient
 of that bilinear surface (what sliding follows), so `Footprints.clearance` - and with it the moves (`motion.py`) and the occupancy
 grid (`occupancy.py`) - reads a mesh exactly as it reads boxes. Rasters are made once per
-(triangles, band) in a process (`raster_for`).
+(triangles, band) in a process, and kept in the disk cache (`raster_for`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 import threading
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 from scipy import ndimage
+
+from vlmnav_app.scenes.cache_folder import read_entry, write_entry
+
+CACHE_KIND = "mesh_rasters"  # on disk beside the scene maps (scenes/cache_folder.py)
 
 RASTER_CELL_M = 0.025
 STEP_M = 0.10  # surfaces lower than this above the floor are walked over (scans are not flat)
@@ -99,13 +105,48 @@ def raster_for(parts: Sequence, z_min: float, z_max: float) -> MeshRaster:
         found = _CACHE.get(key)
     if found is not None:
         return found
-    triangles = np.concatenate([p.mesh.soup.positions for p in parts]).astype(np.float64)
-    raster = build_raster(triangles, z_min, z_max)
+    name = _entry_name(key)
+    raster = _read(name)
+    if raster is None:
+        triangles = np.concatenate([p.mesh.soup.positions for p in parts]).astype(np.float64)
+        raster = build_raster(triangles, z_min, z_max)
+        _write(name, raster)
     with _LOCK:
         if len(_CACHE) > 64:
             _CACHE.clear()
         _CACHE[key] = raster
     return raster
+
+
+def _entry_name(key: tuple) -> str:
+    """The disk-cache entry of a raster: its parts' keys (home digest + owner), band and code."""
+    digest = hashlib.sha256(repr(key).encode())
+    digest.update(Path(__file__).read_bytes())
+    return digest.hexdigest()[:24]
+
+
+def _write(name: str, raster: MeshRaster) -> None:
+    arrays = {}
+    for label, field in (("obstacle", raster.obstacle), ("floor", raster.floor)):
+        if field is not None:
+            arrays[f"{label}_value"] = field.value
+            arrays[f"{label}_frame"] = np.array([*field.origin, field.cell, field.outside])
+    if raster.floor_bounds is not None:
+        arrays["floor_bounds"] = np.asarray(raster.floor_bounds, float)
+    write_entry(CACHE_KIND, name, arrays)
+
+
+def _read(name: str) -> MeshRaster | None:
+    data = read_entry(CACHE_KIND, name)
+    if data is None:
+        return None
+    fields = {}
+    for label in ("obstacle", "floor"):
+        frame = data.get(f"{label}_frame")
+        fields[label] = None if frame is None else Field(frame[:2].astype(float), float(frame[2]),
+                                                         data[f"{label}_value"], float(frame[3]))
+    bounds = data.get("floor_bounds")
+    return MeshRaster(fields["obstacle"], fields["floor"], None if bounds is None else tuple(float(v) for v in bounds))
 
 
 def build_raster(triangles: np.ndarray, z_min: float, z_max: float, cell: float = RASTER_CELL_M) -> MeshRaster:

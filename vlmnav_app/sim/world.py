@@ -32,6 +32,7 @@ from .renderers import notice_fallback, resolve_renderer
 from .textures import TextureCache
 
 MAX_RAYS_PER_BATCH = 16383  # pybullet's limit for rayTestBatch
+MESH_CHUNK_TRIANGLES = 32768  # 98304 unshared corners: under pybullet's 131072 vertices a shape
 
 
 @dataclass(frozen=True)
@@ -158,18 +159,26 @@ class PybulletWorld:
         return body
 
     def _add_mesh_body(self, parts: list[Part]) -> int:
-        """A static concave triangle mesh (GEOM_FORCE_CONCAVE_TRIMESH: exact rays, no hull)
-        with the owner's mean colour as its visual (TinyRenderer's; GL draws the real colours)."""
-        positions = np.concatenate([p.mesh.soup.positions for p in parts]).reshape(-1, 3).astype(float)
-        vertices, indices = _welded(positions)
-        kw = dict(vertices=vertices, indices=indices, physicsClientId=self.client)
-        collision = pb.createCollisionShape(pb.GEOM_MESH, flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, **kw)
-        visual = -1
-        if self.renderer != "gl":
-            visual = pb.createVisualShape(pb.GEOM_MESH, rgbaColor=(*parts[0].color, 1.0),
-                                          specularColor=(0.0, 0.0, 0.0), **kw)
-        return pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=collision, baseVisualShapeIndex=visual,
-                                  basePosition=(0.0, 0.0, 0.0), physicsClientId=self.client)
+        """A static concave triangle mesh (GEOM_FORCE_CONCAVE_TRIMESH: exact rays, no hull),
+        one fixed link per MESH_CHUNK_TRIANGLES (pybullet refuses a shape of more than 131072
+        vertices), with the owner's mean colour as its visual (TinyRenderer's; GL draws the
+        real colours)."""
+        positions = np.concatenate([p.mesh.soup.positions for p in parts]).astype(float)
+        collision, visual = [], []
+        for lo in range(0, len(positions), MESH_CHUNK_TRIANGLES):
+            vertices, indices = _welded(positions[lo : lo + MESH_CHUNK_TRIANGLES].reshape(-1, 3))
+            kw = dict(vertices=vertices, indices=indices, physicsClientId=self.client)
+            collision.append(pb.createCollisionShape(pb.GEOM_MESH, flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, **kw))
+            visual.append(-1 if self.renderer == "gl" else pb.createVisualShape(
+                pb.GEOM_MESH, rgbaColor=(*parts[0].color, 1.0), specularColor=(0.0, 0.0, 0.0), **kw))
+        n = len(collision)
+        return pb.createMultiBody(
+            baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=-1, basePosition=(0.0, 0.0, 0.0),
+            linkMasses=[0.0] * n, linkCollisionShapeIndices=collision, linkVisualShapeIndices=visual,
+            linkPositions=[(0.0, 0.0, 0.0)] * n, linkOrientations=[(0.0, 0.0, 0.0, 1.0)] * n,
+            linkInertialFramePositions=[(0.0, 0.0, 0.0)] * n, linkInertialFrameOrientations=[(0.0, 0.0, 0.0, 1.0)] * n,
+            linkParentIndices=[0] * n, linkJointTypes=[pb.JOINT_FIXED] * n, linkJointAxis=[(0.0, 0.0, 1.0)] * n,
+            physicsClientId=self.client)
 
     def _collision_shape(self, part: Part) -> int:
         sx, sy, sz = part.size
@@ -344,9 +353,9 @@ def _group_by_owner(parts: Iterable[Part]) -> dict[str, list[Part]]:
 
 
 def _welded(positions: np.ndarray) -> tuple[list, list]:
-    """Corner positions (3N, 3) -> shared vertices and triangle indices (pybullet's lists)."""
-    unique, inverse = np.unique(np.round(positions, 5), axis=0, return_inverse=True)
-    return unique.tolist(), inverse.reshape(-1).astype(int).tolist()
+    """Corner positions (3N, 3) -> pybullet's vertex and index lists. Corners stay unshared:
+    welding them (a sort of every corner) cost seconds on a scan and changes no ray or contact."""
+    return positions.tolist(), list(range(len(positions)))
 
 
 def _metric_depth(buffer: np.ndarray, near: float, far: float) -> np.ndarray:

@@ -30,7 +30,7 @@ class OrientedBox:
 def oriented_box(points: np.ndarray) -> OrientedBox:
     points = np.asarray(points, float).reshape(-1, 3)
     z0, z1 = float(points[:, 2].min()), float(points[:, 2].max())
-    xy = np.unique(np.round(points[:, :2], 4), axis=0)
+    xy = _hull(points[:, :2])
     best = None
     for angle in _candidate_angles(xy):
         c, s = math.cos(angle), math.sin(angle)
@@ -47,12 +47,18 @@ def oriented_box(points: np.ndarray) -> OrientedBox:
     return OrientedBox(tuple(float(v) for v in center), size, _wrap_half_turn(angle))
 
 
-def _candidate_angles(xy: np.ndarray) -> list[float]:
+def _hull(xy: np.ndarray) -> np.ndarray:
+    """The floor projection's convex hull, counter-clockwise (all points where it is degenerate)."""
     if len(xy) < 3:
-        return [0.0]
+        return xy
     try:
-        hull = xy[ConvexHull(xy).vertices]
+        return xy[ConvexHull(xy).vertices]
     except (QhullError, ValueError):  # collinear points: a flat strip
+        return xy
+
+
+def _candidate_angles(hull: np.ndarray) -> list[float]:
+    if len(hull) < 3:
         return [0.0]
     edges = np.roll(hull, -1, axis=0) - hull
     angles = np.mod(np.arctan2(edges[:, 1], edges[:, 0]), math.pi / 2)

@@ -14,6 +14,7 @@ from ..goals import category_of_phrase
 from ..schema import Scene
 from .annotation import Annotation, faces_in_box, read_annotation
 from .axis import apply, face_normals, frame_to_sim
+from .cache import load_home, save_home
 from .home import OwnerSpec, build_scene, floor_faces_of
 from .layout import HomeFiles, home_files, split_up
 from .limits import MESH_LIMITS, MeshLimits
@@ -41,6 +42,11 @@ def load_mesh_home(path: str | Path, up: str | None = None, limits: MeshLimits =
 def _load(files: HomeFiles, up: str | None, limits: MeshLimits, digest: str) -> Scene:
     """Scenes are immutable: one load per content digest per process (the digest is in the key)."""
     source = str(files.render)
+    entry = f"{digest}-{_code_digest()}"  # the cache entry: these files read by this code
+    cached = load_home(entry)
+    if cached is not None:
+        soup, specs, floor_faces, chosen, notes = cached
+        return build_scene(files.name, soup, specs, floor_faces, digest, source, chosen, notes)
     annotation = read_annotation(files.annotation, limits.max_objects) if files.annotation else None
     soup = read_soup(files.render, limits)
     rotation, chosen, floor = frame_to_sim(soup.positions, up or (annotation.up if annotation else None),
@@ -58,8 +64,9 @@ def _load(files: HomeFiles, up: str | None, limits: MeshLimits, digest: str) -> 
         notes.append("no annotations (no NAME.semantic.txt + NAME.semantic.glb, no NAME.annotation.json): "
                      "the home has no objects to navigate to")
     notes += _level_notes(soup)
-    scene_name = files.name
-    return build_scene(scene_name, soup, specs, floor_faces_of(soup), digest, source, chosen, notes)
+    floor_faces = floor_faces_of(soup)
+    save_home(entry, soup, specs, floor_faces, chosen, notes)
+    return build_scene(files.name, soup, specs, floor_faces, digest, source, chosen, notes)
 
 
 def _moved(soup: MeshSoup, rotation: np.ndarray, floor: float) -> MeshSoup:
@@ -148,6 +155,15 @@ def _digest(files: HomeFiles, up: str | None) -> str:
         digest.update(b"|")
     _hash_gltf_resources(files.render, digest)
     return digest.hexdigest()[:16]
+
+
+@lru_cache(maxsize=1)
+def _code_digest() -> str:
+    """The loader's own code: a cache entry made by other code is not read."""
+    digest = hashlib.sha256()
+    for path in sorted(Path(__file__).resolve().parent.glob("*.py")):
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:12]
 
 
 def _hash_gltf_resources(render: Path, digest) -> None:
