@@ -357,3 +357,14 @@ def test_any_value_in_any_field_is_read_or_refused_in_one_line(tmp_path, scene_d
         read_habitat_episodes(path, scene_dir, load_scene=lambda _: scene)
     except UserError as error:
         assert "\n" not in str(error)
+
+
+def test_episodes_validate_reads_habitat_files_and_names_each_bad_start(tmp_path, scene_dir, scene, capsys):
+    path = write(tmp_path / "val.json.gz", objectnav_document(scene, [STARTS[0], STARTS[3]]))
+    assert main(["episodes", "validate", str(path), "--scene-dir", str(scene_dir), "--deep"]) == 0
+    out = capsys.readouterr().out
+    assert f"{path}: ok (2 objectnav episodes, habitat layout)" in out
+    notes = [line for line in out.splitlines() if "note:" in line]
+    assert len(notes) == 1 and "3: start (2.30, 0.52) is inside an obstacle or off the floor" in notes[0]
+    assert main(["episodes", "validate", str(tmp_path / "none.json.gz"), "--scene-dir", str(scene_dir)]) == 2
+    assert "file not found" in capsys.readouterr().err

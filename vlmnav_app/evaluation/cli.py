@@ -129,6 +129,8 @@ def _validate(args: argparse.Namespace) -> int:
     from .episode_io import load_episode_set
     from .generate import check_against_scenes
 
+    if args.scene_dir:
+        return _validate_habitat(args)
     checked = failed = 0
     several = len(args.files) > 1
     for path in args.files:
@@ -154,6 +156,31 @@ def _validate(args: argparse.Namespace) -> int:
         raise UserError("none of the given paths is an episode set (.json)")
     if failed:
         print(f"{failed} of {checked} episode files failed", file=sys.stderr)
+    return 2 if failed else 0
+
+
+def _validate_habitat(args: argparse.Namespace) -> int:
+    """`episodes validate FILE... --scene-dir DIR [--deep]`: habitat files as eval would read them."""
+    import sys
+
+    from ..errors import UserError
+    from .habitat_episodes import read_habitat_episodes, start_notes
+
+    failed = 0
+    for path in args.files:
+        try:
+            conversion = read_habitat_episodes(path, args.scene_dir)
+            notes = conversion.notes + (start_notes(conversion) if args.deep else [])
+        except UserError as error:
+            if len(args.files) == 1:
+                raise
+            failed += 1
+            print(f"error: {error}", file=sys.stderr)
+            continue
+        count = len(conversion.episode_set.episodes)
+        print(f"{path}: ok ({count} {conversion.task} episode{'' if count == 1 else 's'}, habitat layout)")
+        for note in notes:
+            print(f"  note: {note}")
     return 2 if failed else 0
 
 
@@ -224,6 +251,9 @@ def register(subparsers) -> None:
     validate.add_argument("files", nargs="+", metavar="FILE")
     validate.add_argument("--deep", action="store_true",
                           help="also rebuild the simulator: start poses navigable, goals reachable")
+    validate.add_argument("--scene-dir", default="", metavar="DIR",
+                          help="read the files as habitat ObjectNav / GOAT-Bench episodes over scenes in DIR "
+                          "(as eval --scene-dir); with --deep, every start the agent cannot stand on is a note")
     validate.set_defaults(handler=_validate)
     episodes.set_defaults(handler=lambda args: episodes.print_help() or 0)
 

@@ -32,7 +32,8 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any, Callable
 
-from ..core.build import resolve_scene
+from ..core.build import build_env, resolve_scene
+from ..core.settings import EpisodeSettings
 from ..errors import UserError
 from ..scenes.goals import category_of_phrase
 from ..scenes.habitat_frame import position_to_sim, yaw_to_sim
@@ -66,6 +67,7 @@ class Conversion:
     file_goals: dict[str, list[list[FileGoal]]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
     images: dict[str, bytes] = field(default_factory=dict)  # path relative to the converted file -> JPEG
+    scenes: dict[str, Any] = field(default_factory=dict)  # resolved scene path -> Scene
 
 
 SceneLoader = Callable[[str], Any]
@@ -252,7 +254,7 @@ class _Converter:
             if len(set(ids)) < len(ids):
                 raise EpisodeFileError(str(path), "episodes", "episode_id repeats within one scene")
         notes = [f"left out: {len(examples)} {what}{_examples(examples)}" for what, examples in self.left_out.items()]
-        notes += goal_position_notes(self.episodes, self.file_goals, {p: s for p, s in self.scenes.values()})
+        notes += goal_position_notes(self.episodes, self.file_goals, dict(self.scenes.values()))
         episode_set = EpisodeSet(
             name=_stem(path.name), task=self.kind, episodes=tuple(self.episodes),  # type: ignore[arg-type]
             generator={"converted_from": "habitat objectnav" if self.kind == "objectnav" else "goat-bench",
@@ -260,7 +262,8 @@ class _Converter:
             source=str(path),
         )
         file_goals = {e.id: goals for e, goals in zip(self.episodes, self.file_goals)}
-        return Conversion(episode_set, self.kind, file_goals, notes, self.images)
+        scenes = {p: scene for p, scene in self.scenes.values()}
+        return Conversion(episode_set, self.kind, file_goals, notes, self.images, scenes)
 
 
 def _start(read: _Reader, raw: dict, where: str) -> Pose2D:
@@ -378,6 +381,27 @@ def _examples(examples: list[str]) -> str:
 
 def _said(left_out: dict[str, list[str]]) -> str:
     return "; left out: " + ", ".join(f"{len(e)} {what}" for what, e in left_out.items()) if left_out else ""
+
+
+def start_notes(conversion: Conversion) -> list[str]:
+    """`episodes validate --deep`: per episode, a start the agent cannot stand on (eval fails
+    that episode, never moves it) or whose first goal it cannot reach, in the simulator."""
+    envs: dict[str, Any] = {}
+    notes = []
+    try:
+        for episode in conversion.episode_set.episodes:
+            if episode.scene not in envs:
+                envs[episode.scene] = build_env(conversion.scenes[episode.scene], EpisodeSettings())
+            env, (x, y) = envs[episode.scene], (episode.start.x, episode.start.y)
+            if not env.body.is_free(x, y):
+                notes.append(f"{episode.id}: start ({x:.2f}, {y:.2f}) is inside an obstacle or off the floor "
+                             "(eval records the episode as failed; it is not moved)")
+            elif not math.isfinite(env.goal_field(episode.goals[0].to_goal()).distance(x, y)):
+                notes.append(f"{episode.id}: the first goal cannot be reached from the start")
+    finally:
+        for env in envs.values():
+            env.close()
+    return notes
 
 
 def convert_for_run(episode_file: str, scene_dir: str, out_dir: str) -> tuple[Path, Conversion]:
