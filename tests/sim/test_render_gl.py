@@ -19,7 +19,6 @@ from vlmnav_app.sim import CameraConfig, PybulletWorld
 from vlmnav_app.sim.occupancy import OccupancyGrid
 from vlmnav_app.sim.motion import AgentConfig
 from vlmnav_app.sim.renderers import RENDERER_ENV, resolve_renderer
-from vlmnav_app.types import Pose2D
 
 from .gl_support import skip_without_gl
 from .small_scenes import furnished_room

@@ -8,7 +8,6 @@ import time
 from pathlib import Path
 
 from vlmnav_app.errors import UserError
-from vlmnav_app.terminal import for_terminal
 
 from .exports import EXPORT_FORMATS, export_episode
 from .settings import ReplaySettings

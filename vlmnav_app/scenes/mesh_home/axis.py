@@ -38,7 +38,6 @@ def face_normals(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def detect_up(positions: np.ndarray) -> str:
     """"y" or "z": which file axis points up (the module docstring says how)."""
     normals, areas = face_normals(positions)
-    centres = positions.mean(axis=1)
     best, best_area = "y", -1.0
     for name, k in (("y", 1), ("z", 2)):
         facing = np.abs(normals[:, k]) > HORIZONTAL_COS
