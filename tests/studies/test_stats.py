@@ -35,10 +35,10 @@ def test_fleiss_kappa_leaves_out_probes_with_one_rater():
 def test_a_bootstrap_interval_contains_the_estimate_and_is_repeatable():
     data = [0, 1, 1, 0, 1, 1, 1, 0, 1, 1]
     mean = lambda xs: sum(xs) / len(xs)  # noqa: E731
-    low, high = bootstrap(data, mean, BootstrapSettings(resamples=500))
-    assert low < mean(data) < high
-    assert (low, high) == bootstrap(data, mean, BootstrapSettings(resamples=500))
-    assert bootstrap([1], mean) == (None, None)
+    interval = bootstrap(data, mean, BootstrapSettings(resamples=500))
+    assert interval.low < mean(data) < interval.high and interval.dropped == 0
+    assert interval == bootstrap(data, mean, BootstrapSettings(resamples=500))
+    assert (bootstrap([1], mean).low, bootstrap([1], mean).high) == (None, None)
 
 
 def test_mean_angle_skips_unknown_angles():

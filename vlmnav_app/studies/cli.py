@@ -6,7 +6,8 @@ from pathlib import Path
 
 from vlmnav_app.errors import UserError
 
-from .report import decision_table, format_report, load_study, probe_agreement, summarise, summary_path, write_table
+from .report import (decision_table, format_report, load_study, probe_figures, summarise, summary_path, summary_table,
+                     write_table)
 
 
 def report_study(directory: Path, csv_path: Path | None = None, parquet_path: Path | None = None) -> int:
@@ -15,10 +16,9 @@ def report_study(directory: Path, csv_path: Path | None = None, parquet_path: Pa
             raise UserError(f"{path}: the file name must end in {suffix}")
     data = load_study(directory)
     rows = summarise(data)
-    fleiss = probe_agreement(data)
-    print(format_report(data, rows, fleiss))
-    summary = rows + [{"scope": "probes", "condition": "blind", "decisions": None, "participants": None,
-                       **fleiss.as_row("fleiss_kappa"), "probes": fleiss.n}]
+    probes = probe_figures(data)
+    print(format_report(data, rows, probes))
+    summary = summary_table(rows, probes)
     decisions = decision_table(data)
     for path in (csv_path, parquet_path):
         if path is not None:

@@ -1,61 +1,31 @@
 """`vlmnav-app report DIR` on a study's record directory (one with study.json): per participant
 and pooled, by condition (blind vs suggest, so anchoring shows), top-1 agreement, Cohen's kappa
-and mean angular difference between human and VLM, each with a bootstrap 95% interval; Fleiss'
-kappa of the participants on the probes. Decisions and the summary export to CSV and Parquet.
+and mean angular difference between human and VLM, each with a bootstrap 95% interval and what
+weakens it (too few units, undefined resamples: stats.py); on the probes, Fleiss' kappa and
+Krippendorff's alpha of the participants, and intra-rater agreement where the protocol repeats
+them (`repeat_probes = true`). Decisions and the summary export to CSV and Parquet. Reading
+the directory (bounded, damaged files skipped and counted) is records.py.
 
 Human-vs-VLM figures use the block decisions (probes are for human-human agreement only)."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
+from datetime import datetime, timezone
 from pathlib import Path
 
-from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
 from vlmnav_app.csv_cells import write_csv
 from vlmnav_app.errors import UserError
+from vlmnav_app.terminal import for_terminal
 
-from .participant import PARTICIPANT_FILE
-from .stats import BootstrapSettings, Estimate, agreement, cohen_kappa, estimate, fleiss_kappa, mean_angle
+from .records import STUDY_FILE, StudyData, is_study, load_study  # noqa: F401 - the report's entry points
+from .stats import (BootstrapSettings, Estimate, agreement, cohen_kappa, estimate, fleiss_kappa, krippendorff_alpha,
+                    mean_angle)
 
-STUDY_FILE = "study.json"
 CONDITIONS = ("all", "blind", "suggest")
 DECISION_COLUMNS = ("participant", "participant_number", "block", "condition", "probe", "item", "episode",
                     "step", "scene", "goal", "vlm_visible_before_choice", "vlm_choice", "human_choice",
                     "agreed", "angle_difference_deg", "time")
-
-
-@dataclass
-class StudyData:
-    directory: Path
-    study: dict
-    decisions: list[dict]
-    participants: list[dict]
-    bad_lines: int = 0
-
-
-def is_study(directory: Path) -> bool:
-    return (Path(directory) / STUDY_FILE).is_file()
-
-
-def load_study(directory: Path) -> StudyData:
-    directory = Path(directory)
-    try:
-        study = json.loads((directory / STUDY_FILE).read_text(encoding="utf-8"))
-    except (OSError, ValueError) as error:
-        raise UserError(f"{directory / STUDY_FILE}: cannot read the study: {error}") from None
-    decisions, participants, bad = [], [], 0
-    for folder in sorted(p for p in directory.iterdir() if p.is_dir()):
-        if (folder / PARTICIPANT_FILE).is_file():
-            try:
-                participants.append(json.loads((folder / PARTICIPANT_FILE).read_text(encoding="utf-8")))
-            except ValueError:
-                bad += 1
-        if (folder / DECISIONS_FILE).is_file():
-            rows, damaged = read_jsonl(folder / DECISIONS_FILE)
-            decisions.extend(r for r in rows if "participant" in r)
-            bad += damaged
-    return StudyData(directory, study, decisions, participants, bad)
 
 
 def _pairs(rows) -> list[tuple[int, int]]:
@@ -98,32 +68,108 @@ def _row(scope: str, condition: str, units: list, cluster: bool, settings: Boots
     return out
 
 
+def probe_answers(data: StudyData) -> dict[int, dict[str, list[int]]]:
+    """probe -> participant -> that participant's answers to it, in the order given."""
+    answers: dict[int, dict[str, list[int]]] = {}
+    for r in data.decisions:
+        if r.get("block") == "probe" and r.get("probe") is not None and r.get("human_choice") is not None:
+            answers.setdefault(r["probe"], {}).setdefault(r["participant"], []).append(r["human_choice"])
+    return answers
+
+
 def probe_agreement(data: StudyData, settings: BootstrapSettings = BootstrapSettings()) -> Estimate:
     """Fleiss' kappa of the participants' choices on the probes (each probe once per participant:
     a participant's first answer to it)."""
-    answers: dict[int, dict[str, int]] = {}
-    for r in data.decisions:
-        if r.get("block") == "probe" and r.get("probe") is not None and r.get("human_choice") is not None:
-            answers.setdefault(r["probe"], {}).setdefault(r["participant"], r["human_choice"])
-    subjects = [list(by_code.values()) for _, by_code in sorted(answers.items())]
-    return estimate(subjects, fleiss_kappa, settings)
+    return estimate(_first_answers(data), fleiss_kappa, settings)
 
 
-def format_report(data: StudyData, rows: list[dict], fleiss: Estimate) -> str:
-    lines = [f"study {data.study.get('title', '?')!r}: {len(data.participants)} participant(s), "
-             f"{len(data.decisions)} decision(s)" + (f", {data.bad_lines} damaged line(s) skipped" if data.bad_lines else "")]
-    header = f"{'scope':<16} {'condition':<8} {'n':>4}  {'agreement [95% CI]':<22} {'kappa [95% CI]':<24} {'angle deg [95% CI]':<24}"
+def _first_answers(data: StudyData) -> list[list[int]]:
+    return [[given[0] for given in by_code.values()] for _, by_code in sorted(probe_answers(data).items())]
+
+
+@dataclass(frozen=True)
+class ProbeFigures:
+    fleiss: Estimate
+    alpha: Estimate  # Krippendorff's alpha, nominal, on the same first answers
+    repeats: int  # (participant, probe) pairs answered twice or more
+    intra_agreement: Estimate  # share of repeated probes answered the same both times
+    intra_kappa: Estimate  # Cohen's kappa of first against second answers
+
+
+def probe_figures(data: StudyData, settings: BootstrapSettings = BootstrapSettings()) -> ProbeFigures:
+    """Human-human figures on the probes. Intra-rater figures pool every participant's
+    (first, second) answer pairs and resample whole participants."""
+    first = _first_answers(data)
+    repeated: dict[str, list[tuple[int, int]]] = {}
+    for by_code in probe_answers(data).values():
+        for code, given in by_code.items():
+            if len(given) >= 2:
+                repeated.setdefault(code, []).append((given[0], given[1]))
+    people = [pairs for _, pairs in sorted(repeated.items())]
+    pooled = lambda units: [pair for unit in units for pair in unit]  # noqa: E731
+    return ProbeFigures(
+        fleiss=estimate(first, fleiss_kappa, settings), alpha=estimate(first, krippendorff_alpha, settings),
+        repeats=sum(map(len, people)),
+        intra_agreement=estimate(people, lambda units: agreement(pooled(units)), settings),
+        intra_kappa=estimate(people, lambda units: cohen_kappa(pooled(units)), settings))
+
+
+def summary_table(rows: list[dict], probes: ProbeFigures) -> list[dict]:
+    """The statistics as rows: the human-vs-VLM rows, then the probes' human-human row."""
+    probe_row = {"scope": "probes", "condition": "blind", "decisions": None, "participants": None,
+                 **probes.fleiss.as_row("fleiss_kappa"), **probes.alpha.as_row("krippendorff_alpha"),
+                 "probes": probes.fleiss.n}
+    out = rows + [probe_row]
+    if probes.repeats:
+        out.append({"scope": "probes-repeated", "condition": "blind", "decisions": probes.repeats,
+                    "participants": probes.intra_agreement.n, **probes.intra_agreement.as_row("intra_agreement"),
+                    **probes.intra_kappa.as_row("intra_kappa")})
+    return out
+
+
+def format_report(data: StudyData, rows: list[dict], probes: ProbeFigures) -> str:
+    """The printed report. Outside text (the title, participant codes) is escaped for the
+    terminal; a figure whose interval has a caveat is marked "!" and the caveat follows."""
+    title = for_terminal(data.study.get("title", "?"))[:200]
+    damaged = f", {data.bad_lines} damaged line(s) or file(s) skipped" if data.bad_lines else ""
+    lines = [f"study {title!r}: {len(data.participants)} participant(s), {len(data.decisions)} decision(s){damaged}"]
+    if data.skipped_folders:
+        lines.append(f"({data.skipped_folders} participant folder(s) past the limit not read)")
+    header = (f"{'scope':<16} {'condition':<8} {'n':>4}  {'agreement [95% CI]':<24} {'kappa [95% CI]':<26} "
+              f"{'angle deg [95% CI]':<26}")
     lines += ["", header, "-" * len(header)]
+    notes: list[str] = []
     for r in rows:
-        lines.append(f"{r['scope'][:16]:<16} {r['condition']:<8} {r['decisions']:>4}  "
-                     f"{_ci(r, 'agreement'):<22} {_ci(r, 'cohen_kappa'):<24} {_ci(r, 'mean_angle_deg', 1):<24}")
-    lines += ["", f"probes, human-human (Fleiss' kappa over {fleiss.n} probe(s)): "
-              f"{_interval(fleiss.value, fleiss.low, fleiss.high)}"]
+        scope = for_terminal(r["scope"])[:16]
+        cells = [_ci(r, name, notes, f"{scope}/{r['condition']}", digits)
+                 for name, digits in (("agreement", 2), ("cohen_kappa", 2), ("mean_angle_deg", 1))]
+        lines.append(f"{scope:<16} {r['condition']:<8} {r['decisions']:>4}  {cells[0]:<24} {cells[1]:<26} "
+                     f"{cells[2]:<26}".rstrip())
+    fleiss = _estimate(probes.fleiss, notes, "probes fleiss_kappa")
+    alpha = _estimate(probes.alpha, notes, "probes krippendorff_alpha")
+    lines += ["", "probes, human-human (first answers):",
+              f"  Fleiss' kappa over {probes.fleiss.n} probe(s): {fleiss}", f"  Krippendorff's alpha (nominal): {alpha}"]
+    if probes.repeats:
+        same = _estimate(probes.intra_agreement, notes, "probes-repeated intra_agreement")
+        kappa = _estimate(probes.intra_kappa, notes, "probes-repeated intra_kappa")
+        lines += [f"probes answered twice ({probes.repeats} pair(s), {probes.intra_agreement.n} participant(s)), "
+                  "intra-rater:", f"  same answer: {same}", f"  Cohen's kappa, first vs second: {kappa}"]
+    if notes:
+        lines += ["", "! caveats (95% percentile bootstrap intervals):", *notes]
     return "\n".join(lines)
 
 
-def _ci(row: dict, name: str, digits: int = 2) -> str:
-    return _interval(row[name], row[f"{name}_low"], row[f"{name}_high"], digits)
+def _ci(row: dict, name: str, notes: list[str], where: str, digits: int = 2) -> str:
+    flags = row.get(f"{name}_flags")
+    if flags:
+        notes.append(f"  {where} {name}: {flags}")
+    return _interval(row[name], row[f"{name}_low"], row[f"{name}_high"], digits) + (" !" if flags else "")
+
+
+def _estimate(figure: Estimate, notes: list[str], where: str) -> str:
+    if figure.flags:
+        notes.append(f"  {where}: {'; '.join(figure.flags)}")
+    return _interval(figure.value, figure.low, figure.high) + (" !" if figure.flags else "")
 
 
 def _interval(value, low, high, digits: int = 2) -> str:
@@ -134,13 +180,26 @@ def _interval(value, low, high, digits: int = 2) -> str:
 
 
 def decision_table(data: StudyData) -> list[dict]:
-    table = []
+    """One row per decision. `episode` counts each participant's episodes from 1 in the order
+    they were played (the console's own counter does not start at 1 for a participant: the
+    session loads its first scene before the code is entered); `time` is ISO 8601, UTC."""
+    table, episodes = [], {}
     for r in data.decisions:
         row = {column: r.get(column) for column in DECISION_COLUMNS}
         goal = r.get("goal") or {}
         row["goal"] = goal.get("text") or goal.get("category") if isinstance(goal, dict) else str(goal)
+        seen = episodes.setdefault((r.get("participant_number"), r["participant"]), {})
+        row["episode"] = seen.setdefault((r.get("session"), r.get("episode")), len(seen) + 1)
+        row["time"] = iso_time(r.get("time"))
         table.append(row)
     return table
+
+
+def iso_time(epoch: float | None) -> str | None:
+    """Seconds since the epoch -> "2026-12-22T03:08:08.123+00:00"."""
+    if epoch is None:
+        return None
+    return datetime.fromtimestamp(epoch, timezone.utc).isoformat(timespec="milliseconds")
 
 
 def write_table(rows: list[dict], path: Path) -> None:

@@ -7,11 +7,23 @@
   answered them; with n_i raters of probe i, P_i = sum_j n_ij (n_ij - 1) / (n_i (n_i - 1)),
   P = mean P_i, p_j = sum_i n_ij / sum_i n_i, P_e = sum_j p_j^2, kappa = (P - P_e) / (1 - P_e)
   (the usual generalisation to unequal n_i; probes with fewer than two raters are left out);
+- Krippendorff's alpha (nominal, human-human on probes, beside Fleiss' kappa): from the
+  coincidence matrix of the pairable values (probes with two or more answers),
+  alpha = 1 - (n - 1) * sum_{c != k} o_ck / sum_{c != k} n_c n_k (Krippendorff 2011, "Computing
+  Krippendorff's alpha-reliability"); None where every value is one category;
 - mean angular difference (degrees) between the two chosen headings;
 - 95% intervals: percentile bootstrap, `BootstrapSettings.resamples` resamples with a fixed
   seed. Human-vs-VLM figures resample decisions within one participant, and whole participants
   (each with all their decisions) when several are pooled, since one person's decisions are
-  not independent; Fleiss' kappa resamples probes.
+  not independent; Fleiss' kappa and alpha resample probes.
+
+An interval is reported with what weakens it (`Estimate.flags`): fewer units than
+`BootstrapSettings.min_units` (a percentile bootstrap over a handful of units cannot reach
+past their range, so it is too narrow), resamples on which the figure was undefined (left
+out: the interval describes the rest only, and how many is said), and an interval of zero
+width (every resample gave the same value: no evidence of precision, only of few distinct units).
+Every figure is cross-checked against scikit-learn, statsmodels, scipy and the `krippendorff`
+package in tests/studies/test_stats_cross_check.py.
 """
 
 from __future__ import annotations
@@ -29,6 +41,15 @@ class BootstrapSettings:
     resamples: int = 2000
     seed: int = 0
     level: float = 0.95
+    min_units: int = 10  # fewer units (participants, decisions, probes): the interval is flagged
+
+
+@dataclass(frozen=True)
+class Interval:
+    low: float | None
+    high: float | None
+    dropped: int = 0  # resamples on which the statistic was undefined (left out)
+    resamples: int = 0
 
 
 @dataclass(frozen=True)
@@ -37,9 +58,13 @@ class Estimate:
     low: float | None
     high: float | None
     n: int
+    dropped: int = 0
+    resamples: int = 0
+    flags: tuple[str, ...] = ()
 
     def as_row(self, name: str) -> dict:
-        return {name: self.value, f"{name}_low": self.low, f"{name}_high": self.high}
+        return {name: self.value, f"{name}_low": self.low, f"{name}_high": self.high, f"{name}_n": self.n,
+                f"{name}_dropped_resamples": self.dropped, f"{name}_flags": "; ".join(self.flags) or None}
 
 
 def agreement(pairs: Sequence[tuple[int, int]]) -> float | None:
@@ -73,17 +98,37 @@ def fleiss_kappa(subjects: Sequence[Sequence[int]]) -> float | None:
     return None if math.isclose(expected, 1.0) else (observed - expected) / (1.0 - expected)
 
 
+def krippendorff_alpha(units: Sequence[Sequence[int]]) -> float | None:
+    """Nominal alpha; `units`: for each probe, the values given to it (any number of raters)."""
+    pairable = [list(u) for u in units if len(u) >= 2]
+    coincidence: Counter = Counter()
+    for values in pairable:
+        counts, m = Counter(values), len(values)
+        for c, n_c in counts.items():
+            for k, n_k in counts.items():
+                coincidence[c, k] += n_c * (n_k - (c == k)) / (m - 1)
+    totals: Counter = Counter()
+    for (c, _), value in coincidence.items():
+        totals[c] += value
+    n = sum(totals.values())
+    expected = sum(totals[c] * totals[k] for c in totals for k in totals if c != k)
+    if n == 0 or math.isclose(expected, 0.0, abs_tol=1e-12):
+        return None
+    observed = sum(value for (c, k), value in coincidence.items() if c != k)
+    return 1.0 - (n - 1) * observed / expected
+
+
 def mean_angle(angles: Sequence[float | None]) -> float | None:
     values = [a for a in angles if a is not None]
     return sum(values) / len(values) if values else None
 
 
 def bootstrap(units: Sequence, statistic: Callable[[list], float | None],
-              settings: BootstrapSettings = BootstrapSettings()) -> tuple[float | None, float | None]:
+              settings: BootstrapSettings = BootstrapSettings()) -> Interval:
     """Percentile interval of `statistic` over resamples (with replacement) of `units`.
-    Resamples where the statistic is undefined are left out."""
+    Resamples where the statistic is undefined are left out, and counted."""
     if len(units) < 2:
-        return None, None
+        return Interval(None, None)
     rng = np.random.default_rng(settings.seed)
     values = []
     for _ in range(settings.resamples):
@@ -91,14 +136,33 @@ def bootstrap(units: Sequence, statistic: Callable[[list], float | None],
         value = statistic([units[i] for i in picks])
         if value is not None:
             values.append(value)
+    dropped = settings.resamples - len(values)
     if not values:
-        return None, None
+        return Interval(None, None, dropped, settings.resamples)
     tail = (1.0 - settings.level) / 2 * 100
     low, high = np.percentile(values, [tail, 100 - tail])
-    return float(low), float(high)
+    return Interval(float(low), float(high), dropped, settings.resamples)
 
 
 def estimate(units: Sequence, statistic: Callable[[list], float | None],
              settings: BootstrapSettings = BootstrapSettings()) -> Estimate:
-    low, high = bootstrap(units, statistic, settings)
-    return Estimate(statistic(list(units)), low, high, len(units))
+    interval = bootstrap(units, statistic, settings)
+    value = statistic(list(units))
+    return Estimate(value, interval.low, interval.high, len(units), interval.dropped, interval.resamples,
+                    caveats(value, interval, len(units), settings))
+
+
+def caveats(value: float | None, interval: Interval, n: int, settings: BootstrapSettings) -> tuple[str, ...]:
+    """What a reader must know before trusting the interval (empty: nothing)."""
+    if value is None:
+        return ()
+    flags = []
+    if n < 2:
+        flags.append(f"n={n}: no interval")
+    elif n < settings.min_units:
+        flags.append(f"n={n} < {settings.min_units}: interval too narrow to trust")
+    if interval.dropped:
+        flags.append(f"{interval.dropped} of {interval.resamples} resamples undefined, left out")
+    if interval.low is not None and math.isclose(interval.low, interval.high, abs_tol=1e-12):
+        flags.append("zero-width interval: every resample gave the same value")
+    return tuple(flags)
