@@ -120,6 +120,9 @@ def test_export_cli_parts_and_progress(long_run, tmp_path):
         assert gif.n_frames == 3 + 1
     bad = run_cli("export", str(long_run), "--steps", "5:2", "--out", str(tmp_path / "bad.gif"))
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "--steps" in bad.stderr
+    mismatch = run_cli("export", str(long_run), "--format", "mp4", "--out", str(tmp_path / "bad.gif"))
+    assert mismatch.returncode == 2 and mismatch.stderr.count("\n") == 1 and "*.mp4" in mismatch.stderr
+    assert not (tmp_path / "bad.gif").exists()
 
 
 def launch(playwright, extra_args=()):
