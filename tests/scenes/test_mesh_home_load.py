@@ -5,6 +5,7 @@ SceneErrors. Fixtures are written with trimesh alone (mesh_home_fixtures.py)."""
 from __future__ import annotations
 
 import json
+import struct
 
 import numpy as np
 import pytest
@@ -14,7 +15,9 @@ from tests.scenes.mesh_home_fixtures import items, write_hm3d_home, write_plain_
 from vlmnav_app.errors import SceneError
 from vlmnav_app.scenes.catalog import is_scene_file, load_named
 from vlmnav_app.scenes.mesh_home import load_mesh_home, with_up
+from vlmnav_app.scenes.mesh_home.limits import MeshLimits
 from vlmnav_app.scenes.mesh_home.load import _load
+from vlmnav_app.scenes.mesh_home.load import load_mesh_home as load_home_with_limits
 from vlmnav_app.scenes.parts import scene_parts
 
 EXPECTED = {"couch": "sofa", "tv_monitor": "tv", "potted plant": "plant", "dining chair": "chair",
@@ -138,3 +141,34 @@ def test_second_load_reads_the_disk_cache(tmp_path, monkeypatch):
     again = load_mesh_home(path)
     assert again.object(sofa.id).position == pytest.approx(sofa.position, abs=1e-4)
     assert again == first
+
+
+def _repacked(path, change):
+    """The GLB at `path` with its JSON chunk changed by `change(document)`."""
+    data = path.read_bytes()
+    length = struct.unpack_from("<I", data, 12)[0]
+    document = json.loads(data[20:20 + length])
+    change(document)
+    text = json.dumps(document).encode()
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<I4s", len(text), b"JSON") + text + data[20 + length:]
+    path.write_bytes(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+    return path
+
+
+def test_limits_and_missing_floor(tmp_path):
+    path = write_hm3d_home(tmp_path / "home")
+    for limits, expected in ((MeshLimits(max_triangles=100), "triangles"), (MeshLimits(max_extent_m=5.0), "extent"),
+                             (MeshLimits(max_texture_pixels=100), "textures")):
+        with pytest.raises(SceneError, match=expected):
+            load_home_with_limits(path, limits=limits)
+    # a file declaring a billion triangles is refused before anything is read
+    huge = _repacked(write_hm3d_home(tmp_path / "huge"), lambda d: d["accessors"][0].update(count=3_000_000_000))
+    with pytest.raises(SceneError, match="declared"):
+        load_mesh_home(huge)
+    # a wall alone (a quad facing +x, either up axis): nothing to stand on
+    walls = trimesh.Trimesh([[0, 0, 0], [0, 4, 0], [0, 4, 2.5], [0, 0, 2.5]], [[0, 1, 2], [0, 2, 3]], process=False)
+    only = tmp_path / "walls.ply"
+    walls.export(str(only))
+    with pytest.raises(SceneError, match="no floor found"):
+        load_mesh_home(only)

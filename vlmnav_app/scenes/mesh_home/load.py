@@ -19,7 +19,7 @@ from .home import OwnerSpec, build_scene, floor_faces_of
 from .layout import HomeFiles, home_files, split_up
 from .limits import MESH_LIMITS, MeshLimits
 from .semantic import SemanticObject, read_table, semantic_ids, transfer_ids
-from .soup import MeshSoup, read_soup
+from .soup import MeshSoup, check_soup, read_soup
 
 LOADER_VERSION = "1"  # part of the digest: a changed reading of the same files is another home
 # Raw categories that are the building, not things in it: they join the floor or the structure.
@@ -46,6 +46,8 @@ def _load(files: HomeFiles, up: str | None, limits: MeshLimits, digest: str) -> 
     cached = load_home(entry)
     if cached is not None:
         soup, specs, floor_faces, chosen, notes = cached
+        check_soup(soup, source, limits)
+        _check_extent(soup, source, limits)
         return build_scene(files.name, soup, specs, floor_faces, digest, source, chosen, notes)
     annotation = read_annotation(files.annotation, limits.max_objects) if files.annotation else None
     soup = read_soup(files.render, limits)

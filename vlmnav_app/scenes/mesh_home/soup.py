@@ -60,6 +60,12 @@ def read_soup(path: Path, limits: MeshLimits = MESH_LIMITS) -> MeshSoup:
     if not pieces:
         raise SceneError(source, "triangles", "the file holds no triangles")
     soup = _join(pieces)
+    check_soup(soup, source, limits)
+    return soup
+
+
+def check_soup(soup: MeshSoup, source: str, limits: MeshLimits) -> None:
+    """The limits a soup must keep, read or cached alike."""
     if soup.triangles > limits.max_triangles:
         raise SceneError(source, "triangles", f"{soup.triangles}; at most {limits.max_triangles}")
     if not np.isfinite(soup.positions).all():
@@ -68,7 +74,6 @@ def read_soup(path: Path, limits: MeshLimits = MESH_LIMITS) -> MeshSoup:
     if pixels > limits.max_texture_pixels or len(soup.textures) > limits.max_texture_layers:
         raise SceneError(source, "textures", f"{len(soup.textures)} textures, {pixels} pixels; at most "
                          f"{limits.max_texture_layers} and {limits.max_texture_pixels}")
-    return soup
 
 
 def _load(path: Path):
