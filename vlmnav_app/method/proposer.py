@@ -1,12 +1,16 @@
 """The action proposer (paper section 3.2): A_initial -> A_final, and the numbered candidates.
 
-A_final is built in this order:
-1. every action is clipped, r <- min(2/3 r, r_safe, r_max) (r_safe: the body-aware free
+A_final is built in this order (`propose_moves`):
+1. every action is clipped, r <- min(2/3 r, r_max, r_safe) (r_safe: the body-aware free
    distance of "footprint" navigability, else r); actions of `min_length` or less are dropped;
-2. unexplored actions, longest first, each kept only if at least theta_delta from every kept one;
-3. explored actions, longest first, each kept only if at least theta_Delta from every kept one
-   (all_explored_spacing_deg, 18.8 deg; the code's min_angle is 20.85, when no unexplored action
-   exists, instead of theta_Delta);
+2. unexplored actions (all of them count as explored when `explore_bias` is off), in order of
+   their free distance before clipping, longest first (ties: the straighter first), as the code;
+   each kept only if at least theta_delta (18.8 deg) from every one kept;
+3. explored actions in the same order, each kept only if at least theta_Delta (83.4 deg) from
+   every explored one kept and theta_delta from every unexplored one kept (ours; the paper's
+   theta_Delta from every one: `explored_Delta_from_unexplored`); when no unexplored action was
+   kept, their spacing is `all_explored_spacing_deg` (18.8 deg; the code's min_angle is 20.85)
+   instead of theta_Delta;
 4. sorted left to right (largest theta first) and numbered 1..n after projection (only drawable
    ones get numbers, see agents/base.py).
 

@@ -9,9 +9,13 @@ pose, so the agent does not walk away from what it believes is the goal:
   moment; navigability keeps them collision-free. Explore bias is off either way (paper).
 - A "no" (or an invalid stop answer) resets the count and the normal proposer returns.
 
-The stop and action calls run concurrently, so a first yes takes effect from the NEXT step's
-proposal (the public code runs the stop call first and re-draws the same step); this halves each
-step's latency at the cost of one normal move after the first yes.
+The stop and action calls run concurrently (half a step's latency). The public code runs the
+stop call first and, on a first yes, redraws the same step with the confirmation moves; with
+`stop.first_yes_redraw` (default) so do we: a first yes that does not stop yet drops the
+concurrent exploring answer and asks the action question again on the same view with the
+confirmation moves (one more call, on first-yes steps only; agents/base.py `_first_yes_redraw`).
+`first_yes_redraw=False` executes the exploring answer instead, so the confirmation moves come
+from the NEXT step's proposal.
 """
 
 from __future__ import annotations
