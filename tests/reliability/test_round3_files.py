@@ -159,7 +159,8 @@ def hostile_recording(tmp_path_factory):
         session.close()
     steps = out / STEPS_FILE
     lines = [json.loads(line) for line in steps.read_text().splitlines()]
-    steps.write_text("".join(json.dumps({**line, "session": HOSTILE_ID, "scene_name": "flat\x1b[31m"}) + "\n"
+    steps.write_text("".join(json.dumps({**line, "session": HOSTILE_ID, "scene_name": "flat\x1b[31m\tfake\ncolumn"})
+                             + "\n"
                              for line in lines))
     return out
 
@@ -172,7 +173,9 @@ def test_export_list_prints_a_recorded_id_escaped(hostile_recording):
     done = run_cli("export", str(hostile_recording), "--list", timeout=120)
     assert done.returncode == 0, done.stderr
     _no_escape(done.stdout)
-    assert "S\\x1b]0;TITLE\\x07\\x1b[2J #" in done.stdout and "flat\\x1b[31m" in done.stdout
+    assert "S\\x1b]0;TITLE\\x07\\x1b[2J #" in done.stdout and "flat\\x1b[31m\\tfake\\ncolumn" in done.stdout
+    # one line per episode, four tab-separated columns: the recording's tab and newline are escaped
+    assert all(len(line.split("\t")) == 4 for line in done.stdout.splitlines())
 
 
 def test_the_no_episode_error_prints_the_ids_escaped(hostile_recording, tmp_path):

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from vlmnav_app.errors import UserError
+from vlmnav_app.terminal import for_terminal
 
 from .exports import EXPORT_FORMATS, export_episode
 from .settings import ReplaySettings
@@ -84,7 +85,9 @@ def _export(args: argparse.Namespace) -> int:
     if args.list:
         for run in runs:
             for episode in run.episodes:
-                print(f"{episode.id}\t{len(episode.steps)} steps\t{episode.scene}\t{episode.outcome_text()}")
+                # ids, scenes and outcomes are the recording's text: escaped for the terminal
+                print(f"{for_terminal(episode.id)}\t{len(episode.steps)} steps\t{for_terminal(episode.scene)}\t"
+                      f"{for_terminal(episode.outcome_text())}")
         return 0
     if not args.out:
         raise UserError("--out is required (a .gif, .mp4, .html or .rrd file, or a folder for lerobot and rrd)")
