@@ -368,3 +368,24 @@ def test_episodes_validate_reads_habitat_files_and_names_each_bad_start(tmp_path
     assert len(notes) == 1 and "3: start (2.30, 0.52) is inside an obstacle or off the floor" in notes[0]
     assert main(["episodes", "validate", str(tmp_path / "none.json.gz"), "--scene-dir", str(scene_dir)]) == 2
     assert "file not found" in capsys.readouterr().err
+
+
+def test_scene_ids_are_found_under_the_scene_folder(tmp_path):
+    scene_id = "data/scene_datasets/hm3d/val/00800-TEEsavR23oF/TEEsavR23oF.basis.glb"
+    home = tmp_path / "hm3d" / "val" / "00800-TEEsavR23oF"
+    home.mkdir(parents=True)
+    (home / "TEEsavR23oF.basis.glb").write_bytes(b"")
+    assert habitat_files.find_scene(scene_id, tmp_path) == (home / "TEEsavR23oF.basis.glb").resolve()
+    (home / "TEEsavR23oF.glb").write_bytes(b"")  # HM3D's glb download: preferred (no Basis textures)
+    assert habitat_files.find_scene(scene_id, tmp_path) == (home / "TEEsavR23oF.glb").resolve()
+    # DIR may be any folder above the scene's: the id's leading folders are dropped in turn.
+    assert habitat_files.find_scene(scene_id, tmp_path / "hm3d" / "val") == (home / "TEEsavR23oF.glb").resolve()
+    exported = tmp_path / "exports" / "TEEsavR23oF"
+    exported.mkdir(parents=True)
+    (exported / "TEEsavR23oF.glb").write_bytes(b"")
+    assert habitat_files.find_scene(scene_id, tmp_path / "exports") == (exported / "TEEsavR23oF.glb").resolve()
+    assert habitat_files.find_scene("hm3d/val/x/other.basis.glb", tmp_path) is None
+    assert habitat_files.scene_stem("a/b/c.basis.glb") == "c" and habitat_files.scene_stem("c.glb") == "c"
+    for bad in ("/etc/passwd", "hm3d/../../x.glb", ""):
+        with pytest.raises(ValueError):
+            habitat_files.find_scene(bad, tmp_path)

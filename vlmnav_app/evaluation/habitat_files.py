@@ -23,9 +23,6 @@ _CHUNK = 1 << 20
 DEFAULT_SCENE_PATH_PREFIX = "data/scene_datasets/"  # habitat-lab strips it before joining its scenes_dir
 # Suffixes a habitat scene file ends in: HM3D ships NAME.basis.glb (Basis textures) and NAME.glb.
 SCENE_SUFFIXES = (".basis.glb", ".glb")
-# What is tried, in order, for the stem of a scene id (our export writes DIR/NAME/NAME.glb; the
-# last, our own JSON apartments, lets a habitat-format file run on one of them unchanged).
-STEM_SUFFIXES = (".glb", ".json")
 
 
 def read_json_file(path: Path) -> Any:
@@ -104,21 +101,26 @@ def scene_stem(scene_id: str) -> str:
 
 
 def scene_candidates(scene_id: str, scene_dir: Path) -> list[Path]:
-    """Where `scene_id` may be under `scene_dir`, most specific first: the id itself (habitat's
-    prefix dropped), then with its leading folders dropped one by one, then its stem's .glb
-    (and .json) in each of those folders and in DIR/STEM/."""
+    """Where `scene_id` may be under `scene_dir`, first hit wins. Habitat's prefix is dropped,
+    then the id's leading folders one by one (DIR may be any folder above the scenes). In each
+    folder the stem's plain `.glb` comes before the id's own file: HM3D's `.basis.glb` carries
+    Basis Universal (KTX2) textures that are not decoded here, and HM3D's glb download puts
+    `STEM.glb` beside the semantic files. Then DIR/STEM/STEM.glb (what `scenes export` writes),
+    and last the stem's `.json` (one of our own apartments)."""
     text = scene_id.replace("\\", "/")
     if text.startswith(DEFAULT_SCENE_PATH_PREFIX):
         text = text[len(DEFAULT_SCENE_PATH_PREFIX):]
     relative = PurePosixPath(text)
     if relative.is_absolute() or ".." in relative.parts or not relative.parts:
         raise ValueError(f"scene_id must be a relative path without '..', got {scene_id!r}")
-    folders = [PurePosixPath(*relative.parts[i:-1]) for i in range(len(relative.parts))]
     stem = scene_stem(text)
-    found = [scene_dir / PurePosixPath(*relative.parts[i:]) for i in range(len(relative.parts))]
-    for suffix in STEM_SUFFIXES:
-        found += [scene_dir / folder / f"{stem}{suffix}" for folder in folders]
-        found.append(scene_dir / stem / f"{stem}{suffix}")
+    found: list[Path] = []
+    for i in range(len(relative.parts)):
+        folder = scene_dir / PurePosixPath(*relative.parts[i:-1])
+        found += [folder / f"{stem}.glb", scene_dir / PurePosixPath(*relative.parts[i:])]
+    found.append(scene_dir / stem / f"{stem}.glb")
+    found += [scene_dir / PurePosixPath(*relative.parts[i:-1]) / f"{stem}.json" for i in range(len(relative.parts))]
+    found.append(scene_dir / stem / f"{stem}.json")
     unique: list[Path] = []
     for path in found:
         if path not in unique:
