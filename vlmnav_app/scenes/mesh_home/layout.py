@@ -60,6 +60,9 @@ def home_files(path: Path) -> HomeFiles:
     source = str(path)
     if not path.is_file():
         raise SceneError(source, "file", "not found")
+    if path.name.lower().endswith(SCENE_INSTANCE_SUFFIX):
+        raise SceneError(source, "file", "habitat scene-instance JSON (HSSD, ReplicaCAD) is not read yet: give its "
+                         "stage's .glb, with a NAME.annotation.json for its objects (docs/SCENES.md)")
     name = path.name
     for suffix in MESH_SUFFIXES:
         if name.lower().endswith(suffix):
