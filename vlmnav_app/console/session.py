@@ -176,7 +176,7 @@ class EpisodeSession:
             return self.goal
         present = [c for c in OBJECTNAV_CATEGORIES if any(o.category == c for o in self.scene.objects)]
         category = present[0] if present else self.scene.objects[0].category
-        return Goal(kind="object", text=category, category=category)
+        return Goal.of_category(category)
 
     @property
     def backend_label(self) -> str:
