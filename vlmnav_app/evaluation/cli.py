@@ -164,13 +164,15 @@ def _validate_habitat(args: argparse.Namespace) -> int:
     import sys
 
     from ..errors import UserError
-    from .habitat_episodes import read_habitat_episodes, start_notes
+    from .habitat_episodes import read_habitat_episodes
+    from .habitat_goals import start_notes
 
     failed = 0
     for path in args.files:
         try:
             conversion = read_habitat_episodes(path, args.scene_dir)
-            notes = conversion.notes + (start_notes(conversion) if args.deep else [])
+            deep = start_notes(conversion.episode_set.episodes, conversion.scenes) if args.deep else []
+            notes = conversion.notes + deep
         except UserError as error:
             if len(args.files) == 1:
                 raise

@@ -32,8 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any, Callable
 
-from ..core.build import build_env, resolve_scene
-from ..core.settings import EpisodeSettings
+from ..core.build import resolve_scene
 from ..errors import UserError
 from ..scenes.goals import category_of_phrase
 from ..scenes.habitat_frame import position_to_sim, yaw_to_sim
@@ -41,22 +40,13 @@ from ..types import Pose2D
 from .episode_io import GOAT_SUBTASKS, EpisodeFileError, _Reader, save_episode_set
 from .episode_set import Episode, EpisodeSet, GoalSpec
 from .habitat_files import find_scene, read_documents, scene_candidates
+from .habitat_goals import FileGoal, goal_position_notes, matching_instance
 from .habitat_images import ImageRenderer, image_camera
 
 GOAT_MAX_DESCRIPTION_WORDS = 55  # GOAT-Bench leaves longer descriptions out of its own evaluation
-GOAL_MATCH_M = 0.5  # a file's goal position this near an object's footprint is that object
 CONVERTED_NAME = "habitat_episodes.json"  # written into the run directory, which eval then reads
 IMAGE_DIR = "habitat_images"  # GOAT image goals rendered here, beside the converted file
 GOAT_KINDS = ("object", "description", "image")
-
-
-@dataclass(frozen=True)
-class FileGoal:
-    """A goal position as the file gives it, in the simulator's frame (x, y on the floor, z up)."""
-
-    category: str  # ours
-    position: tuple[float, float, float]
-    object_id: str = ""
 
 
 @dataclass
@@ -210,7 +200,7 @@ class _Converter:
         if len(text.split()) > GOAT_MAX_DESCRIPTION_WORDS:
             self._leave_out(f"GOAT descriptions over {GOAT_MAX_DESCRIPTION_WORDS} words (GOAT-Bench leaves them out too)")
             return None
-        instance = _instance(scene, ours, chosen[0][1])
+        instance = matching_instance(scene, ours, chosen[0][1])
         if instance is None:
             self._leave_out("GOAT description subtasks whose object is not near any object of its category in the home")
             return None
@@ -227,7 +217,7 @@ class _Converter:
             view = image_camera(cameras[index], self.start_height)
         except ValueError as error:
             raise read.fail(f"{spot}: image_goals[{index}]", str(error)) from None
-        instance = _instance(scene, ours, file_goal)
+        instance = matching_instance(scene, ours, file_goal)
         if instance is None:
             self._leave_out("GOAT image subtasks whose object is not near any object of its category in the home")
             return None
@@ -312,50 +302,6 @@ def _file_goal(read: _Reader, goal: dict, ours: str, where: str) -> FileGoal:
     return FileGoal(ours, position_to_sim(position), "" if object_id is None else str(object_id))
 
 
-def _instance(scene, category: str, goal: FileGoal):
-    """The scene object a file goal is: by id (`CATEGORY_OBJECTID`), else the nearest of the
-    category within GOAL_MATCH_M of its footprint."""
-    candidates = [o for o in scene.objects if o.category == category]
-    for obj in candidates:
-        if goal.object_id and obj.id == f"{category}_{goal.object_id}":
-            return obj
-    near = [(footprint_distance(o, goal.position[:2]), o) for o in candidates]
-    near = [(d, o) for d, o in near if d <= GOAL_MATCH_M]
-    return min(near, key=lambda pair: pair[0])[1] if near else None
-
-
-def footprint_distance(obj, point) -> float:
-    """Metres from a floor point to an object's footprint rectangle (0 inside it)."""
-    dx, dy = point[0] - obj.position[0], point[1] - obj.position[1]
-    yaw = math.radians(obj.yaw_deg)
-    local_x = dx * math.cos(yaw) + dy * math.sin(yaw)
-    local_y = -dx * math.sin(yaw) + dy * math.cos(yaw)
-    return math.hypot(max(abs(local_x) - obj.size[0] / 2, 0.0), max(abs(local_y) - obj.size[1] / 2, 0.0))
-
-
-def goal_position_notes(episodes, file_goals, scenes: dict[str, Any]) -> list[str]:
-    """Goal positions of the file that no object of their category is near: the file and the
-    home disagree (another version of the home, or another axis convention)."""
-    checked: set[tuple] = set()
-    far = []
-    for episode, subtasks in zip(episodes, file_goals):
-        scene = scenes[episode.scene]
-        for goal in (g for goals in subtasks for g in goals):
-            key = (episode.scene, goal.category, goal.position)
-            if key in checked:
-                continue
-            checked.add(key)
-            objects = [o for o in scene.objects if o.category == goal.category]
-            if not any(footprint_distance(o, goal.position[:2]) <= GOAL_MATCH_M for o in objects):
-                far.append((episode.scene, goal))
-    if not far:
-        return []
-    scene, goal = far[0]
-    return [f"{len(far)} of {len(checked)} goal positions in the file are not within {GOAL_MATCH_M} m of an object "
-            f"of their category (first: a {goal.category} at ({goal.position[0]:.2f}, {goal.position[1]:.2f}) in "
-            f"{Path(scene).name}); the file and the home disagree"]
-
-
 def _renamed(episode: Episode, new_id: str) -> Episode:
     return Episode(id=new_id, scene=episode.scene, start=episode.start, goals=episode.goals,
                    start_geodesic_m=episode.start_geodesic_m)
@@ -381,27 +327,6 @@ def _examples(examples: list[str]) -> str:
 
 def _said(left_out: dict[str, list[str]]) -> str:
     return "; left out: " + ", ".join(f"{len(e)} {what}" for what, e in left_out.items()) if left_out else ""
-
-
-def start_notes(conversion: Conversion) -> list[str]:
-    """`episodes validate --deep`: per episode, a start the agent cannot stand on (eval fails
-    that episode, never moves it) or whose first goal it cannot reach, in the simulator."""
-    envs: dict[str, Any] = {}
-    notes = []
-    try:
-        for episode in conversion.episode_set.episodes:
-            if episode.scene not in envs:
-                envs[episode.scene] = build_env(conversion.scenes[episode.scene], EpisodeSettings())
-            env, (x, y) = envs[episode.scene], (episode.start.x, episode.start.y)
-            if not env.body.is_free(x, y):
-                notes.append(f"{episode.id}: start ({x:.2f}, {y:.2f}) is inside an obstacle or off the floor "
-                             "(eval records the episode as failed; it is not moved)")
-            elif not math.isfinite(env.goal_field(episode.goals[0].to_goal()).distance(x, y)):
-                notes.append(f"{episode.id}: the first goal cannot be reached from the start")
-    finally:
-        for env in envs.values():
-            env.close()
-    return notes
 
 
 def convert_for_run(episode_file: str, scene_dir: str, out_dir: str) -> tuple[Path, Conversion]:
