@@ -12,8 +12,10 @@ the shell. So every control character of outside text is shown as a visible esca
   ``\\x1b``, ``\\n``, ``\\u202e`` ...; everything else, non-ASCII letters included, is kept.
 - `TerminalStream` / `guarded_streams()`: the CLI (cli.main) writes all of its output through
   this, so a print that forgot `for_terminal` still cannot send an escape: there every control
-  character but newline, tab and carriage return (the line structure, and tqdm's progress bar)
-  is escaped. The product itself never writes terminal escapes.
+  character but newline and tab (the line structure) is escaped, and a carriage return too
+  unless it opens the write (tqdm redraws its bar with one write of "\r" + the bar; a print
+  writes its whole line at once, so a CR inside it is outside text). The product itself never
+  writes terminal escapes.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from typing import Iterator, TextIO
 
 _BIDI = "\u061c\u200e\u200f\u202a-\u202e\u2066-\u2069"
 _ALL_CONTROLS = re.compile(f"[\x00-\x1f\x7f-\x9f{_BIDI}]")
-_STREAM_CONTROLS = re.compile(f"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f{_BIDI}]")
+_STREAM_CONTROLS = re.compile(f"[\x00-\x08\x0b-\x1f\x7f-\x9f{_BIDI}]")
 _NAMED = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
 
 
@@ -43,8 +45,10 @@ def for_terminal(value: object) -> str:
 
 
 def stream_safe(text: str) -> str:
-    """Text for a stream: controls escaped except newline, tab and carriage return."""
-    return _STREAM_CONTROLS.sub(_escape, text)
+    """Text for a stream: controls escaped except newline, tab and a carriage return that
+    opens the text (a progress bar's redraw)."""
+    head = "\r" if text.startswith("\r") else ""
+    return head + _STREAM_CONTROLS.sub(_escape, text[len(head):])
 
 
 class TerminalStream:

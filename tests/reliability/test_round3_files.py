@@ -14,9 +14,12 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
+from pathlib import Path
 
 import pytest
 
+import vlmnav_app
 from vlmnav_app.console.recording import STEPS_FILE, Recorder
 from vlmnav_app.console.report import export, load_recording
 from vlmnav_app.console.session import EpisodeSession
@@ -102,6 +105,14 @@ def test_study_csv_and_summary_csv_neutralise_codes_goals_and_scenes(tmp_path, c
                    for r in decisions + summary for cell in r.values())
 
 
+def test_no_module_but_csv_cells_writes_csv():
+    """One helper for every CSV the product writes: a new writer cannot forget the rule."""
+    package = Path(vlmnav_app.__file__).parent
+    writers = [str(path.relative_to(package)) for path in package.rglob("*.py")
+               if re.search(r"csv\.(writer|DictWriter)\b|\.to_csv\(|\.write_csv\(", path.read_text(encoding="utf-8"))]
+    assert writers == ["csv_cells.py"]
+
+
 def _is_number(text: str) -> bool:
     try:
         float(text)
@@ -142,8 +153,10 @@ def test_for_terminal_escapes_every_control_character():
 
 def test_the_cli_streams_escape_what_a_print_forgot():
     out = io.StringIO()
-    TerminalStream(out).write(f"line {HOSTILE_ID}\n\tbar\r")
-    assert out.getvalue() == "line S\\x1b]0;TITLE\\x07\\x1b[2J\n\tbar\r"
+    stream = TerminalStream(out)
+    stream.write(f"line {HOSTILE_ID}\n\tcol\rfake\n")
+    stream.write("\r 50%|#####     | 5/10")  # tqdm's redraw keeps its carriage return
+    assert out.getvalue() == "line S\\x1b]0;TITLE\\x07\\x1b[2J\n\tcol\\rfake\n\r 50%|#####     | 5/10"
 
 
 @pytest.fixture(scope="module")
@@ -189,11 +202,12 @@ def test_the_no_episode_error_prints_the_ids_escaped(hostile_recording, tmp_path
 def test_a_user_error_and_every_print_of_the_cli_are_escaped(tmp_path):
     """The report's tables print scene names (a recording's text) and no call site escapes them
     one by one: cli.main's streams do. A UserError's message is escaped where it is printed."""
-    _console_recording(tmp_path / "rec", goal="sofa", model="m", scene=HOSTILE_ID)
+    _console_recording(tmp_path / "rec", goal="sofa", model="m", scene=f"{HOSTILE_ID}\rfake\nline")
     done = run_cli("report", str(tmp_path / "rec"), timeout=120)
     assert done.returncode == 0, done.stderr
     _no_escape(done.stdout)
-    assert "S\\x1b]0;TITLE\\x07\\x1b[2J" in done.stdout
+    assert "S\\x1b]0;TITLE\\x07\\x1b[2J\\rfake\\nline" in done.stdout
+    assert "\r" not in done.stdout and not any(line.startswith("line") for line in done.stdout.splitlines())
     missing = run_cli("report", str(tmp_path / f"no-{HOSTILE_ID}"), timeout=120)
     assert missing.returncode == 2 and "not a directory" in missing.stderr
     _no_escape(missing.stderr)

@@ -12,6 +12,7 @@ from typing import Any, Iterable, Mapping
 
 from vlmnav_app.csv_cells import write_csv
 from vlmnav_app.errors import UserError
+from vlmnav_app.terminal import for_terminal
 
 from .agreement import AgreementTally, choice_theta
 from .recording import DECISIONS_FILE, EPISODES_FILE, IMAGES_DIR, read_jsonl
@@ -136,7 +137,8 @@ def summarise(recording: Recording) -> Summary:
 
 
 def format_summary(recording: Recording, summary: Summary) -> str:
-    lines = [f"recording {recording.directory}: {_count(len(recording.decisions), 'decision')}, "
+    # Scene names and goal kinds are the recording's text: escaped for the terminal (terminal.py)
+    lines = [f"recording {for_terminal(recording.directory)}: {_count(len(recording.decisions), 'decision')}, "
              f"{_count(summary.episodes, 'episode')} ({summary.successes} successful)"]
     if recording.skipped_lines:
         lines.append(f"({recording.skipped_lines} unreadable or malformed line(s) skipped, e.g. a step cut off by a kill)")
@@ -155,7 +157,7 @@ def _tally_table(title: str, tallies: Mapping[str, AgreementTally]) -> str:
     for name in sorted(tallies):
         tally = tallies[name]
         angle = tally.mean_angle_deg
-        rows.append((name, str(tally.decisions), f"{100 * (tally.top1 or 0):.0f}%",
+        rows.append((for_terminal(name), str(tally.decisions), f"{100 * (tally.top1 or 0):.0f}%",
                      "n/a" if angle is None else f"{angle:.1f} deg"))
     return _format_rows(rows)
 
@@ -164,9 +166,9 @@ def _confusion_table(tally: AgreementTally) -> str:
     if not tally.confusion:
         return "(empty)"
     labels = sorted({label for pair in tally.confusion for label in pair}, key=_label_order)
-    rows = [("vlm \\ human", *labels)]
+    rows = [("vlm \\ human", *map(for_terminal, labels))]
     for vlm in labels:
-        rows.append((vlm, *(str(tally.confusion.get((vlm, human), 0) or ".") for human in labels)))
+        rows.append((for_terminal(vlm), *(str(tally.confusion.get((vlm, human), 0) or ".") for human in labels)))
     return _format_rows(rows)
 
 
