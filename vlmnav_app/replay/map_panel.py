@@ -84,6 +84,20 @@ class MapPanel:
         self.episode = episode
         self.geometry = panel_geometry(episode, size)
         self.canvas = Image.new("RGB", (size, size), UNKNOWN_RGB)
+        # The path through each step, in pixels, made once (a frame per step would redo it: O(n^2)).
+        self.points = [self.geometry.to_px(*p) for p in path_points(episode)]
+        self.points_through = self._points_through(episode)
+
+    @staticmethod
+    def _points_through(episode: ReplayEpisode) -> list[int]:
+        """How many of the path's points lie on the steps up to each step (as path_points counts)."""
+        counts, last, count = [], None, 0
+        for step in episode.steps:
+            for point in (step_start(step), step_end(step)):
+                if point is not None and point != last:
+                    count, last = count + 1, point
+            counts.append(count)
+        return counts
 
     def add(self, step: ReplayStep) -> None:
         path, centre = step.images.get("map"), step_start(step)
@@ -103,7 +117,7 @@ class MapPanel:
         """The canvas so far with the path through step `position` and the agent at its end."""
         panel = self.canvas.copy()
         draw = ImageDraw.Draw(panel)
-        points = [self.geometry.to_px(*p) for p in path_points(self.episode, position)]
+        points = self.points[: self.points_through[position]]
         if len(points) >= 2:
             draw.line(points, fill=PATH_RGB, width=2)
         if points:
