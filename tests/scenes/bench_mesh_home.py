@@ -90,7 +90,25 @@ def phase(path: str) -> dict:
             world.render(pose)
             samples.append((time.perf_counter() - t) * 1000)
         times[renderer] = {"renderer": world.renderer, "median_ms": statistics.median(samples)}
+    times["bundled_gl"] = _bundled_gl_ms(camera, poses)  # the machine's load, for comparison
     return {"triangles": scene.mesh.triangles, "load_s": loaded - start, "ready_s": ready - start, "render": times}
+
+
+def _bundled_gl_ms(camera, poses) -> float:
+    """A bundled JSON apartment's GL render at the same size, the same run (the yardstick of
+    docs/BENCHMARKS.md's other render figures)."""
+    from vlmnav_app.scenes.catalog import list_scenes, load_named
+    from vlmnav_app.scenes.parts import scene_parts
+    from vlmnav_app.sim.world import PybulletWorld
+
+    with PybulletWorld(scene_parts(load_named(list_scenes()[0])), camera=camera, renderer="gl") as world:
+        world.render(poses[0])
+        samples = []
+        for pose in poses:
+            t = time.perf_counter()
+            world.render(pose)
+            samples.append((time.perf_counter() - t) * 1000)
+    return statistics.median(samples)
 
 
 def main() -> None:

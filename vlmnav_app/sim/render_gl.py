@@ -226,6 +226,7 @@ class GLRenderer:
             images = _mesh_images(parts, first=len(layers)) if textures else {}
             mesh = scene_mesh(parts, body_of_owner, lambda part: layers.get(part_texture_key(part), -1), tie_rank,
                               image_layer=lambda image: images.get(id(image), (None, -1))[1])
+            mesh, self._chunks = (chunked(mesh) if not self.cull else (mesh, None))
             self.triangles = mesh.triangles
             self._program = self.ctx.program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
             self._textures = self._upload_textures(layers, [image for image, _ in images.values()])
@@ -311,7 +312,11 @@ class GLRenderer:
             self._program["world_to_clip"].write(matrix.T.astype(np.float32).tobytes())
             self._program["depth_step"].value = DEPTH_STEP_NDC
             self._textures.use(location=0)
-            self._vao.render(moderngl.TRIANGLES)
+            if self._chunks is None:
+                self._vao.render(moderngl.TRIANGLES)
+            else:  # a mesh home: only the pieces the camera's frustum can see
+                for first, count in self._chunks.visible(matrix):
+                    self._vao.render(moderngl.TRIANGLES, vertices=count, first=first)
             fb = target.framebuffer
             fb.read_into(rgb, components=3, attachment=0, alignment=1)
             fb.read_into(depth, components=1, attachment=1, dtype="f4")
@@ -346,6 +351,54 @@ def _texture_layers(parts: Sequence[Part]) -> dict:
         if key is not None and key not in layers:
             layers[key] = len(layers)
     return layers
+
+
+CHUNK_M = 2.0  # a mesh home's triangles are drawn in pieces of this square, culled by frustum
+
+
+@dataclass(frozen=True)
+class Chunks:
+    """Vertex ranges of a mesh home's triangles grouped by floor square, with their boxes."""
+
+    first: np.ndarray  # (C,) first vertex
+    count: np.ndarray  # (C,) vertices
+    corners: np.ndarray  # (C, 8, 4) homogeneous corners of each chunk's bounding box
+
+    def visible(self, world_to_clip_matrix: np.ndarray) -> list[tuple[int, int]]:
+        """(first, count) runs of the chunks not wholly outside one frustum plane, merged."""
+        clip = self.corners @ world_to_clip_matrix.T  # (C, 8, 4)
+        x, y, z, w = clip[..., 0], clip[..., 1], clip[..., 2], clip[..., 3]
+        outside = ((x < -w).all(1) | (x > w).all(1) | (y < -w).all(1) | (y > w).all(1)
+                   | (z < -w).all(1) | (z > w).all(1))
+        runs: list[list[int]] = []
+        for first, count in zip(self.first[~outside].tolist(), self.count[~outside].tolist()):
+            if runs and runs[-1][0] + runs[-1][1] == first:
+                runs[-1][1] += count
+            else:
+                runs.append([first, count])
+        return [(a, b) for a, b in runs]
+
+
+def chunked(mesh: SceneMesh) -> tuple[SceneMesh, Chunks]:
+    """The mesh's triangles reordered by CHUNK_M floor square (llvmpipe's vertex stage runs in
+    one thread, so a scan's hundreds of thousands of triangles behind the camera cost as much
+    as those in view), and the chunks."""
+    corners = mesh.floats[:, 0:3].reshape(-1, 3, 3)
+    centre = corners.mean(axis=1)
+    cell = np.floor(centre[:, :2] / CHUNK_M).astype(np.int64)
+    key = (cell[:, 0] - cell[:, 0].min()) * (int(cell[:, 1].max() - cell[:, 1].min()) + 1) + (cell[:, 1] - cell[:, 1].min())
+    order = np.argsort(key, kind="stable")
+    vertex_order = (order[:, None] * 3 + np.arange(3)).ravel()
+    floats, ints, key = mesh.floats[vertex_order], mesh.ints[vertex_order], key[order]
+    starts = np.concatenate([[0], np.nonzero(np.diff(key))[0] + 1])
+    ends = np.concatenate([starts[1:], [len(key)]])
+    boxes = []
+    tri = floats[:, 0:3].reshape(-1, 3, 3)
+    for a, b in zip(starts, ends):
+        lo, hi = tri[a:b].reshape(-1, 3).min(axis=0), tri[a:b].reshape(-1, 3).max(axis=0)
+        boxes.append([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    chunks = Chunks(starts * 3, (ends - starts) * 3, np.asarray(boxes, float).reshape(-1, 8, 4))
+    return SceneMesh(floats, ints), chunks
 
 
 MESH_TEXTURE_BYTES = 512 * 2**20  # all texture layers together, when a mesh home brings its own

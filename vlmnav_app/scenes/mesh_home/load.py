@@ -19,7 +19,7 @@ from .home import OwnerSpec, build_scene, floor_faces_of
 from .layout import HomeFiles, home_files, split_up
 from .limits import MESH_LIMITS, MeshLimits
 from .semantic import SemanticObject, read_table, semantic_ids, transfer_ids
-from .soup import MeshSoup, check_soup, read_soup
+from .soup import MeshSoup, check_soup
 
 LOADER_VERSION = "1"  # part of the digest: a changed reading of the same files is another home
 # Raw categories that are the building, not things in it: they join the floor or the structure.
@@ -49,6 +49,8 @@ def _load(files: HomeFiles, up: str | None, limits: MeshLimits, digest: str) -> 
         check_soup(soup, source, limits)
         _check_extent(soup, source, limits)
         return build_scene(files.name, soup, specs, floor_faces, digest, source, chosen, notes)
+    from .reader import read_soup  # trimesh: only when the home is read, not found in the cache
+
     annotation = read_annotation(files.annotation, limits.max_objects) if files.annotation else None
     soup = read_soup(files.render, limits)
     rotation, chosen, floor = frame_to_sim(soup.positions, up or (annotation.up if annotation else None),
@@ -84,6 +86,8 @@ def _check_extent(soup: MeshSoup, source: str, limits: MeshLimits) -> None:
 
 
 def _semantic_specs(files: HomeFiles, soup: MeshSoup, rotation, floor, limits: MeshLimits):
+    from .reader import read_soup
+
     table = read_table(files.semantic_table, limits.max_objects)
     semantic = _moved(read_soup(files.semantic_mesh, limits), rotation, floor)
     ids = transfer_ids(soup, semantic, semantic_ids(semantic, table, str(files.semantic_mesh)), str(files.semantic_mesh))
