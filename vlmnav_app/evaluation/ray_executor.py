@@ -21,6 +21,7 @@ from typing import Any
 
 from ..core.replay_log import ReplayImageWriter
 from ..errors import UserError
+from ..sim.scene_maps import save_all
 from .settings import EvalSettings
 from .shares import scene_shares
 from .worker import EpisodeWorker, crash_record
@@ -69,8 +70,6 @@ class ShardWorker:
         return images
 
     def scenes(self) -> list[str]:
-        from ..sim.scene_maps import save_all
-
         save_all()
         return sorted(self._worker.resources.scenes)
 

@@ -11,23 +11,31 @@ episodes in flight.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import signal
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
+from multiprocessing import resource_tracker
 from dataclasses import dataclass, field
 from pathlib import Path
 from queue import Empty
 from typing import Any
 
+from .. import __version__
+from ..core.build import camera_config
 from ..errors import UserError
+from ..sim.scene_maps import save_all
 from .calling_threads import compute_in_calling_threads, workers_compute_in_caller
 from .episode_io import load_episode_set
 from .episode_set import EpisodeSet
+from .generate import check_against_scenes
 from .malloc_arenas import limit_malloc_arenas
 from .settings import EXECUTORS, EvalSettings, file_digest, fingerprint
+from .shares import scene_shares, share_concurrency
 from .ray_executor import require_ray, run_on_ray
+from .resources import code_digest
 from .store import RunDirectory
 from .summary import summarize
 from .tables import details_table, results_table
@@ -76,9 +84,6 @@ def run_fingerprint(settings: EvalSettings) -> str:
 
 
 def run_config(settings: EvalSettings, path: Path, digest: str) -> dict[str, Any]:
-    from .. import __version__
-    from .resources import code_digest
-
     return {
         "code_digest": code_digest(),
         "fingerprint": fingerprint(settings, digest),
@@ -124,7 +129,6 @@ def _run_share_in_worker(episode_ids: list[str], concurrency: int) -> int:
     """Run one share of episodes in this worker process, up to `concurrency` at once, telling
     the runner when each starts and ends (records are finished there, as each episode ends)."""
     assert _WORKER is not None and _RESULTS is not None
-    from ..sim.scene_maps import save_all
 
     def run_one(episode_id: str) -> None:
         _RESULTS.put(("start", episode_id))
@@ -135,8 +139,6 @@ def _run_share_in_worker(episode_ids: list[str], concurrency: int) -> int:
             for episode_id in episode_ids:
                 run_one(episode_id)
         else:
-            from concurrent.futures import ThreadPoolExecutor
-
             with ThreadPoolExecutor(max_workers=concurrency, thread_name_prefix="episode") as pool:
                 for future in [pool.submit(run_one, episode_id) for episode_id in episode_ids]:
                     future.result()
@@ -153,7 +155,7 @@ class _Progress:
     def __init__(self, total: int, done: int, enabled: bool, label: str):
         self.bar = None
         if enabled:
-            from tqdm import tqdm
+            from tqdm import tqdm  # deferred: only a run with a progress bar needs it
 
             self.bar = tqdm(total=total, initial=done, desc=label, unit="ep", dynamic_ncols=True, file=sys.stderr)
 
@@ -264,9 +266,6 @@ def _evaluate_open(settings, run, episode_set, selected_ids, path, notes, worker
 
 def _prepare(settings: EvalSettings, out_dir, retry_failed: bool):
     """Check everything that can be checked before a line is written, then open the run."""
-    from .generate import check_against_scenes
-    from ..core.build import camera_config
-
     camera_config(settings.episode_settings())  # a bad --hfov / resolution fails here
     episode_set, selection, path, digest = load_selection(settings)
     notes = check_against_scenes(selection)  # missing scenes / instances fail here, in one line
@@ -284,8 +283,6 @@ def _run_here(settings: EvalSettings, path: Path, run: RunDirectory, todo: list[
     """Run the episodes in this process, up to `concurrency` at once (threads: an episode mostly
     waits for its model). Records are finished here, in this thread, one at a time, in the order
     episodes end; each episode's numbers depend only on its own seed, never on that order."""
-    from ..sim.scene_maps import save_all
-
     worker = EpisodeWorker(settings, path, run.steps_path)
     try:
         if concurrency == 1:
@@ -299,8 +296,6 @@ def _run_here(settings: EvalSettings, path: Path, run: RunDirectory, todo: list[
 
 
 def _run_threads(worker: EpisodeWorker, todo: list[str], concurrency: int, finish) -> None:
-    from concurrent.futures import ThreadPoolExecutor
-
     pool = ThreadPoolExecutor(max_workers=concurrency, thread_name_prefix="episode")
     try:
         futures = {pool.submit(worker.run, episode_id): episode_id for episode_id in todo}
@@ -321,8 +316,6 @@ def _start_resource_tracker_deaf_to_hangups() -> None:
     (SIGHUP to the group) killed it, and it printed a traceback per semaphore. A disposition of
     SIG_IGN survives exec, so the tracker started here ignores hang-ups (the runner handles
     them, stop_signals.py)."""
-    from multiprocessing import resource_tracker
-
     if not hasattr(signal, "SIGHUP"):
         resource_tracker.ensure_running()
         return
@@ -341,10 +334,6 @@ def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, f
     """Run `todo` in `workers` spawned processes, one share of the scenes each, and return the
     scenes each process built. A dead worker (crash, out-of-memory kill) breaks the whole pool:
     the episodes it was running are retried once in a new pool, then recorded as failed."""
-    import multiprocessing
-
-    from .shares import scene_shares, share_concurrency
-
     context = multiprocessing.get_context("spawn")
     _start_resource_tracker_deaf_to_hangups()
     scene_of = {e.id: e.scene for e in episode_set.episodes}
