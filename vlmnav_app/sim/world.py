@@ -32,7 +32,8 @@ from .renderers import notice_fallback, resolve_renderer
 from .textures import TextureCache
 
 MAX_RAYS_PER_BATCH = 16383  # pybullet's limit for rayTestBatch
-MESH_CHUNK_TRIANGLES = 32768  # 98304 unshared corners: under pybullet's 131072 vertices a shape
+MESH_CHUNK_TRIANGLES = 32768  # 98304 corners at most: under pybullet's 131072 vertices a shape
+WELD_M = 1e-4
 
 
 @dataclass(frozen=True)
@@ -353,9 +354,17 @@ def _group_by_owner(parts: Iterable[Part]) -> dict[str, list[Part]]:
 
 
 def _welded(positions: np.ndarray) -> tuple[list, list]:
-    """Corner positions (3N, 3) -> pybullet's vertex and index lists. Corners stay unshared:
-    welding them (a sort of every corner) cost seconds on a scan and changes no ray or contact."""
-    return positions.tolist(), list(range(len(positions)))
+    """Corner positions (3N, 3) -> pybullet's vertex and index lists, corners at the same
+    tenth of a millimetre shared: handing pybullet Python lists is most of a scan's cost, and
+    a scan's corners are shared by six triangles. One sort of one integer key per corner (a sort
+    of coordinate rows took seconds)."""
+    quantised = np.rint(positions / WELD_M).astype(np.int64)
+    quantised -= quantised.min(axis=0)
+    key = (quantised[:, 0] << 42) | (quantised[:, 1] << 21) | quantised[:, 2]
+    if quantised.max() >= 1 << 21:  # over 200 m across: nothing to gain, keep them apart
+        return positions.tolist(), list(range(len(positions)))
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    return positions[first].tolist(), inverse.ravel().tolist()
 
 
 def _metric_depth(buffer: np.ndarray, near: float, far: float) -> np.ndarray:
