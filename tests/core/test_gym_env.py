@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import re
 import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
 import gymnasium as gym
@@ -31,33 +32,35 @@ def make(task: str, **kwargs):
     return gym.make(ENV_IDS[task], scene=kwargs.pop("scene", furnished_room()), **SIZE, **kwargs)
 
 
+@contextmanager
+def opened(task: str, **kwargs):
+    env = make(task, **kwargs)
+    try:
+        yield env
+    finally:
+        env.close()
+
+
 @pytest.mark.parametrize("task", sorted(ENV_IDS))
 def test_gymnasiums_checker_passes_with_no_error_and_no_warning(task):
-    env = make(task)
-    try:
+    with opened(task) as env:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             check_env(env.unwrapped)
         assert [str(w.message) for w in caught] == []
-    finally:
-        env.close()
 
 
 @pytest.mark.parametrize("task", sorted(ENV_IDS))
 def test_the_registry_gives_the_step_budget_of_defaults(task):
-    env = make(task)
-    try:
+    with opened(task) as env:
         assert isinstance(env, TimeLimit) or any(isinstance(w, TimeLimit) for w in _wrappers(env))
         budget = MAX_STEPS[task] * (GOAT_SUBTASKS if task == "goat" else 1)
         assert env.spec.max_episode_steps == budget
-    finally:
-        env.close()
 
 
 @pytest.mark.parametrize("task", sorted(ENV_IDS))
 def test_a_random_policy_on_the_declared_action_space_ends_its_episode(task):
-    env = make(task)
-    try:
+    with opened(task) as env:
         env.action_space.seed(3)
         obs, info = env.reset(seed=3)
         for step in range(env.spec.max_episode_steps):
@@ -70,13 +73,10 @@ def test_a_random_policy_on_the_declared_action_space_ends_its_episode(task):
         assert terminated or truncated, f"{task}: no end after {step + 1} steps"
         if task == "goat":
             assert info["subtask"] == GOAT_SUBTASKS - 1  # every subtask was run
-    finally:
-        env.close()
 
 
 def test_a_policy_that_never_stops_is_truncated_at_the_budget():
-    env = make("objectnav")
-    try:
+    with opened("objectnav") as env:
         env.reset(seed=0)
         for step in range(1, MAX_STEPS["objectnav"] + 1):
             _, _, terminated, truncated, info = env.step(np.array([0.5, 0.2, 0.0], np.float32))
@@ -85,13 +85,10 @@ def test_a_policy_that_never_stops_is_truncated_at_the_budget():
                 break
         assert truncated and step == MAX_STEPS["objectnav"] and info["measures"]["steps"] == step
         assert info["measures"]["success"] == 0.0
-    finally:
-        env.close()
 
 
 def test_a_stop_in_the_success_region_is_the_core_measures_success():
-    env = make("objectnav", goal="sofa")
-    try:
+    with opened("objectnav", goal="sofa") as env:
         sim = env.unwrapped.sim
         field = sim.goal_field(Goal.of_category("sofa"))
         rows, cols = np.nonzero(field.region)
@@ -103,13 +100,10 @@ def test_a_stop_in_the_success_region_is_the_core_measures_success():
         assert set(info["measures"]) == _measure_keys()  # the core's measures, all of them and only them
         assert info["measures"]["success"] == 1.0 and info["measures"]["steps"] == 1
         assert math.isclose(reward, SUCCESS_REWARD)
-    finally:
-        env.close()
 
 
 def test_moves_count_into_the_core_path_length_and_reward_is_progress():
-    env = make("objectnav", goal="sofa")
-    try:
+    with opened("objectnav", goal="sofa") as env:
         env.reset(seed=1)
         total, before = 0.0, None
         for _ in range(4):
@@ -119,13 +113,10 @@ def test_moves_count_into_the_core_path_length_and_reward_is_progress():
             before = info["distance_to_goal"]
             total = info["measures"]["path_length_m"]
         assert 0.0 < total <= 4 * 0.6 * env.unwrapped.max_forward_m + 1e-9
-    finally:
-        env.close()
 
 
 def test_goat_moves_on_to_the_next_goal_after_a_stop():
-    env = make("goat", goals=["sofa", "the red sofa", "tv"])
-    try:
+    with opened("goat", goals=["sofa", "the red sofa", "tv"]) as env:
         obs, info = env.reset(seed=0)
         assert obs["goal"] == "sofa" and info["subtask"] == 0
         stop = np.array([0.0, 0.0, 1.0], np.float32)
@@ -135,8 +126,6 @@ def test_goat_moves_on_to_the_next_goal_after_a_stop():
         assert not terminated and info["subtask"] == 1 and obs["goal"] == "TV"
         obs, _, terminated, _, info = env.step(stop)
         assert terminated and info["subtask"] == 2
-    finally:
-        env.close()
 
 
 def test_bad_arguments_are_one_line_user_errors():
@@ -144,13 +133,10 @@ def test_bad_arguments_are_one_line_user_errors():
         vlmnav_app.gym_env.NavigationEnv(scene=furnished_room(), task="pointnav")
     with pytest.raises(UserError, match="no object .* matches|has no"):
         make("objectnav", goal="the purple elephant")
-    env = make("objectnav")
-    try:
+    with opened("objectnav") as env:
         env.reset(seed=0)
         with pytest.raises(UserError, match="three finite numbers"):
             env.step([0.1, 0.2])
-    finally:
-        env.close()
 
 
 def test_the_random_agent_loop_in_docs_runs_as_printed(capsys):
