@@ -13,7 +13,8 @@ stepper gives them. The policy is the caller's, so there is no method and no VLM
 
 - observation: {"rgb": (H, W, 3) uint8, "depth": (H, W) float32 metres along the optical axis
   (no hit reads the camera's far plane, 30 m), "pose": (x, y, yaw) float32 in the scene's
-  frame, "goal": the goal's text as a VLM would be told it}
+  frame, "goal": the goal's text as a VLM would be told it, "goal_image": (H, W, 3) uint8, an
+  image goal's picture at the camera's size (black for the other goals)}
 - action: (turn, forward, stop) in [-1, 1] x [0, 1] x [0, 1] (Gymnasium's normalised ranges):
   turn by turn * pi radians (+ = left), then move forward * `max_forward_m` metres (default
   VLMnav's longest move, 1.7 m), collision-checked with sliding; stop > 0.5 ends the subtask
@@ -23,8 +24,8 @@ stepper gives them. The policy is the caller's, so there is no method and no VLM
 - ObjectNav: one goal (`goal="sofa"` or any text the resolver locates; default: a category of
   the scene drawn per reset); terminated by a stop, truncated by the registry's TimeLimit at
   `defaults.MAX_STEPS["objectnav"]`.
-- GOAT: `subtasks` goals in a row (`goals=[...]` texts; default: drawn per reset, object and
-  description goals by turns); a subtask ends at a stop or after its budget
+- GOAT: `subtasks` goals in a row (`goals=[...]`: texts the resolver locates, or `Goal`s, image
+  goals among them; default: drawn per reset, object and description goals by turns); a subtask ends at a stop or after its budget
   (`defaults.MAX_STEPS["goat"]`), the episode after the last one.
 - info: the step's subtask, pose, collision, geodesic distance, whether it is in the success
   region, and "measures": the core's values for that subtask (success, spl, path_length_m...).
@@ -36,6 +37,7 @@ import math
 import string
 from typing import Any
 
+import cv2
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -47,7 +49,7 @@ from .core.settings import EpisodeSettings
 from .method.settings import ProposerSettings
 from .defaults import MAX_STEPS, SUCCESS_DISTANCE_M
 from .errors import UserError
-from .scenes.goals import MAX_GOAL_TEXT, goal_for_object, located_goal
+from .scenes.goals import MAX_GOAL_TEXT, goal_for_object, goal_instances, located_goal
 from .scenes.schema import OBJECTNAV_CATEGORIES, Scene
 from .types import Goal, PolarAction, Pose2D
 
@@ -69,7 +71,7 @@ class NavigationEnv(gym.Env):
         scene: str | Scene = "family_flat",
         task: str = "objectnav",
         goal: str | None = None,
-        goals: list[str] | tuple[str, ...] | None = None,
+        goals: list[str | Goal] | tuple[str | Goal, ...] | None = None,
         subtasks: int = GOAT_SUBTASKS,
         width: int | None = None,
         height: int | None = None,
@@ -198,6 +200,7 @@ class NavigationEnv(gym.Env):
             "depth": np.minimum(obs.depth, self.sim.camera.far).astype(np.float32),
             "pose": np.array([pose.x, pose.y, yaw], np.float32),
             "goal": goal_text(self._goals[self._subtask]),
+            "goal_image": goal_image(self._goals[self._subtask], self.sim.camera),
         }
 
     def _info(self, collided: bool) -> dict[str, Any]:
@@ -250,6 +253,7 @@ def observation_space(camera, extent: tuple[float, float, float, float]) -> spac
         "depth": spaces.Box(0.0, camera.far, shape, np.float32),
         "pose": spaces.Box(np.array([x0, y0, -math.pi], np.float32), np.array([x1, y1, math.pi], np.float32)),
         "goal": spaces.Text(max_length=MAX_GOAL_TEXT, min_length=0, charset=GOAL_CHARSET),
+        "goal_image": spaces.Box(0, 255, (*shape, 3), np.uint8),
     })
 
 
@@ -261,10 +265,17 @@ def scene_extent(scene: Scene) -> tuple[float, float, float, float]:
 
 
 def goal_text(goal: Goal) -> str:
-    """What the policy is told, as a VLM is (an image goal: its category's words, since the
-    observation carries no goal image), in the "goal" space's characters."""
-    text = goal.text or (goal.category or "").replace("_", " ")
-    return "".join(c if c in GOAL_CHARSET else "?" for c in text[:MAX_GOAL_TEXT])
+    """What the policy is told, as a VLM is (an image goal's text is usually empty: its picture is
+    in "goal_image"; the category of a description or image goal is ground truth, never told), in
+    the "goal" space's characters."""
+    return "".join(c if c in GOAL_CHARSET else "?" for c in goal.text[:MAX_GOAL_TEXT])
+
+
+def goal_image(goal: Goal, camera) -> np.ndarray:
+    """An image goal's picture at the camera's size; black for the other goals."""
+    if goal.kind != "image" or goal.image is None:
+        return np.zeros((camera.height, camera.width, 3), np.uint8)
+    return cv2.resize(goal.image, (camera.width, camera.height), interpolation=cv2.INTER_AREA)
 
 
 def _fixed_goals(scene: Scene, task: str, goal: str | None, goals) -> list[Goal]:
@@ -274,7 +285,18 @@ def _fixed_goals(scene: Scene, task: str, goal: str | None, goals) -> list[Goal]
         return [] if goal is None else [located_goal(scene, goal)]
     if goal is not None:
         raise UserError("GOAT takes goals=[...] texts; goal= is ObjectNav's")
-    return [located_goal(scene, text) for text in goals or ()]
+    return [_checked(scene, g) if isinstance(g, Goal) else located_goal(scene, g) for g in goals or ()]
+
+
+def _checked(scene: Scene, goal: Goal) -> Goal:
+    """A Goal given as it is (an episode file's, say): it must be located in the scene (the one
+    rule, scenes/goals.goal_instances), and an image goal must carry its (H, W, 3) uint8 picture."""
+    if not goal_instances(scene, goal):
+        raise UserError(f"goals: {goal.label()!r} is not located in scene {scene.name!r}")
+    if goal.kind == "image" and not (isinstance(goal.image, np.ndarray) and goal.image.dtype == np.uint8
+                                     and goal.image.ndim == 3 and goal.image.shape[2] == 3):
+        raise UserError("goals: an image goal needs its picture, an (H, W, 3) uint8 array")
+    return goal
 
 
 def _start_pose(value) -> Pose2D | None:
@@ -307,4 +329,4 @@ def register_envs() -> None:
 
 register_envs()
 
-__all__ = ["ENV_IDS", "NavigationEnv", "goal_text", "observation_space", "register_envs"]
+__all__ = ["ENV_IDS", "NavigationEnv", "goal_image", "goal_text", "observation_space", "register_envs"]

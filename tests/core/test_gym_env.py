@@ -128,6 +128,24 @@ def test_goat_moves_on_to_the_next_goal_after_a_stop():
         assert terminated and info["subtask"] == 2
 
 
+def test_an_image_goal_is_observed_as_its_picture_and_tells_no_category():
+    picture = np.full((20, 30, 3), 200, np.uint8)
+    image_goal = Goal(kind="image", category="tv", instance_id="tv_1", image=picture)
+    with opened("goat", goals=[Goal.of_category("sofa"), image_goal]) as env:
+        obs, _ = env.reset(seed=0)
+        assert obs["goal"] == "sofa" and not obs["goal_image"].any()
+        obs, _, terminated, _, info = env.step(np.array([0.0, 0.0, 1.0], np.float32))
+        assert not terminated and obs["goal"] == "" and info["goal_kind"] == "object"
+        assert obs["goal_image"].shape == (SIZE["height"], SIZE["width"], 3) and (obs["goal_image"] == 200).all()
+        assert env.observation_space.contains(obs)
+        _, _, _, _, info = env.step(np.array([0.0, 0.0, 1.0], np.float32))
+        assert info["goal_kind"] == "image" and set(info["measures"]) == _measure_keys()
+    with pytest.raises(UserError, match="needs its picture"):
+        make("goat", goals=[Goal(kind="image", category="tv", instance_id="tv_1")])
+    with pytest.raises(UserError, match="not located"):
+        make("goat", goals=[Goal(kind="description", text="the bed", category="bed", instance_id="bed_9")])
+
+
 def test_bad_arguments_are_one_line_user_errors():
     with pytest.raises(UserError, match="task"):
         vlmnav_app.gym_env.NavigationEnv(scene=furnished_room(), task="pointnav")
