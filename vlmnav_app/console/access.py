@@ -20,6 +20,14 @@ be found (another viser version), the console refuses to start rather than run u
 
 Every console, token or not, also runs `origin.SameOriginGuard` through the same hook: a web
 page on another site must not drive a console on the user's own machine.
+
+Header lines: websockets reads each request header line with a limit of 8,192 bytes and drops a
+request over it with no answer at all. Other apps on the same host name (cookies are per host,
+not per port) easily make the Cookie line longer: three 4 KB cookies locked every user out of
+the page and the websocket (issue 25, item 10). viser 1.1.1 passes no such setting, and
+websockets 16 has it only as the module global `websockets.http11.MAX_LINE_LENGTH` (read at each
+request), so `install_guards` raises it to `MAX_HEADER_LINE` for the process. Beyond that the
+request is still dropped unanswered (docs/upstream/websockets-431.patch: answer 431 instead).
 """
 
 from __future__ import annotations
@@ -34,6 +42,8 @@ from http import HTTPStatus
 from typing import Mapping, NamedTuple, Protocol, Sequence
 from urllib.parse import parse_qs, urlsplit
 
+from websockets import http11
+
 from vlmnav_app.errors import UserError
 
 TOKEN_ENV = "VLMNAV_TOKEN"
@@ -44,6 +54,10 @@ TOKEN_PATTERN = re.compile(r"[A-Za-z0-9._~-]+")
 DENIED_TEXT = ("access token required: open the address the console printed at start-up "
                "(it ends in ?token=...)\n")
 CLOSE_CODE = 4401  # websocket close code for "no token" (4000-4999: application codes)
+# A header line (the Cookie line, above all) may be this long: a browser keeps up to 180 cookies
+# of 4 KB per host, so no limit fits every case; 64 KiB holds sixteen full-size foreign cookies
+# and bounds what one handshake may make the server buffer (128 lines, 8 MiB).
+MAX_HEADER_LINE = 64 * 1024
 
 
 def is_loopback(host: str) -> bool:
@@ -146,6 +160,7 @@ def install_guards(viser_server, guards: Sequence[HandshakeGuard]) -> None:
     live = getattr(websock, "_live_connections", None)
     if live is None or not hasattr(websock, "on_client_connect"):
         raise RuntimeError("cannot guard the console's connections with this viser version")
+    allow_long_header_lines()
     ws_server = _websockets_server(viser_server.get_port())
     original = ws_server.process_request
 
@@ -180,6 +195,14 @@ def install_guards(viser_server, guards: Sequence[HandshakeGuard]) -> None:
         refusal = first_refusal(connection.request)
         if refusal is not None:
             asyncio.run_coroutine_threadsafe(connection.close(refusal.close_code, _reason(refusal)), loop)
+
+
+def allow_long_header_lines(limit: int = MAX_HEADER_LINE) -> None:
+    """Let websockets read header lines up to `limit` bytes (never lowers a larger setting,
+    e.g. one from $WEBSOCKETS_MAX_LINE_LENGTH)."""
+    if not isinstance(getattr(http11, "MAX_LINE_LENGTH", None), int):
+        raise RuntimeError("cannot raise the header line limit with this websockets version")
+    http11.MAX_LINE_LENGTH = max(http11.MAX_LINE_LENGTH, limit)
 
 
 def _reason(refusal: Refusal) -> str:

@@ -14,7 +14,9 @@ over viser's handlers for the messages a client can send about the GUI and passe
 - uploads to an upload button whose declared size is within the upload limit (refused at the
   start, before any part is kept), at most `max_uploads_in_flight` at a time; the upload
   acknowledgements viser keeps for replay are pruned as the upload proceeds and once it ends
-  (viser kept every one forever and replayed them to every new tab).
+  (viser kept every one forever and replayed them to every new tab). An upload that sent no
+  part for `upload_stall_s` is dropped when the next upload starts (its tab is told), so a tab
+  that starts uploads and sends nothing cannot hold the cap (issue 25, item 12).
 
 And for the connections themselves: at most `max_connections` at once (each can hold up to
 about 50 MB of buffered messages); beyond that the page and the websocket get
@@ -28,7 +30,8 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from http import HTTPStatus
 from typing import Callable
 
@@ -50,6 +53,7 @@ class _Transfer:
     size: int  # declared
     received: int = 0
     last_ack_key: str | None = None  # the newest acknowledgement still buffered
+    last_part_at: float = field(default_factory=time.monotonic)  # start, then each part
 
 
 class Refused(ValueError):
@@ -177,6 +181,7 @@ class GuiGuard:
             check_declared_size(message.size_bytes, self.upload_limits)
             if handle.disabled:
                 raise UploadError("uploads are not available right now")
+            self._drop_stalled()
             if len(self._uploads) >= self.limits.max_uploads_in_flight:
                 raise UploadError("another upload is still in progress; try again in a moment")
         except UploadError as error:
@@ -195,6 +200,7 @@ class GuiGuard:
                 or type(getattr(message, "part_index", None)) is not int:
             return
         state.received += len(content)
+        state.last_part_at = time.monotonic()
         if state.received > state.size:  # more bytes than declared: viser would keep them all
             self._gui._current_file_upload_states.pop(transfer, None)
             self._uploads.pop(transfer, None)
@@ -232,6 +238,18 @@ class GuiGuard:
     def _drop_acks(self, transfer: str) -> None:
         self._websock.get_message_buffer().remove_from_buffer(
             lambda m: isinstance(m, messages.FileTransferPartAck) and m.transfer_uuid == transfer)
+
+    def _drop_stalled(self) -> None:
+        """Uploads that sent no part for `upload_stall_s` stop counting; viser's partial
+        buffer goes with them and their tab is told (its later parts are ignored)."""
+        now = time.monotonic()
+        for transfer, state in list(self._uploads.items()):
+            if now - state.last_part_at > self.limits.upload_stall_s:
+                self._uploads.pop(transfer, None)
+                self._gui._current_file_upload_states.pop(transfer, None)
+                self._drop_acks(transfer)
+                self._refuse(state.client_id, f"Upload stopped: no data arrived for "
+                                              f"{self.limits.upload_stall_s:g} s; choose the file again")
 
     def forget_client(self, client_id: int) -> None:
         """A tab closed: its unfinished uploads no longer count (viser drops their parts)."""

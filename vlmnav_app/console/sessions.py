@@ -11,6 +11,19 @@ next visitor gets a page saying the console is full. A session nobody touched fo
 `idle_timeout_s` is freed (its episode line is written, its simulator closed); its tab, or the
 same browser coming back, is told so.
 
+What holds a place (issue 25, items 2-6):
+- only a session id this server issued (session_cookie.py) finds a session again; a connection
+  without one (no cookie, a self-chosen or planted one) gets a session that is freed the moment
+  its connection closes, since nothing could ever bring it back;
+- a session nobody pressed anything in is freed `unused_timeout_s` after its tab closed;
+- the place is reserved under the lock before the session is built (released if the build
+  fails), so browsers arriving together cannot pass `max_sessions`;
+- a second connection with the same new id waits for the first one's build and then takes the
+  session over like a second tab: one session per id, never an orphan;
+- a second tab (or a reload) with a known id takes the session over; the first tab is cleared
+  and told "This session is open in another tab" (reloading it takes the session back);
+- a freed session's memory goes back to the system (memory_trim.py).
+
 `shared` mode does not use this module: it is `ConsoleApp(settings)`, as it always was.
 """
 
@@ -32,6 +45,7 @@ from vlmnav_app.lab.quiz import QuizClass, QuizSeat
 from .app import ConsoleApp, install_server_pieces, quiet_server
 from .client_scope import ClientScope
 from .gui_guard import GuiGuard
+from .memory_trim import release_freed_memory
 from .recording import Recorder
 from .safe_text import add_markdown, markdown
 from .session import EpisodeSession
@@ -55,9 +69,15 @@ class ClientSession:
     app: object | None = None  # its ConsoleApp on that connection
     guard: GuiGuard | None = None
     extra: dict = field(default_factory=dict)  # what a study keeps per participant
+    issued: bool = True  # found by a server-issued id: it outlives its connection
+    used: bool = False  # someone pressed something in it (else it is freed soon after its tab closed)
 
     def touch(self) -> None:
         self.last_active = time.monotonic()
+
+    def use(self) -> None:
+        self.used = True
+        self.touch()
 
 
 class SessionHost:
@@ -82,6 +102,8 @@ class SessionHost:
                               max_connections=connections)
         self.lock = threading.RLock()
         self.sessions: dict[str, ClientSession] = {}
+        # Places reserved for sessions being built, by id; set when the build ends either way.
+        self._building: dict[str, threading.Event] = {}
         self._expired: OrderedDict[str, float] = OrderedDict()
         self._arrivals = 0
         self._stop = threading.Event()
@@ -107,37 +129,63 @@ class SessionHost:
 
     def _connect(self, client: viser.ClientHandle) -> None:
         sid = self._session_id(client.client_id)
-        with self.lock:
-            known = self.sessions.get(sid) if sid else None
-            if known is None and len(self.sessions) >= self.limits.max_sessions:
-                self._show_full(client)
-                return
-            was_freed = sid is not None and sid in self._expired
-            if known is None:
-                self._arrivals += 1
-                number = self._arrivals
-        if known is not None:
-            self._show(known, client)
-            return
+        reserved = self._reserve(client, sid)
+        if reserved is None:
+            return  # shown an existing session, or told the console is full
+        key, number, was_freed = reserved
         notice = add_markdown(client.gui, markdown("### Preparing your session...\nThis takes a few seconds."))
         try:
             session = self._build_session(number)
         except Exception as error:  # never a traceback to a browser; the server keeps serving
             log.exception("could not build a session")
+            with self.lock:
+                self._building.pop(key).set()  # the place is free again
             notice.content = markdown("### This session could not start\n{error}",
                                       error=f"{type(error).__name__}: {error}".splitlines()[0])
             return
-        cs = ClientSession(sid=sid or f"anonymous-{number}", number=number, session=session)
+        cs = ClientSession(sid=key, number=number, session=session, issued=sid is not None)
         with self.lock:
-            self.sessions[cs.sid] = cs
-            self._expired.pop(cs.sid, None)
+            self.sessions[key] = cs
+            self._expired.pop(key, None)
+            self._building.pop(key).set()
         notice.remove()
         self._show(cs, client)
         if was_freed:
             client.add_notification("A new session", self._freed_text() + " This is a new one.",
                                     auto_close_seconds=20.0, color="yellow")
+        self._if_gone(client)
+
+    def _reserve(self, client: viser.ClientHandle, sid: str | None) -> tuple[str, int, bool] | None:
+        """Under the lock: show the session `sid` names, or reserve a place for a new one
+        (returns its key, number and whether `sid` was freed before), or say it is full."""
+        while True:
+            with self.lock:
+                known = self.sessions.get(sid) if sid else None
+                building = self._building.get(sid) if sid and known is None else None
+                if known is None and building is None:
+                    if len(self.sessions) + len(self._building) >= self.limits.max_sessions:
+                        self._show_full(client)
+                        return None
+                    self._arrivals += 1
+                    key = sid or f"anonymous-{self._arrivals}"
+                    self._building[key] = threading.Event()
+                    return key, self._arrivals, sid is not None and sid in self._expired
+            if known is not None:
+                self._show(known, client)
+                self._if_gone(client)
+                return None
+            # The same browser's other connection is building this session: join it when built
+            # (or build it, if that build failed).
+            building.wait(self.limits.build_wait_s)
+
+    def _if_gone(self, client: viser.ClientHandle) -> None:
+        """A connection that closed while its session was built or drawn: viser ran our
+        disconnect callback before the session knew the connection, so run it now."""
+        if client.client_id not in self.server.get_clients():
+            self._disconnect(client)
 
     def _session_id(self, client_id: int) -> str | None:
+        """The server-issued session id the connection's handshake carried, if any."""
         connection = self.server._websock_server._live_connections.get(client_id)
         request = getattr(connection, "request", None)
         return self.cookie.session_id(request.headers.get_all("Cookie")) if request is not None else None
@@ -148,10 +196,9 @@ class SessionHost:
             previous = self._detach(cs)
             cs.client_id = client.client_id
             cs.touch()
-        if previous is not None and previous in self.server.get_clients():
-            old = self.server.get_clients()[previous]
-            old.gui.reset()
-            add_markdown(old.gui, markdown("### This session is open in another tab\nReload here to bring it back."))
+        old = self.server.get_clients().get(previous) if previous is not None else None
+        if old is not None and previous != client.client_id:
+            self._tell_taken(old)
         cs.guard = GuiGuard(self.server, self.upload_limits, GuardLimits(), client=client).install()
         # One batch: the browser never shows the full console before a study has shaped it.
         with client.atomic():
@@ -159,20 +206,26 @@ class SessionHost:
                              scope=ClientScope(client, self.server),
                              quiz_seat=QuizSeat(self.quiz_class, f"session {cs.number}", per_person=True),
                              with_lab=self.with_lab)
-            app.on_activity = cs.touch
+            app.on_activity = cs.use
             if self.on_show is not None:
                 self.on_show(cs, app)
         with self.lock:
-            if cs.client_id != client.client_id:  # another tab took it meanwhile
-                app.pause()
-                app.worker.shutdown()
-                return
-            cs.app = app
+            taken = cs.client_id != client.client_id  # another tab took it meanwhile
+            if not taken:
+                cs.app = app
+        if taken:
+            app.pause()
+            app.worker.shutdown()
+            self._tell_taken(client)
+
+    def _tell_taken(self, client: viser.ClientHandle) -> None:
+        client.gui.reset()
+        add_markdown(client.gui, markdown("### This session is open in another tab\nReload here to bring it back."))
 
     def _detach(self, cs: ClientSession) -> int | None:
         """Stop the session's current UI (its job finishes first); the session itself stays."""
         app, previous = cs.app, cs.client_id
-        cs.app, cs.client_id = None, None
+        cs.app, cs.client_id, cs.guard = None, None, None
         if app is not None:
             app.pause()
             app.worker.shutdown()
@@ -180,10 +233,16 @@ class SessionHost:
 
     def _disconnect(self, client: viser.ClientHandle) -> None:
         with self.lock:
-            for cs in self.sessions.values():
-                if cs.client_id == client.client_id:
-                    self._detach(cs)
-                    cs.touch()  # the idle clock starts when the tab went away
+            left = [cs for cs in self.sessions.values() if cs.client_id == client.client_id]
+            for cs in left:
+                self._detach(cs)
+                cs.touch()  # the idle clock starts when the tab went away
+            # Nothing can bring back a session without a server-issued id: its place frees now.
+            ended = [cs for cs in left if not cs.issued]
+            for cs in ended:
+                self.sessions.pop(cs.sid, None)
+        for cs in ended:
+            self._free(cs)
 
     def _show_full(self, client: viser.ClientHandle) -> None:
         n = self.limits.max_sessions
@@ -209,20 +268,29 @@ class SessionHost:
         """Free every session idle for longer than the timeout; returns their ids."""
         now = time.monotonic() if now is None else now
         with self.lock:
-            idle = [cs for cs in self.sessions.values() if now - cs.last_active > self.limits.idle_timeout_s
+            idle = [cs for cs in self.sessions.values() if now - cs.last_active > self._timeout(cs)
                     and not (cs.app is not None and cs.app.worker.busy)]
             for cs in idle:
                 self.sessions.pop(cs.sid, None)
-                self._expired[cs.sid] = now
+                if cs.issued:  # the same browser coming back is told why its session is new
+                    self._expired[cs.sid] = now
                 while len(self._expired) > REMEMBERED_EXPIRED:
                     self._expired.popitem(last=False)
         for cs in idle:
             self._free(cs)
         return [cs.sid for cs in idle]
 
+    def _timeout(self, cs: ClientSession) -> float:
+        """How long `cs` may sit idle: the idle timeout, or the short one for a session nobody
+        used whose tab has closed."""
+        if cs.used or cs.client_id is not None:
+            return self.limits.idle_timeout_s
+        return min(self.limits.unused_timeout_s, self.limits.idle_timeout_s)
+
     def _free(self, cs: ClientSession) -> None:
         client_id = self._detach(cs)
         cs.session.close()
+        self.quiz_class.retire(f"session {cs.number}")
         client = self.server.get_clients().get(client_id) if client_id is not None else None
         if client is not None:
             client.gui.reset()
@@ -230,6 +298,7 @@ class SessionHost:
             add_markdown(client.gui, safe_text.join([
                 markdown("### Session freed"),
                 markdown("{text} Reload this page to start a new one.", text=self._freed_text())]))
+        release_freed_memory()
 
     # -- the end -------------------------------------------------------------------------------
 

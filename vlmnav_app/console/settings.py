@@ -23,6 +23,10 @@ class SessionSettings:
     max_sessions: int = 20  # per-client: the next visitor gets a "console full" page
     idle_timeout_s: float = 1800.0  # per-client: a session nobody touched this long is freed
     idle_check_s: float = 5.0  # how often idle sessions are looked for
+    # per-client: a session nobody pressed anything in is freed this long after its tab closed
+    # (a reload comes back within seconds; a script fetching pages must not hold places for 30 min)
+    unused_timeout_s: float = 120.0
+    build_wait_s: float = 300.0  # a second tab of the same new session waits this long for its build
 
 
 @dataclass(frozen=True)
@@ -121,3 +125,6 @@ class GuardLimits:
     max_text_chars: int = 2000  # a goal, a model id or a directory is far shorter
     max_uploads_in_flight: int = 2
     ack_linger_s: float = 5.0  # a finished upload's last acknowledgement is dropped this long after
+    # An upload that sent no part for this long no longer counts against max_uploads_in_flight
+    # (a tab that starts uploads and sends nothing must not block everyone's uploads).
+    upload_stall_s: float = 30.0

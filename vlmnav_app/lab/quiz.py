@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -142,6 +142,15 @@ class QuizClass:
     def book(self, participant: str) -> QuizBook:
         with self._lock:
             return self._books.setdefault(participant, QuizBook())
+
+    def retire(self, participant: str) -> None:
+        """A person's session ended: their score stays in the class summary, their rounds'
+        images and proposals go (a freed per-client session kept them for the server's life)."""
+        with self._lock:
+            book = self._books.get(participant)
+            if book is not None:
+                book.rounds = [replace(r, image=np.zeros((0, 0, 3), np.uint8), prompt="", proposal=None)
+                               for r in book.rounds]
 
     def class_summary(self) -> list[Score]:
         """Each person's score from their own book, best first; then the model's, pooled over
