@@ -85,12 +85,12 @@ def test_fair_oracle_refuses_the_move_through_the_wall(env):
 
 
 def test_dry_run_changes_nothing(env):
-    pose, path, steps, last = env.pose, env._path_length, env._steps, env.last_observation
+    pose, last = env.pose, env.last_observation  # the simulator keeps no counters (core/measures do)
     bodies = [pb.getBasePositionAndOrientation(b, physicsClientId=env.world.client)
               for b in range(pb.getNumBodies(physicsClientId=env.world.client))]
     for theta in (THROUGH_WALL, TOWARD_DOOR, math.pi):
         env.dry_run_move(START, theta, 1.7)
-    assert env.pose == pose and env._path_length == path and env._steps == steps
+    assert env.pose == pose
     assert env.last_observation is last
     assert bodies == [pb.getBasePositionAndOrientation(b, physicsClientId=env.world.client)
                       for b in range(pb.getNumBodies(physicsClientId=env.world.client))]
