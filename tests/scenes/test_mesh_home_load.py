@@ -130,7 +130,7 @@ def test_second_load_reads_the_disk_cache(tmp_path, monkeypatch):
     # the entry is what a second load builds from: moved by a metre in it, the home moves
     with np.load(entries[0], allow_pickle=False) as data:
         arrays = {key: data[key] for key in data.files}
-    arrays["positions"] = arrays["positions"] + np.float32(1.0) * np.array([1, 0, 0], np.float32)
+    arrays["boxes"][:, 0] += 1.0  # the objects' measured boxes: not measured again
     np.savez(entries[0], **arrays)
     _load.cache_clear()
     moved = load_mesh_home(path)

@@ -48,7 +48,8 @@ class OwnerSpec:
     room: str = ""
     raw_category: str = ""
     description: str = ""
-    box: OrientedBox | None = None
+    box: OrientedBox | None = None  # read from its triangles by `measure` unless annotated
+    colour: tuple[int, int, int] | None = None  # set by `measure`
 
 
 @dataclass(eq=False)
@@ -78,32 +79,56 @@ def face_colours(soup: MeshSoup) -> np.ndarray:
     return colour
 
 
-def build_scene(name: str, soup: MeshSoup, objects: Sequence[OwnerSpec], floor_faces: np.ndarray,
-                digest: str, source: str, up: str, notes: Sequence[str] = ()) -> Scene:
-    """The scene: objects' boxes, colours, rooms and descriptions; one mesh part per owner."""
+@dataclass(frozen=True)
+class Measures:
+    """What the scene reads of the triangles beyond the annotations, measured once per home
+    (`measure`) and kept in its cache entry: a cached load does no arithmetic over them."""
+
+    floor_faces: np.ndarray  # (F,) bool: the floor's triangles (not an object's)
+    ceiling_cut_m: float | None
+    floor_colour: tuple[int, int, int]
+    structure_colour: tuple[int, int, int]
+
+
+def measure(soup: MeshSoup, objects: Sequence[OwnerSpec]) -> tuple[list[OwnerSpec], Measures]:
+    """Each object's box (unless annotated) and colour; the floor, ceiling and mean colours."""
     areas = _areas(soup.positions)
     colours = face_colours(soup)
     owned = np.zeros(soup.triangles, bool)
+    done = []
+    for spec in objects:
+        owned[spec.faces] = True
+        done.append(replace(spec, box=spec.box or oriented_box(soup.positions[spec.faces]),
+                            colour=_mean_colour(colours[spec.faces], areas[spec.faces])))
+    floor = floor_faces_of(soup) & ~owned
+    rest = ~owned & ~floor
+    return done, Measures(floor, ceiling_cut(soup), _mean_colour(colours[floor], areas[floor]),
+                          _mean_colour(colours[rest], areas[rest]))
+
+
+def build_scene(name: str, soup: MeshSoup, objects: Sequence[OwnerSpec], measures: Measures,
+                digest: str, source: str, up: str, notes: Sequence[str] = ()) -> Scene:
+    """The scene from measured objects (`measure`): rooms, descriptions, one mesh part per owner."""
+    owned = np.zeros(soup.triangles, bool)
     instances, boxes = [], {}
     for spec in objects:
-        box = spec.box or oriented_box(soup.positions[spec.faces])
-        boxes[spec.owner] = box
+        boxes[spec.owner] = spec.box
         owned[spec.faces] = True
-        rgb = _mean_colour(colours[spec.faces], areas[spec.faces])
-        instances.append(ObjectInstance(spec.owner, spec.category, spec.room, box.center[:2],
-                                        math.degrees(box.yaw), box.size, rgb, spec.description))
-    floor_faces = floor_faces & ~owned
+        instances.append(ObjectInstance(spec.owner, spec.category, spec.room, spec.box.center[:2],
+                                        math.degrees(spec.box.yaw), spec.box.size, spec.colour, spec.description))
+    floor_faces = measures.floor_faces
     rooms = region_rooms(_members(instances, boxes), _floor_bounds(soup, floor_faces))
     room_ids = {room.id for room in rooms}
     instances = [o if o.room in room_ids else _with(o, room=rooms[0].id) for o in instances]
     instances = [o if o.description else _with(o, description=describe(o, instances, rooms)) for o in instances]
     parts = [_part(o, boxes[o.id], soup.subset(spec.faces), digest) for o, spec in zip(instances, objects)]
     rest = ~owned & ~floor_faces
-    for owner, category, mask in ((FLOOR_OWNER, "floor", floor_faces), (STRUCTURE_OWNER, "wall", rest)):
+    for owner, category, mask, rgb in ((FLOOR_OWNER, "floor", floor_faces, measures.floor_colour),
+                                       (STRUCTURE_OWNER, "wall", rest, measures.structure_colour)):
         faces = np.nonzero(mask)[0]
         if len(faces):
-            parts.append(_structure_part(owner, category, soup.subset(faces), colours[faces], areas[faces], digest))
-    home = MeshHome(digest, source, up, tuple(parts), ceiling_cut(soup), soup.triangles, tuple(notes))
+            parts.append(_structure_part(owner, category, soup.subset(faces), rgb, digest))
+    home = MeshHome(digest, source, up, tuple(parts), measures.ceiling_cut_m, soup.triangles, tuple(notes))
     return Scene(name=name, rooms=tuple(rooms), walls=(), objects=tuple(instances),
                  description=f"mesh home {name}", source=source, mesh=home)
 
@@ -135,10 +160,9 @@ def _part(obj: ObjectInstance, box: OrientedBox, soup: MeshSoup, digest: str) ->
                 mesh=MeshGeometry(soup, f"{digest}:{obj.id}"))
 
 
-def _structure_part(owner, category, soup: MeshSoup, colours, areas, digest: str) -> Part:
+def _structure_part(owner, category, soup: MeshSoup, rgb, digest: str) -> Part:
     points = soup.positions.reshape(-1, 3)
     lo, hi = points.min(axis=0), points.max(axis=0)
-    rgb = _mean_colour(colours, areas)
     return Part(shape="mesh", size=tuple(float(v) for v in np.maximum(hi - lo, 0.01)),
                 position=tuple(float(v) for v in (lo + hi) / 2), yaw=0.0,
                 color=tuple(c / 255.0 for c in rgb), owner=owner, category=category,

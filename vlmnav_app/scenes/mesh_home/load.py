@@ -15,7 +15,7 @@ from ..schema import Scene
 from .annotation import Annotation, faces_in_box, read_annotation
 from .axis import apply, face_normals, frame_to_sim
 from .cache import load_home, save_home
-from .home import OwnerSpec, build_scene, floor_faces_of
+from .home import OwnerSpec, build_scene, measure
 from .layout import HomeFiles, home_files, split_up
 from .limits import MESH_LIMITS, MeshLimits
 from .semantic import SemanticObject, read_table, semantic_ids, transfer_ids
@@ -45,10 +45,10 @@ def _load(files: HomeFiles, up: str | None, limits: MeshLimits, digest: str) -> 
     entry = f"{digest}-{_code_digest()}"  # the cache entry: these files read by this code
     cached = load_home(entry)
     if cached is not None:
-        soup, specs, floor_faces, chosen, notes = cached
+        soup, specs, measures, chosen, notes = cached
         check_soup(soup, source, limits)
         _check_extent(soup, source, limits)
-        return build_scene(files.name, soup, specs, floor_faces, digest, source, chosen, notes)
+        return build_scene(files.name, soup, specs, measures, digest, source, chosen, notes)
     from .reader import read_soup  # trimesh: only when the home is read, not found in the cache
 
     annotation = read_annotation(files.annotation, limits.max_objects) if files.annotation else None
@@ -68,9 +68,9 @@ def _load(files: HomeFiles, up: str | None, limits: MeshLimits, digest: str) -> 
         notes.append("no annotations (no NAME.semantic.txt + NAME.semantic.glb, no NAME.annotation.json): "
                      "the home has no objects to navigate to")
     notes += _level_notes(soup)
-    floor_faces = floor_faces_of(soup)
-    save_home(entry, soup, specs, floor_faces, chosen, notes)
-    return build_scene(files.name, soup, specs, floor_faces, digest, source, chosen, notes)
+    specs, measures = measure(soup, specs)
+    save_home(entry, soup, specs, measures, chosen, notes)
+    return build_scene(files.name, soup, specs, measures, digest, source, chosen, notes)
 
 
 def _moved(soup: MeshSoup, rotation: np.ndarray, floor: float) -> MeshSoup:
