@@ -16,7 +16,8 @@ import scipy.stats
 from sklearn.metrics import accuracy_score, cohen_kappa_score
 from statsmodels.stats.inter_rater import aggregate_raters, fleiss_kappa as sm_fleiss_kappa
 
-from vlmnav_app.studies.stats import (BootstrapSettings, agreement, bootstrap, cohen_kappa, estimate, fleiss_kappa,
+from vlmnav_app.studies.stats import (BootstrapSettings, agreement, agreement_counts, angle_counts, bootstrap,
+                                      cohen_kappa, estimate, estimate_counts, fleiss_kappa, kappa_counts,
                                       krippendorff_alpha, mean_angle)
 
 SEEDS = range(40)
@@ -184,3 +185,38 @@ def test_an_estimate_from_enough_varied_units_has_no_caveat():
     data = np.random.default_rng(1).random(30).tolist()
     figure = estimate(data, lambda xs: float(np.mean(xs)))
     assert figure.flags == () and figure.dropped == 0 and figure.low < figure.value < figure.high
+
+
+# -- the report's count-based bootstrap is the row-wise one, faster ------------------------------
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_figures_from_counts_equal_the_row_wise_statistics_resample_for_resample(seed):
+    """Pooled participants (units = lists of pairs) with the same seed: the same value, the
+    same interval and the same number of undefined resamples as recomputing each figure on
+    each resample's pooled rows."""
+    rng = np.random.default_rng(seed)
+    units = [random_pairs(rng)[: int(rng.integers(1, 12))] for _ in range(int(rng.integers(2, 9)))]
+    if seed % 3 == 0:  # some participants agree on one category only: undefined resamples
+        units = [[(2, 2)] * len(u) if i % 2 else u for i, u in enumerate(units)]
+    settings = BootstrapSettings(resamples=400, seed=seed)
+    labels = sorted({c for u in units for pair in u for c in pair})
+    pooled = lambda us: [pair for u in us for pair in u]  # noqa: E731
+    for counts, statistic in ((agreement_counts(), agreement), (kappa_counts(labels), cohen_kappa)):
+        fast = estimate_counts(units, counts, settings)
+        slow = estimate(units, lambda us: statistic(pooled(us)), settings)
+        assert (fast.dropped, fast.n, fast.flags) == (slow.dropped, slow.n, slow.flags)
+        for a, b in ((fast.value, slow.value), (fast.low, slow.low), (fast.high, slow.high)):
+            assert a == (None if b is None else pytest.approx(b, abs=1e-12))
+    angles = [[None if rng.random() < 0.3 else float(a) for a in rng.uniform(0, 180, len(u))] for u in units]
+    fast = estimate_counts(angles, angle_counts(), settings)
+    slow = estimate(angles, lambda us: mean_angle([a for u in us for a in u]), settings)
+    assert (fast.value, fast.low, fast.high) == pytest.approx((slow.value, slow.low, slow.high), abs=1e-9)
+
+
+def test_figures_from_counts_are_undefined_where_the_row_wise_ones_are():
+    units = [[(3, 3)] * 2, [(3, 3)], []]
+    fast = estimate_counts(units, kappa_counts([3]), BootstrapSettings(resamples=50))
+    assert fast.value is None and fast.low is None and fast.dropped == 50
+    assert estimate_counts([[], []], agreement_counts()).value is None
+    assert estimate_counts([], angle_counts()).value is None

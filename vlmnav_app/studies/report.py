@@ -19,8 +19,8 @@ from vlmnav_app.errors import UserError
 from vlmnav_app.terminal import for_terminal
 
 from .records import STUDY_FILE, StudyData, is_study, load_study  # noqa: F401 - the report's entry points
-from .stats import (BootstrapSettings, Estimate, agreement, cohen_kappa, estimate, fleiss_kappa, krippendorff_alpha,
-                    mean_angle)
+from .stats import (BootstrapSettings, Estimate, agreement, agreement_counts, angle_counts, cohen_kappa, estimate,
+                    estimate_counts, fleiss_kappa, kappa_counts, krippendorff_alpha)
 
 CONDITIONS = ("all", "blind", "suggest")
 DECISION_COLUMNS = ("participant", "participant_number", "block", "condition", "probe", "item", "episode",
@@ -53,15 +53,19 @@ def summarise(data: StudyData, settings: BootstrapSettings = BootstrapSettings()
 
 
 def _row(scope: str, condition: str, units: list, cluster: bool, settings: BootstrapSettings) -> dict:
-    """`units`: participants' decision lists (cluster=True) or one participant's decisions."""
-    rows_of = _flat if cluster else list
+    """`units`: participants' decision lists (cluster=True) or one participant's decisions.
+    The figures are computed from counts that add up over units (stats.Counts): the same
+    values and intervals as recomputing them on each resample's pooled rows, much faster."""
+    groups = units if cluster else [[row] for row in units]
+    pairs = [_pairs(group) for group in groups]
+    angles = [[r.get("angle_difference_deg") for r in group] for group in groups]
+    labels = sorted({choice for unit in pairs for pair in unit for choice in pair})
     figures = {
-        "agreement": estimate(units, lambda u: agreement(_pairs(rows_of(u))), settings),
-        "cohen_kappa": estimate(units, lambda u: cohen_kappa(_pairs(rows_of(u))), settings),
-        "mean_angle_deg": estimate(units, lambda u: mean_angle([r.get("angle_difference_deg") for r in rows_of(u)]),
-                                   settings),
+        "agreement": estimate_counts(pairs, agreement_counts(), settings),
+        "cohen_kappa": estimate_counts(pairs, kappa_counts(labels), settings),
+        "mean_angle_deg": estimate_counts(angles, angle_counts(), settings),
     }
-    out = {"scope": scope, "condition": condition, "decisions": len(rows_of(units)),
+    out = {"scope": scope, "condition": condition, "decisions": len(_flat(groups)),
            "participants": len(units) if cluster else 1}
     for name, value in figures.items():
         out.update(value.as_row(name))

@@ -127,17 +127,25 @@ def bootstrap(units: Sequence, statistic: Callable[[list], float | None],
               settings: BootstrapSettings = BootstrapSettings()) -> Interval:
     """Percentile interval of `statistic` over resamples (with replacement) of `units`.
     Resamples where the statistic is undefined are left out, and counted."""
-    if len(units) < 2:
+    return _resample(len(units), lambda picks: statistic([units[i] for i in picks]), settings)
+
+
+def _resample(n: int, evaluate: Callable[[np.ndarray], float | None], settings: BootstrapSettings) -> Interval:
+    """`evaluate(picks)`: the statistic on the units at indices `picks` (one resample)."""
+    if n < 2:
         return Interval(None, None)
-    rng = np.random.default_rng(settings.seed)
-    values = []
-    for _ in range(settings.resamples):
-        picks = rng.integers(0, len(units), size=len(units))
-        value = statistic([units[i] for i in picks])
-        if value is not None:
-            values.append(value)
+    values = [evaluate(picks) for picks in _draws(n, settings)]
+    return _percentiles([v for v in values if v is not None], settings)
+
+
+def _draws(n: int, settings: BootstrapSettings) -> np.ndarray:
+    """(resamples, n) unit indices: the same stream as one rng.integers(0, n, n) per resample."""
+    return np.random.default_rng(settings.seed).integers(0, n, size=(settings.resamples, n))
+
+
+def _percentiles(values: Sequence[float], settings: BootstrapSettings) -> Interval:
     dropped = settings.resamples - len(values)
-    if not values:
+    if not len(values):
         return Interval(None, None, dropped, settings.resamples)
     tail = (1.0 - settings.level) / 2 * 100
     low, high = np.percentile(values, [tail, 100 - tail])
@@ -150,6 +158,85 @@ def estimate(units: Sequence, statistic: Callable[[list], float | None],
     value = statistic(list(units))
     return Estimate(value, interval.low, interval.high, len(units), interval.dropped, interval.resamples,
                     caveats(value, interval, len(units), settings))
+
+
+# -- the same figures from counts: what the report's human-vs-VLM bootstrap runs ------------------
+
+
+@dataclass(frozen=True)
+class Counts:
+    """A statistic that depends on its rows only through counts that add up over units: each
+    unit becomes a vector once, a resample is the sum of its units' vectors (a product with how
+    often it drew each unit), and `finish` turns many such sums into the figures at once (NaN
+    where undefined). The figure is the one the row-wise statistic gives on the resample's
+    pooled rows, for the same resamples, without pooling thousands of rows 2,000 times."""
+
+    of_unit: Callable[[object], np.ndarray]
+    finish: Callable[[np.ndarray], np.ndarray]  # (m, d) sums -> (m,) figures
+
+
+def estimate_counts(units: Sequence, counts: Counts, settings: BootstrapSettings = BootstrapSettings()) -> Estimate:
+    n = len(units)
+    table = np.array([counts.of_unit(u) for u in units], dtype=float)
+    value = _finite(counts.finish(table.sum(axis=0, keepdims=True))[0]) if n else None
+    interval = Interval(None, None)
+    if n >= 2:
+        draws = _draws(n, settings)
+        weights = np.zeros((settings.resamples, n))
+        np.add.at(weights, (np.arange(settings.resamples)[:, None], draws), 1.0)
+        figures = counts.finish(weights @ table)
+        interval = _percentiles(figures[np.isfinite(figures)], settings)
+    return Estimate(value, interval.low, interval.high, n, interval.dropped, interval.resamples,
+                    caveats(value, interval, n, settings))
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
+
+
+def _ratio(sums: np.ndarray) -> np.ndarray:
+    """sums[:, 0] / sums[:, 1], NaN where the denominator is 0."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(sums[:, 1] > 0, sums[:, 0] / np.maximum(sums[:, 1], 1), np.nan)
+
+
+def agreement_counts() -> Counts:
+    """Over (human, vlm) pairs: [agreeing pairs, pairs]."""
+    return Counts(lambda pairs: np.array([sum(h == v for h, v in pairs), len(pairs)]), _ratio)
+
+
+def kappa_counts(labels: Sequence[int]) -> Counts:
+    """Over (human, vlm) pairs: their confusion matrix over `labels` (every label in the data).
+    Undefined (NaN) with no pairs or where p_e = 1, as `cohen_kappa`."""
+    index = {label: i for i, label in enumerate(labels)}
+    k = len(labels)
+
+    def of_unit(pairs) -> np.ndarray:
+        matrix = np.zeros((k, k))
+        for h, v in pairs:
+            matrix[index[h], index[v]] += 1
+        return matrix.ravel()
+
+    def finish(sums: np.ndarray) -> np.ndarray:
+        matrices = sums.reshape(-1, k, k)
+        n = matrices.sum(axis=(1, 2))
+        safe = np.maximum(n, 1)
+        observed = np.trace(matrices, axis1=1, axis2=2) / safe
+        expected = np.einsum("mi,mi->m", matrices.sum(axis=2), matrices.sum(axis=1)) / (safe * safe)
+        undefined = (n == 0) | np.isclose(expected, 1.0, rtol=1e-9, atol=0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(undefined, np.nan, (observed - expected) / (1.0 - expected))
+
+    return Counts(of_unit, finish)
+
+
+def angle_counts() -> Counts:
+    """Over angles (None where unknown): [sum of the known, how many]."""
+    def of_unit(angles) -> np.ndarray:
+        known = [a for a in angles if a is not None]
+        return np.array([sum(known), len(known)])
+
+    return Counts(of_unit, _ratio)
 
 
 def caveats(value: float | None, interval: Interval, n: int, settings: BootstrapSettings) -> tuple[str, ...]:
