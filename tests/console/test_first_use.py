@@ -42,7 +42,7 @@ def accept_with_y(page, app) -> None:
 
 def record_on(page, app) -> None:
     """Tick the Record tab's box (the tab must be open) and wait until recording is on."""
-    page.get_by_label("Record decisions").check()
+    page.get_by_label("Record (every step and decision)").check()
     wait_until(lambda: app.session.recording, "recording on")
     idle(app)
 
@@ -109,7 +109,7 @@ def test_record_tab_counts_only_recorded_decisions(make_app, tmp_path):
     with headless_chromium() as page:
         open_console(page, app)
         open_tab(page, "Record")
-        page.get_by_label("Record decisions").uncheck()
+        page.get_by_label("Record (every step and decision)").uncheck()
         wait_until(lambda: not app.session.recording, "recording off")
         idle(app)
         for _ in range(2):
@@ -304,7 +304,7 @@ def test_recording_is_shown_outside_the_record_tab(make_app, tmp_path):
         open_console(page, app)
         wait_text(page, "● REC")
         open_tab(page, "Record")
-        page.get_by_label("Record decisions").uncheck()
+        page.get_by_label("Record (every step and decision)").uncheck()
         wait_until(lambda: not app.session.recording, "recording off")
         idle(app)
         page.get_by_text("● REC").first.wait_for(state="hidden")

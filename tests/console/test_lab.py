@@ -110,7 +110,9 @@ def test_what_if_controls_repropose_and_paper_defaults_restore_exactly(make_app)
     for name, value in CONTROL_VALUES.items():
         if name == "history":
             continue  # no step has been executed: K has nothing to send (test_whatif.py covers it)
+        previous = whatif.result
         whatif.controls[name].value = value  # as a browser's update would (the same callback runs)
+        wait_until(lambda: whatif.result is not previous, f"{name} to re-propose")  # a slider settles first
         settled(app)
         assert whatif.result is not first and not np.array_equal(whatif.result.image, first.image), name
     assert "--navigability ray" in whatif.command.content
@@ -161,6 +163,7 @@ def test_a_teleop_move_marks_the_lab_views_as_behind(make_app):
     app = make_app()
     settled(app)
     assert "moved on" not in app.lab.compare.header.content
+    app.lab.refresh_quiet_s = 3600.0  # the views would follow the episode a second later: not here
     app.teleop("left").result()  # no step of the budget, but a new view
     settled(app)
     assert app.session.counters.steps == 0

@@ -211,11 +211,11 @@ def test_a_record_directory_typed_in_the_page_cannot_leave_the_working_directory
         while app.panels.record_dir.value != target and time.monotonic() < deadline:
             time.sleep(0.05)
         shown = len(notifications(page))
-        page.get_by_text("Record decisions").click()
+        page.get_by_text("Record (every step and decision)").click()
         assert "must be inside" in wait_for_notification(page, shown, "must be inside")
         assert not (Path.cwd() / target).resolve().exists()
         assert app.session.recorder is None and not app.session.recording
-        checkbox = page.get_by_role("checkbox", name="Record decisions")
+        checkbox = page.get_by_role("checkbox", name="Record (every step and decision)")
         deadline = time.monotonic() + 30
         while checkbox.is_checked() and time.monotonic() < deadline:
             time.sleep(0.05)

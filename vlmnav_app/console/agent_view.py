@@ -22,7 +22,8 @@ def agent_view_image(pending, *, show_vlm: bool, awaiting_human: bool) -> np.nda
     if not pending.candidates:
         return pending.observation.rgb  # the episode ended: nothing offered, no arrows
     proposal, decision = pending.proposal, pending.decision
-    chosen = decision.annotated_chosen if (show_vlm and decision is not None) else None
+    # A STOP highlights no arrow (its action question's number is not what the VLM chose).
+    chosen = decision.annotated_chosen if (show_vlm and decision is not None and not decision.stop) else None
     if chosen is None:
         return proposal.annotated
     if getattr(decision, "redraw", None) is not None:

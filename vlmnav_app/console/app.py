@@ -34,8 +34,10 @@ from .browser_notes import reword_software_webgl_toast
 from .gui_guard import ConnectionLimit, GuiGuard, quiet_malformed_frames
 from .lab_tabs import LabTabs
 from .origin import SameOriginGuard
-from .panels import MODE_LABELS, ChoiceOptions, Panels, backend_markdown
+from .goal_feedback import goal_feedback_markdown
+from .panels import MODE_LABELS, ChoiceOptions, Panels, backend_markdown, record_dir_markdown
 from .record_share import RecordShare
+from .safe_text import EMPTY
 from .recording import Recorder
 from .scene_view import SceneView
 from .session import EpisodeSession
@@ -89,6 +91,8 @@ class ConsoleApp:
         else:
             self.server = scope
         self.worker = Worker(on_busy=self._on_busy)
+        self._teleop_lock = threading.Lock()
+        self._teleop_waiting = 0  # teleop presses queued and not started (app.teleop)
         self._refusals = threading.local()  # per callback thread: did its last submit get refused
         self._running = threading.Event()
         self._run_thread: threading.Thread | None = None
@@ -145,6 +149,7 @@ class ConsoleApp:
             scene=p.scene.value, method=p.method.value, backend=p.backend.value, model=p.model.value.strip())))
         p.reset.on_click(lambda e: self._from_ui(e, self.reset))
         p.recording.on_update(lambda e: self._from_ui(e, lambda: self.set_recording(e.target.value)))
+        p.record_dir.on_update(lambda e: setattr(p.record_dir_full, "content", record_dir_markdown(e.target.value)))
 
     def _register_hotkeys(self) -> None:
         gui = self.server.gui
@@ -174,7 +179,21 @@ class ConsoleApp:
         return self._submit(self.session.accept)
 
     def teleop(self, kind: str) -> Future | None:
-        return self._submit(lambda: self.session.teleop(kind))
+        """Teleop keys wait their turn (up to `teleop_settings.queue_max` behind the running
+        job) instead of being refused as busy: two quick presses of J are two turns. Beyond that
+        a press is refused (the caller says Busy), so holding a key down cannot pile up moves."""
+        with self._teleop_lock:
+            if self._teleop_waiting >= self.session.teleop_settings.queue_max:
+                self._refusals.refused = True
+                return None
+            self._teleop_waiting += 1
+
+        def move() -> None:
+            with self._teleop_lock:
+                self._teleop_waiting -= 1
+            self.session.teleop(kind)
+
+        return self._submit(move, queue=True)
 
     def teleop_left(self) -> Future | None:
         return self.teleop("left")
@@ -216,13 +235,18 @@ class ConsoleApp:
         """The shared resolver decides; a goal it cannot locate is said so before any step, and
         the scene's objects are offered to pick from."""
         resolution = resolve_goal(self.session.scene, text)
+        feedback = goal_feedback_markdown(self.session.scene, text, resolution)
         if resolution.located:
             self.panels.goal_picker.hide()
         else:
             self.panels.goal_picker.offer(self.session.scene, resolution.problem)
             self.notify_all("Goal not located in this scene",
                             f"{resolution.problem}. Pick an object in the Goal tab, or step anyway.", color="yellow")
-        return self._submit(lambda: self._set_goal(resolution.goal))
+        def job() -> None:
+            self._set_goal(resolution.goal)
+            self.panels.goal_feedback.content = feedback  # said where the text was typed
+
+        return self._submit(job)
 
     def use_goal_category(self, label: str) -> Future | None:
         """One of the scene's goal categories, clicked: typed into the box and set."""
@@ -284,6 +308,7 @@ class ConsoleApp:
     def _set_goal(self, goal) -> None:
         self.session.set_goal(goal)
         self.panels.goal_image.visible = goal.image is not None
+        self.panels.goal_feedback.content = EMPTY  # a typed text's feedback is not another goal's
         if goal.image is not None:
             self.panels.goal_image.image = goal.image
             self.panels.goal_text.value = ""  # the box must not show a text that is no longer the goal
@@ -293,7 +318,8 @@ class ConsoleApp:
         if unlocated and goal.kind == "image" and self.session.backend is not None and getattr(self.session.backend, "privileged", False):
             self.notify_all("Goal not located in this scene",
                             "Pick the object the image shows in the Goal tab; until then the oracle "
-                            "cannot help and distance and success are unknown.")
+                            "does not know where the goal is (its suggestions only explore), and "
+                            "distance and success are unknown.")
 
     def new_episode(self, scene: str | None = None, method: str | None = None,
                     backend: str | None = None, model: str | None = None) -> Future | None:
@@ -534,6 +560,8 @@ class ConsoleApp:
 
     def close(self) -> None:
         self.pause()
+        if getattr(self, "lab", None) is not None:
+            self.lab.close()
         self.record_share.close()
         self.worker.shutdown()
         self.session.close()

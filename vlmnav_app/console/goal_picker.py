@@ -25,8 +25,8 @@ def not_located_markdown(problem: str) -> Markdown:
 
 def image_not_located_markdown() -> Markdown:
     return markdown("**Image goal not located.** Which object does the image show? Pick it below "
-                    "(the VLM still sees only the image). Until then distance and success are unknown "
-                    "and the oracle cannot help.")
+                    "(the VLM still sees only the image). Until then distance and success are unknown, "
+                    "and the oracle, which aims only at a located goal, just explores.")
 
 
 class GoalPicker:

@@ -9,6 +9,7 @@ of `ConsoleApp.publish`."""
 from __future__ import annotations
 
 import logging
+import threading
 import traceback
 from typing import Callable
 
@@ -22,6 +23,9 @@ from .lab_quiz import QuizTab
 from .lab_whatif import WhatIfTab
 
 log = logging.getLogger(__name__)
+# After a step, a move or a new episode, the lab's views follow this long after the last change
+# (a burst of steps makes one refresh; four methods' proposals cost a few hundred ms).
+LAB_REFRESH_QUIET_S = 1.0
 
 
 class LabTabs:
@@ -30,6 +34,11 @@ class LabTabs:
         self.history = HistoryBuffer()
         self._seen_pending = None
         self._seen_episode = None
+        self.refresh_quiet_s = LAB_REFRESH_QUIET_S
+        self._timer: threading.Timer | None = None
+        self._timer_lock = threading.Lock()
+        self._refreshed_on = None  # the observation the views were last proposed on by the timer
+        self._closed = False
         panel = app.panels.view_panel
         gui = app.server.gui
         width = app.settings.sidebar_image_width
@@ -47,9 +56,12 @@ class LabTabs:
     # -- what the tabs read -----------------------------------------------------------------
 
     def context(self) -> LabContext:
+        """The episode's current view; after the end, its last view (the lab's views are dry
+        runs of the method on an observation: nothing is stepped, so an ended episode's last
+        view is as good a lesson as any)."""
         session = self.app.session
-        if session.pending is None or not session.pending.candidates:
-            raise UserError("the episode has ended: start a new one (Episode tab) to use the lab")
+        if session.stepper is None or session.stepper.observation is None:
+            raise UserError("no episode is loaded yet")
         return LabContext.of(session.stepper, session.episode_settings, session.settings.seed, session.goal)
 
     def after_publish(self) -> None:
@@ -69,6 +81,48 @@ class LabTabs:
             tab = getattr(self, name, None)
             if tab is not None:
                 tab.episode_moved(session.stepper.steps, session.stepper.observation)
+        self._refresh_when_quiet(session.stepper.observation)
+
+    # -- following the episode -------------------------------------------------------------
+
+    def _refresh_when_quiet(self, observation) -> None:
+        """Compare, What if and Explain follow the episode: `refresh_quiet_s` after the last
+        change, when Run is off and nothing else is running, they propose on the new view. A tab
+        opened later then shows the current view, not step 0 of an earlier episode. Not on the
+        worker (a click then would be refused as busy): on a timer thread under the session's
+        lock, so a click only waits for it."""
+        if observation is None or observation is self._refreshed_on:
+            return
+        with self._timer_lock:
+            if self._timer is not None:
+                self._timer.cancel()
+            self._timer = threading.Timer(self.refresh_quiet_s, self._refresh_if_still, args=(observation,))
+            self._timer.daemon = True
+            self._timer.start()
+
+    def _refresh_if_still(self, observation) -> None:
+        app = self.app
+        if app.running or app.worker.busy or self._closed:
+            if not self._closed:
+                self._refresh_when_quiet(observation)  # try again after the run or the job
+            return
+        try:
+            with app.session.lock:
+                if app.session.stepper is None or app.session.stepper.observation is not observation:
+                    return  # moved again: that change has its own timer
+                context = self.context()
+                self.compare.show(context)
+                self.whatif.show(context)
+                self.explain.show(context)
+                self._refreshed_on = observation
+        except Exception:  # the console closing under it, say; the next change tries again
+            log.debug("lab refresh skipped:\n%s", traceback.format_exc())
+
+    def close(self) -> None:
+        self._closed = True
+        with self._timer_lock:
+            if self._timer is not None:
+                self._timer.cancel()
 
     # -- running ---------------------------------------------------------------------------
 
@@ -102,5 +156,6 @@ class LabTabs:
             self.compare.show(context)
             self.whatif.show(context)
             self.explain.show(context)
+            self._refreshed_on = context.observation
 
         return self.run(job, client)

@@ -45,8 +45,11 @@ def fit_frame(points: np.ndarray, settings: MapViewSettings = MapViewSettings())
     return MapFrame((float(centre[0]), float(centre[1])), size)
 
 
-def explored_map_image(agent, proposal=None, settings: MapViewSettings = MapViewSettings()) -> np.ndarray:
-    """The agent's explored map (with the proposal's pending paint and candidates), fitted."""
+def explored_map_image(agent, proposal=None, settings: MapViewSettings = MapViewSettings(), *,
+                       ended_at=None) -> np.ndarray:
+    """The agent's explored map (with the proposal's pending paint and candidates), fitted.
+    `ended_at` (a Pose2D): the episode has ended there; the agent is drawn at that pose and no
+    candidate is (nothing is offered any more)."""
     proposal = proposal or agent.last_proposal
     path = list(agent.path)
     patch, pose, endpoints = None, None, []
@@ -55,6 +58,10 @@ def explored_map_image(agent, proposal=None, settings: MapViewSettings = MapView
         patch = proposal.map_patch
         endpoints = [(c.number, *c.endpoint) for c in proposal.candidates if c.endpoint is not None]
         path.append((pose.x, pose.y))
+    if ended_at is not None:
+        pose, endpoints = ended_at, []
+        if not path or path[-1] != (ended_at.x, ended_at.y):
+            path.append((ended_at.x, ended_at.y))
     points = [*path, *((x, y) for _, x, y in endpoints)]
     bounds = agent.map.painted_bounds(patch)
     if bounds is not None:

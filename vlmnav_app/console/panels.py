@@ -18,7 +18,7 @@ from .goal_picker import GoalPicker
 from .images import fit_width, mosaic, placeholder
 from .safe_text import Markdown, add_markdown, code_block, markdown
 from .settings import MODES, ConsoleSettings
-from .view_state import ViewState
+from .view_state import UNLOCATED_ORACLE_NOTE, ViewState
 
 MODE_LABELS = {"auto": "Auto (VLM acts)", "suggest": "Suggest (VLM proposes, you decide)",
                "manual": "Manual (you pick)"}
@@ -32,6 +32,10 @@ PIPELINE_STAGES = (
 )
 PIPELINE_TILE_WIDTH = 320
 MAX_CANDIDATE_BUTTONS = 10
+RECORD_LABEL = "Record (every step and decision)"
+OPEN_REPLAY_HINT = ("Starts a read-only replay of the recording as it is now and puts its link below; "
+                    "the link opens it in a new tab")
+RECORD_DIR_WRAP_CHARS = 44  # the right panel's width in code characters
 # Prompt and answer code blocks do not wrap in viser (a <pre>): the console wraps them at this many
 # characters, about the left panel's width, so a class can read a whole prompt.
 CODE_WRAP_CHARS = 60
@@ -114,6 +118,7 @@ class Panels:
             self.goal_text = gui.add_text("Goal", "", hint="A category (sofa, toilet, tv, plant, chair, bed) "
                                           "or a description of one object; then press Set goal")
             self.set_goal = gui.add_button("Set goal")
+            self.goal_feedback = add_markdown(gui)  # what the typed text resolved to
             # The scene's goal categories as one click each (not only in the box's tooltip).
             self.goal_categories = gui.add_button_group("Goals in this scene (click one)", ("-",))
             self.goal_descriptions = gui.add_button_group("Or describe one object (click an example)", ("-",))
@@ -136,24 +141,37 @@ class Panels:
             self.reset = gui.add_button("Reset", hint="Same start, same goal")
             self.follow = gui.add_checkbox("Follow agent (3D camera)", False)
         with tabs.add_tab("Record"):
-            self.recording = gui.add_checkbox("Record decisions", settings.record_dir is not None)
+            self.recording = gui.add_checkbox(RECORD_LABEL, settings.record_dir is not None,
+                                              hint="Every step (for replay) and every human-vs-VLM decision")
             self.record_dir = gui.add_text("Record directory", str(settings.record_dir or settings.recordings_home))
+            # The box cuts a long path off: the whole of it, wrapped, below.
+            self.record_dir_full = add_markdown(gui, record_dir_markdown(self.record_dir.value))
             self.agreement = add_markdown(gui, markdown("No decisions recorded yet."))
             self.download_recording = gui.add_button("Download recording", hint="The record directory as one zip")
-            self.open_replay = gui.add_button("Open in replay", hint="Play the recording back, read-only")
+            self.open_replay = gui.add_button("Open in replay", hint=OPEN_REPLAY_HINT)
             self.replay_link = add_markdown(gui, visible=False)
         self.busy_buttons = (self.step, self.new_episode, self.reset, self.set_goal, self.use_example,
                              self.teleop_left, self.teleop_right, self.teleop_forward, self.turn_around,
                              self.stop_here)
+        # What moves the agent: greyed out once the episode has ended (they would only refuse).
+        self.end_buttons = (self.teleop_left, self.teleop_right, self.teleop_forward, self.turn_around,
+                            self.stop_here)
 
     # -- drawing ---------------------------------------------------------------------------
 
     def set_busy(self, busy: bool) -> None:
         self._busy = busy
-        manual = self._last_view is not None and self._last_view.mode == "manual"
+        view = self._last_view
+        mode = view.mode if view is not None else self.settings.mode
+        ended = view is not None and view.status == "stopped"
         for button in self.busy_buttons:
-            button.disabled = busy or (manual and button is self.step)  # manual mode: the human picks
-        self.run.disabled = manual
+            # Manual mode: the human picks; after the end only New episode / Reset / goals act.
+            off = (button is self.step and (mode == "manual" or ended)) or \
+                (button in self.end_buttons and ended)
+            button.disabled = busy or off
+        # Run is Auto mode's only (Suggest and Manual choose each action) and does nothing after
+        # the end; while it runs it is the Pause button and stays on.
+        self.run.disabled = not (view is not None and view.running) and (mode != "auto" or ended)
 
     def set_running(self, running: bool) -> None:
         self.run.label = "Pause" if running else "Run"
@@ -192,6 +210,7 @@ class Panels:
         numbers = sorted(c.number for c in view.candidates)
         marked = view.vlm_choice if view.vlm_action in view.candidates else None
         self.choices.options = ChoiceOptions.labels(numbers, marked)
+        self.choices.visible = bool(numbers)  # no lone "-" button (it looked like an empty box)
         self.accept.disabled = not (view.awaiting_human and view.vlm_choice is not None)
         self.suggestion.content = suggestion_markdown(view)
         self.agreement.content = markdown(
@@ -259,14 +278,21 @@ def success_region_markdown(view: ViewState) -> Markdown:
     return markdown("Success region ({rule}): {where}{to_object}", rule=rule, where=where, to_object=to_object)
 
 
+def record_dir_markdown(directory: str) -> Markdown:
+    return safe_text.join([markdown("Full path:"), code_block(wrap_lines(directory, RECORD_DIR_WRAP_CHARS))])
+
+
 def suggestion_markdown(view: ViewState) -> Markdown:
     if not view.candidates:
-        return safe_text.EMPTY
+        if view.status != "stopped":
+            return safe_text.EMPTY
+        return markdown("No actions: the episode has ended. **New episode** or **Reset** (Episode tab) "
+                        "starts another.")
     offered = ", ".join(str(c.number) for c in sorted(view.candidates, key=lambda c: c.number))
     if not view.vlm_asked:
         vlm = markdown("pick a number (keys 0-9)" if view.awaiting_human else "Step (N) lets the VLM pick")
     elif view.vlm_choice == -1:
-        vlm = markdown("the VLM says **STOP**")
+        vlm = markdown("the VLM says **STOP** (no arrow: it stops here)")
     elif view.vlm_choice is None:
         vlm = markdown("the VLM gave no usable answer")
     elif view.vlm_action is not None and view.vlm_action not in view.candidates:
@@ -276,6 +302,8 @@ def suggestion_markdown(view: ViewState) -> Markdown:
                        else "PIVOT's final samples (Pipeline tab)")
     else:
         vlm = markdown("the VLM chose **{choice}**", choice=view.vlm_choice)
+    if view.vlm_asked and view.privileged and not view.goal_located:
+        vlm = safe_text.join([vlm, markdown(" ({note})", note=UNLOCATED_ORACLE_NOTE)], "")
     last = markdown("  \nLast step: {last}", last=view.last_step) if view.last_step else safe_text.EMPTY
     agreement = markdown("  \nHuman vs VLM this session: {agreement}", agreement=view.agreement) \
         if view.agreement and "no decisions" not in view.agreement else safe_text.EMPTY

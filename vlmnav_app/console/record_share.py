@@ -42,7 +42,7 @@ def zip_recording(directory: Path, limits: ShareLimits = ShareLimits()) -> bytes
     there is nothing yet or it is too large to send from the page."""
     files = recording_files(directory)
     if not any(f.name in (STEPS_FILE, DECISIONS_FILE) for f in files):
-        raise UserError("nothing recorded yet: turn on Record decisions and take a step")
+        raise UserError("nothing recorded yet: tick Record (Record tab) and take a step")
     total = sum(f.stat().st_size for f in files)
     if total > limits.max_zip_bytes:
         raise UserError(f"the recording is {total / 1024**2:.0f} MB, more than a page download may be "
@@ -102,7 +102,7 @@ class RecordShare:
     def _directory(self) -> Path:
         recorder = self.app.session.recorder
         if recorder is None:
-            raise UserError("nothing recorded yet: turn on Record decisions and take a step")
+            raise UserError("nothing recorded yet: tick Record (Record tab) and take a step")
         return recorder.directory
 
     def download(self, client) -> None:

@@ -37,6 +37,15 @@ FRUSTUM_MAX_SCALE_M = 0.15
 FRUSTUM_WALL_GAP = 0.85  # of the free fraction: the face stops short of the wall
 FRUSTUM_MIN_FRACTION = 0.15  # never shrunk below this part of the full depth
 FLOOR_Z = 0.04  # draw floor overlays just above the floor so they are not z-fighting
+LABEL_Z = 0.15  # a candidate's number floats this high above its arrow's tip
+# Two numbers closer than this (a PIVOT "VLM" sample beside "2") are read as one: the later one
+# moves back along its own arrow until it is this far from every other, else it is raised.
+LABEL_MIN_GAP_M = 0.35
+LABEL_STEP_M = 0.1
+# The initial camera: high above the scene, looking down steeply, so that walls (2.5 m) hide
+# little of the floor; the old 60 deg view from one side put the agent behind a wall.
+CAMERA_BACK = 0.3  # of the scene's extent, towards -y
+CAMERA_HEIGHT = 1.6  # of the scene's extent
 
 
 @dataclass(frozen=True)
@@ -96,6 +105,26 @@ def scene_glb(scene: Scene) -> bytes:
     return shaded_glb(scene_mesh(scene, cut_ceiling=True))  # a mesh home's ceiling hides the view
 
 
+def label_positions(segments: np.ndarray) -> np.ndarray:
+    """Where each arrow's number goes: above its tip, or moved back along its own arrow (then
+    raised) until it is LABEL_MIN_GAP_M from the numbers placed before it."""
+    placed: list[np.ndarray] = []
+    for start, end in segments:
+        direction = start - end
+        length = float(np.linalg.norm(direction))
+        direction = direction / length if length > 0 else direction
+        point = end + np.array([0.0, 0.0, LABEL_Z], np.float32)
+        back = 0.0
+        while placed and min(float(np.linalg.norm(point - p)) for p in placed) < LABEL_MIN_GAP_M:
+            back += LABEL_STEP_M
+            if back <= length - LABEL_STEP_M:
+                point = end + back * direction + np.array([0.0, 0.0, LABEL_Z], np.float32)
+            else:
+                point = point + np.array([0.0, 0.0, LABEL_STEP_M], np.float32)
+        placed.append(point.astype(np.float32))
+    return np.array(placed, np.float32).reshape(-1, 3)
+
+
 class SceneView:
     """Owns every node the console puts into the shared 3D scene."""
 
@@ -140,7 +169,7 @@ class SceneView:
         x0, y0, x1, y1 = scene.bounds()
         centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
         extent = max(x1 - x0, y1 - y0)
-        position = centre + np.array([0.0, -0.55 * extent, 1.1 * extent])
+        position = centre + np.array([0.0, -CAMERA_BACK * extent, CAMERA_HEIGHT * extent])
         self.server.initial_camera.look_at = centre
         self.server.initial_camera.position = position
         self.server.initial_camera.up = (0.0, 0.0, 1.0)
@@ -231,13 +260,17 @@ class SceneView:
         else:
             self._arrows.points, self._arrows.colors, self._arrows.visible = segments, colors, True
         while len(self._labels) < len(shown):
+            # depth_test: a wall between the camera and a number hides it (the numbers were drawn
+            # over everything, so they seemed to float in the next room).
             self._labels.append(self.server.scene.add_label(
                 f"/candidates/label_{len(self._labels)}", "", anchor="center-center", font_screen_scale=1.4,
+                depth_test=True,
             ))
+        positions = label_positions(segments)
         for index, label in enumerate(self._labels):
             if index < len(shown):
                 label.text = shown[index][2]
-                label.position = segments[index, 1] + np.array([0.0, 0.0, 0.15], np.float32)
+                label.position = positions[index]
                 label.visible = True
             else:
                 label.visible = False

@@ -38,7 +38,7 @@ from .map_view import explored_map_image
 from .model_wait import watch_queue
 from .recording import Recorder, RecordingError
 from .settings import MODES, ConsoleSettings, Mode, TeleopSettings
-from .view_state import CandidateView, Status, ViewState
+from .view_state import UNLOCATED_ORACLE_NOTE, CandidateView, Status, ViewState
 
 STOP = -1  # = vlmnav_app.method.STOP_CHOICE
 
@@ -179,6 +179,11 @@ class EpisodeSession:
         return Goal.of_category(category)
 
     @property
+    def privileged(self) -> bool:
+        """The backend reads ground truth (the oracle): it is not a VLM."""
+        return bool(getattr(self.backend, "privileged", False))
+
+    @property
     def backend_label(self) -> str:
         return backend_label(self.backend) if self.backend is not None else ""
 
@@ -287,9 +292,11 @@ class EpisodeSession:
                 decision = self.stepper.decide()  # the shared limiter may queue it behind other sessions
             pending.decision = decision
             pool = candidate_views(decision.candidates) if decision.candidates else pending.candidates
-            pending.vlm_action = next((c for c in pool if c.number == decision.action), None)
+            # A STOP has no arrow: the action question's number (asked before the stop question)
+            # must not be highlighted anywhere beside "the VLM says STOP".
+            pending.vlm_action = None if decision.stop else next((c for c in pool if c.number == decision.action), None)
             self.last = exchange(pending.proposal, decision)
-            self.message = suggestion_text(pending) if self.mode == "suggest" else ""
+            self.message = suggestion_text(pending, self.privileged and not self.stepper.located) if self.mode == "suggest" else ""
 
     def _require_pending(self) -> Pending:
         self.stepper.require_running()  # the one check of "ended / budget used up"
@@ -310,17 +317,19 @@ class EpisodeSession:
             self.ask_vlm()
             self._set_status("awaiting_human", self.message)
 
-    def human_choice(self, number: int) -> None:
+    def human_choice(self, number: int, on_redraw: bool = False) -> None:
         """The human picks a number (or STOP). The VLM is asked first when it has not answered
-        yet (suggest mode, or manual mode with the comparison on), so both choices exist."""
+        yet (suggest mode, or manual mode with the comparison on), so both choices exist.
+        `on_redraw`: the number is one of the confirmation moves the VLM was shown after a
+        first yes (a study shows the person that drawing: one numbering)."""
         with self.lock:
             pending = self._require_pending()
-            offered = [c.number for c in pending.candidates]
+            offered = [c.number for c in shown_pool(pending, on_redraw)]
             if number != STOP and number not in offered:
                 raise UserError(f"action {number} is not offered now (offered: {', '.join(map(str, offered))})")
             if pending.decision is None and (self.mode == "suggest" or self.ask_vlm_in_manual):
                 self.ask_vlm()
-            self._execute(pending, number, "human")
+            self._execute(pending, number, "human", on_redraw)
 
     def accept(self) -> None:
         """The human accepts the VLM's suggestion as it stands (a move, or a stop)."""
@@ -328,21 +337,22 @@ class EpisodeSession:
             pending = self._require_pending()
             if pending.decision is None:
                 raise UserError("there is no VLM suggestion to accept: press Step for one, or pick a number")
-            self._execute(pending, None, "human")
+            # After a first yes the VLM's number is one of the confirmation moves: recorded as such.
+            self._execute(pending, None, "human", on_redraw=getattr(pending.decision, "redraw", None) is not None)
 
     def stop_here(self) -> None:
         """The human declares arrival: the episode ends (success only inside the goal's region)."""
         self.human_choice(STOP)
 
-    def _execute(self, pending: Pending, chosen: int | None, chooser: str) -> None:
+    def _execute(self, pending: Pending, chosen: int | None, chooser: str, on_redraw: bool = False) -> None:
         """Commit `chosen` (None: the VLM's decision as it stands); the stepper moves and measures."""
         self._set_status("moving", "")
-        event = self.stepper.commit(chosen=chosen, chooser=chooser)
+        event = self.stepper.commit(chosen=chosen, chooser=chooser, on_redraw=on_redraw)
         step_images = self._record_step(event)
         self._after_move(event)
         if chooser == "human" and pending.decision is not None:
             human = pending.vlm_choice if chosen is None else chosen
-            self._record(pending, human, event, step_images)
+            self._record(pending, human, event, step_images, on_redraw=on_redraw)
         if self.stepper.done:
             return
         if self.mode == "suggest" or self.precompute_vlm:
@@ -402,8 +412,8 @@ class EpisodeSession:
             return None
 
     def _record(self, pending: Pending, human: int | None, event: StepEvent,
-                step_images: dict[str, str] | None = None) -> None:
-        row = decision_row(self, pending, human, event)
+                step_images: dict[str, str] | None = None, on_redraw: bool = False) -> None:
+        row = decision_row(self, pending, human, event, on_redraw)
         self.tally.add(row)
         if self.recorder is None or not self.recording:
             return
@@ -455,7 +465,7 @@ class EpisodeSession:
             pending = self.pending
             if mode != "suggest" and pending is not None and pending.decision is not None:
                 # The suggestion's "Enter / Y accepts" is suggest mode's; it must not outlive it.
-                stale = suggestion_text(pending)
+                stale = suggestion_text(pending, self.privileged and not self.stepper.located)
                 self.message = " · ".join(m for m in self.message.split(" · ") if m and m != stale)
             if self.status in ("idle", "awaiting_human"):
                 self.status = "idle" if mode == "auto" else "awaiting_human"
@@ -498,6 +508,8 @@ class EpisodeSession:
                 vlm_asked=show_vlm and decision is not None,
                 vlm_redrawn=show_vlm and getattr(decision, "redraw", None) is not None,
                 awaiting_human=self.mode != "auto" and not counters.done,
+                privileged=self.privileged,
+                goal_located=bool(self.stepper.located),
                 distance_to_goal=pending.distance_to_goal,
                 in_region=pending.in_region,
                 distance_to_object=pending.distance_to_object,
@@ -508,7 +520,8 @@ class EpisodeSession:
                 goal_label=self.goal.label() if self.goal else "",
                 raw_image=observation.rgb,
                 annotated_image=annotated,
-                map_image=explored_map_image(self.agent, pending.proposal if pending.candidates else None),
+                map_image=explored_map_image(self.agent, pending.proposal if pending.candidates else None,
+                                             ended_at=observation.pose if counters.done else None),
                 pipeline_images=pipeline_images(pending, with_choice=not hide_answer),
                 prompt=last.prompt or proposal_prompt(pending.proposal),
                 answer=last.answer,
@@ -611,7 +624,14 @@ def last_step_text(event: StepEvent | None, with_vlm: bool = True) -> str:
     return text
 
 
-def suggestion_text(pending: Pending) -> str:
+def suggestion_text(pending: Pending, oracle_unlocated: bool = False) -> str:
+    """Suggest mode's line. `oracle_unlocated`: an oracle without a located goal has no goal
+    field, so what it suggests only explores; the line says so."""
+    text = _suggestion(pending)
+    return f"{text} ({UNLOCATED_ORACLE_NOTE})" if oracle_unlocated and pending.vlm_choice is not None else text
+
+
+def _suggestion(pending: Pending) -> str:
     choice = pending.vlm_choice
     if choice == STOP:
         return "the VLM wants to STOP here: Enter / Y accepts, or pick a number to keep going"
@@ -639,7 +659,7 @@ def pipeline_images(pending: Pending, with_choice: bool = True) -> dict[str, np.
     for stage, name in (("navigability", "navigability"), ("rays", "initial_rays"), ("grid", "grid")):
         if stage in stages:
             out[name] = stages[stage]
-    chosen = decision.annotated_chosen if decision is not None and with_choice else None
+    chosen = decision.annotated_chosen if decision is not None and with_choice and not decision.stop else None
     if chosen is not None and getattr(decision, "redraw", None) is not None:
         out["final_proposals"] = stages["annotated"]  # stage 4 as proposed; the VLM's drawing is stage 5
         out["confirmation"] = chosen
@@ -648,13 +668,27 @@ def pipeline_images(pending: Pending, with_choice: bool = True) -> dict[str, np.
     return out
 
 
-def decision_row(session: EpisodeSession, pending: Pending, human: int | None, event: StepEvent) -> dict:
-    """The recorded line for one step where the VLM and a human both chose."""
+def shown_pool(pending: Pending, on_redraw: bool) -> tuple[CandidateView, ...]:
+    """The candidates a human's number refers to: the proposal's, or (`on_redraw`) the
+    confirmation moves the VLM chose among after a first yes."""
+    decision = pending.decision
+    if not on_redraw:
+        return pending.candidates
+    if decision is None or getattr(decision, "redraw", None) is None:
+        raise UserError("there are no confirmation moves to choose from at this step")
+    return candidate_views(decision.candidates)
+
+
+def decision_row(session: EpisodeSession, pending: Pending, human: int | None, event: StepEvent,
+                 on_redraw: bool = False) -> dict:
+    """The recorded line for one step where the VLM and a human both chose (`on_redraw`: the
+    human chose among the confirmation moves, the VLM's pool)."""
     vlm = pending.vlm_choice
-    human_theta = _theta_of(pending.candidates, human)
+    pool = shown_pool(pending, on_redraw)
+    human_theta = _theta_of(pool, human)
     vlm_theta = pending.vlm_action.theta if pending.vlm_action is not None else None
     angle = angle_difference_deg(vlm_theta, human_theta) if None not in (vlm_theta, human_theta) else None
-    same_pool = pending.vlm_action is None or pending.vlm_action in pending.candidates
+    same_pool = pending.vlm_action is None or pending.vlm_action in pool
     agreed = (vlm == human) if same_pool else (angle is not None and angle < 1.0)
     record = pending.decision.record
     return {
@@ -670,7 +704,8 @@ def decision_row(session: EpisodeSession, pending: Pending, human: int | None, e
         "goal": goal_json(session.goal),
         "pose": list(pending.observation.pose.as_tuple()),
         "candidates": [{"number": c.number, "theta": c.theta, "r": c.r, "label": c.label}
-                       for c in pending.candidates],
+                       for c in pool],
+        "human_chose_on": "confirmation" if on_redraw else "proposal",
         "vlm_candidates": None if same_pool else [{"number": c.number, "theta": c.theta, "r": c.r}
                                                   for c in candidate_views(pending.decision.candidates)],
         "prompt": session.last.prompt,

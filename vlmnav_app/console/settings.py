@@ -101,6 +101,9 @@ class TeleopSettings:
 
     turn_deg: float = 15.0
     forward_m: float = 0.25
+    # Key presses that wait behind a running move (more are refused: a held key must not pile
+    # up moves that keep running after it is released).
+    queue_max: int = 4
 
 
 @dataclass(frozen=True)

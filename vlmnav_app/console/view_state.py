@@ -8,6 +8,11 @@ from typing import Literal, Mapping
 
 import numpy as np
 
+# An unlocated goal (an uploaded image nobody has pointed at an object yet) leaves the oracle
+# without a goal field: what it suggests only explores. Said beside its choice, so that "the
+# oracle cannot help" and "the VLM suggests 1" never stand side by side.
+UNLOCATED_ORACLE_NOTE = "the oracle does not know where the goal is: it only explores"
+
 Status = Literal["idle", "thinking", "awaiting_human", "moving", "stopped"]
 
 
@@ -40,6 +45,8 @@ class ViewState:
     vlm_asked: bool = False  # the VLM has answered about the current candidates (and it is shown)
     vlm_redrawn: bool = False  # it answered on the first-yes redraw (the confirmation moves), shown above
     awaiting_human: bool = False
+    privileged: bool = False  # the backend reads ground truth (the oracle, not a VLM)
+    goal_located: bool = True  # False: the oracle has no goal to aim at (an unlocated image goal)
     teleop_moves: int = 0  # free moves, not steps of the budget
     distance_to_goal: float | None = None  # geodesic, to the success region
     in_region: bool | None = None

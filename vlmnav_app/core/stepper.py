@@ -146,13 +146,15 @@ class EpisodeStepper:
         self.decide()
         return self.commit()
 
-    def commit(self, chosen: int | None = None, chooser: str = "vlm") -> StepEvent:
+    def commit(self, chosen: int | None = None, chooser: str = "vlm", on_redraw: bool = False) -> StepEvent:
         """Execute `chosen` (None: the VLM's decision as it stands; STOP_CHOICE: stop), move the
-        simulator and update the measures."""
+        simulator and update the measures. `on_redraw`: `chosen` numbers the first-yes redraw's
+        confirmation moves (agent.commit)."""
         proposal = self.propose()
         pending = self._pending
         decision = pending.decision
-        action: PolarAction = self.agent.commit(proposal, decision, chosen=chosen, chooser=chooser)
+        action: PolarAction = self.agent.commit(proposal, decision, chosen=chosen, chooser=chooser,
+                                                on_redraw=on_redraw)
         number = decision.action if chosen is None and decision is not None else chosen
         executed = ExecutedAction(action.theta, action.r, action.stop, None if action.stop else number, chooser)
         vlm_choice = _vlm_choice(decision)

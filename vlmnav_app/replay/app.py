@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import shlex
 import threading
 import time
 from pathlib import Path
@@ -24,13 +25,14 @@ from vlmnav_app.console.access import install_guards
 from vlmnav_app.console.images import placeholder
 from vlmnav_app.console.gui_guard import ConnectionLimit, GuiGuard, quiet_malformed_frames
 from vlmnav_app.console.origin import SameOriginGuard
+from vlmnav_app.console.panels import wrap_lines
 from vlmnav_app.console.safe_text import EMPTY, code_block, join, markdown
 from vlmnav_app.console.scene_view import SceneView
 from vlmnav_app.console.settings import GuardLimits
 from vlmnav_app.console.view_state import CandidateView
 from vlmnav_app.errors import UserError
 
-from .panels import ReplayPanels
+from .panels import REPLAY_WRAP_CHARS, ReplayPanels
 from .reader import ReplayEpisode, ReplayRun
 from .scene_check import SceneCheck, check_scene
 from .settings import ReplaySettings
@@ -147,7 +149,7 @@ class ReplayApp:
                 return
             self.position = position
             step = episode.steps[position]
-            texts = step_texts(step)
+            texts = step_texts(step, episode.backend)
             with self.server.atomic():
                 if self.panels.slider.value != position + 1:
                     self.panels.slider.value = position + 1
@@ -241,6 +243,7 @@ class ReplayApp:
             markdown("### Replay · {title}", title=step_title(episode, position)),
             markdown("{kind} run **{name}** · episode **{episode}**  ", kind=self.run.kind,
                      name=self.run.path.name, episode=episode.id),
+            export_markdown(episode.id),
             markdown("scene **{scene}** · method **{method}** · backend **{backend}** (stored; no model is asked)",
                      scene=episode.scene or "n/a", method=episode.method or "n/a", backend=episode.backend or "n/a"),
             result,
@@ -258,6 +261,13 @@ class ReplayApp:
         if not notes:
             return EMPTY
         return join([markdown("⚠ {note}", note=note) for note in notes], "  \n")
+
+
+def export_markdown(episode_id: str):
+    """The command that exports this episode, its id quoted for a shell where it must be (a
+    console recording's "20261222T015738_08a1 #10" holds a space and a #)."""
+    command = f"vlmnav-app export RUN --episode {shlex.quote(episode_id)} --out episode.mp4"
+    return join([markdown("Export this episode:"), code_block(wrap_lines(command, REPLAY_WRAP_CHARS))])
 
 
 def serve_replay(run: ReplayRun, settings: ReplaySettings) -> int:

@@ -15,6 +15,10 @@ from vlmnav_app.console.safe_text import Markdown, add_markdown, code_block, mar
 
 from .settings import ReplaySettings
 
+# The replay's left panel is narrower than the console's (400 px images): its prompt and answer
+# blocks wrap at this many code characters (the console's 60 ran off the panel's right edge).
+REPLAY_WRAP_CHARS = 44
+
 
 class ReplayPanels:
     def __init__(self, server: viser.ViserServer, settings: ReplaySettings, episodes: Sequence[str]):
@@ -59,5 +63,5 @@ class ReplayPanels:
         self.status.content = title
         self.step_facts.content = facts
         self.facts.content = facts
-        self.prompt.content = code_block(wrap_lines(prompt))
-        self.answer.content = code_block(wrap_lines(answer))
+        self.prompt.content = code_block(wrap_lines(prompt, REPLAY_WRAP_CHARS))
+        self.answer.content = code_block(wrap_lines(answer, REPLAY_WRAP_CHARS))

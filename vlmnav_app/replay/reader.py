@@ -62,7 +62,7 @@ class ReplayEpisode:
         reason = result.get("end_reason") or result.get("outcome") or _eval_reason(result)
         spl = result.get("spl")
         parts = [verdict]
-        if reason:
+        if reason and str(reason).lower() != verdict.lower():  # a console's outcome "success" repeats SUCCESS
             parts.append(str(reason))
         if isinstance(spl, (int, float)):
             parts.append(f"SPL {spl:.2f}")

@@ -8,6 +8,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from vlmnav_app.plugins import BACKENDS
+
 from .reader import ReplayEpisode, ReplayStep
 
 
@@ -21,7 +23,8 @@ class StepTexts:
     outcome: str  # where it ended: collided, distance to the goal
 
 
-def step_texts(step: ReplayStep) -> StepTexts:
+def step_texts(step: ReplayStep, backend: str = "") -> StepTexts:
+    """`backend`: the episode's (the step's own stored name when it has one wins)."""
     record = step.record or {}
     calls = [c for c in record.get("calls", []) if isinstance(c, dict)]
     return StepTexts(
@@ -29,7 +32,7 @@ def step_texts(step: ReplayStep) -> StepTexts:
         answer="\n\n".join(f"[{_title(c)}]\n{c.get('raw_text') or '(no answer: ' + str(c.get('error')) + ')'}"
                            for c in calls) or "(the VLM was not asked at this step)",
         parsed=_parsed(step.event.get("decision")),
-        chosen=chosen_text(step.event),
+        chosen=chosen_text(step.event, str(step.line.get("backend") or backend)),
         usage=_usage(record, step.event.get("usage") or {}),
         outcome=_outcome(step.event.get("outcome") or {}),
     )
@@ -66,18 +69,31 @@ def _parsed(decision: Any) -> str:
     return text
 
 
-def chosen_text(event: dict[str, Any]) -> str:
+def model_words(backend: str) -> str:
+    """"the oracle" for a privileged backend (plugins.PluginSpec.privileged: not a VLM), else
+    "the VLM"."""
+    return "the oracle" if backend in BACKENDS and BACKENDS.spec(backend).privileged else "the VLM"
+
+
+def chosen_text(event: dict[str, Any], backend: str = "") -> str:
+    """"action 2 by the oracle", "action 3 accepted by a human" (the model's choice, taken),
+    "STOP by a human; the VLM chose 3" (the human's own)."""
     executed = event.get("executed") or {}
     chooser = executed.get("chooser", "vlm")
     if chooser == "teleop":
         return "a teleop move (not a step of the budget)"
+    model = model_words(backend)
     number = executed.get("number")
     what = "STOP" if executed.get("stop") else ("no motion" if number is None else f"action {number}")
-    who = {"vlm": "the VLM", "human": "a human"}.get(chooser, str(chooser))
-    text = f"{what} by {who}"
-    vlm_choice = event.get("vlm_choice")
+    vlm_choice = event.get("vlm_choice")  # stored only when a human executed something else
+    if chooser == "human":
+        asked = isinstance(event.get("decision"), dict)
+        who = "accepted by a human" if asked and vlm_choice is None else "by a human"
+        text = f"{what} {who}"
+    else:
+        text = f"{what} by {model if chooser == 'vlm' else chooser}"
     if vlm_choice is not None:
-        text += f"; the VLM chose {'STOP' if vlm_choice == -1 else vlm_choice}"
+        text += f"; {model} chose {'STOP' if vlm_choice == -1 else vlm_choice}"
     return text
 
 
@@ -112,5 +128,5 @@ def step_title(episode: ReplayEpisode, position: int) -> str:
 def caption(episode: ReplayEpisode, position: int) -> str:
     """A video frame's caption: goal, step, action chosen, by whom, outcome."""
     step = episode.steps[position]
-    texts = step_texts(step)
+    texts = step_texts(step, episode.backend)
     return f"{step_title(episode, position)}\n{texts.chosen} · {texts.outcome}"

@@ -201,15 +201,22 @@ class BaseAgent:
         decision: Decision | None = None,
         chosen: int | None = None,
         chooser: Chooser = "vlm",
+        on_redraw: bool = False,
     ) -> PolarAction:
         """Execute: returns the PolarAction for env.step and updates the agent's state (stop
-        counter, turn-around history, explored map, path, history, step index)."""
+        counter, turn-around history, explored map, path, history, step index). `on_redraw`: a
+        human's `chosen` is a number of the first-yes redraw (the drawing the person was shown
+        with the VLM's choice on it), not of the proposal."""
         if proposal.step != self.step_index:
             raise UserError(f"step {proposal.step} was already committed (the agent is at step {self.step_index}); propose again")
         record = decision.record if decision is not None else _copy_record(proposal.record)
         pool = proposal.candidates
         if decision is not None and decision.candidates and (chosen is None or chooser == "vlm"):
             pool = decision.candidates  # PIVOT: the final iteration's samples
+        elif on_redraw:
+            if decision is None or decision.redraw is None:
+                raise UserError("there are no confirmation moves to choose from at this step")
+            pool = decision.candidates
         if chosen is None:
             number = decision.action if decision is not None else None
             stop = decision is not None and decision.stop
