@@ -1,6 +1,7 @@
 """A participant who sends crafted websocket messages (not the page's) cannot leave the protocol:
-switching the hidden Mode dropdown to Suggest in a blind block (which would show the VLM's
-answer) is refused and the session stays blind."""
+the console's Mode dropdown and New episode button are never sent to a study page (page.py), so
+there is nothing to switch to Suggest; pressing the hidden "Accept the VLM's choice" button of a
+blind block (which would execute the VLM's answer) is refused and the session stays blind."""
 
 from __future__ import annotations
 
@@ -12,7 +13,6 @@ import websockets
 
 from vlmnav_app.console.sessions_perf import _camera_message, decode
 
-from tests.conftest import wait_until
 
 PROTOCOL = {
     "title": "Crafted", "decisions_per_episode": 2,
@@ -41,7 +41,7 @@ async def participant(port: int, host) -> list[str]:
 
         reader = asyncio.create_task(read())
         await socket.send(_camera_message())
-        while "Start the study" not in uuids or "Mode" not in uuids:
+        while "Start the study" not in uuids:
             await asyncio.sleep(0.1)
         await socket.send(update(uuids["Participant code"], "P-crafted"))
         await asyncio.sleep(0.5)
@@ -49,18 +49,22 @@ async def participant(port: int, host) -> list[str]:
         p = host.participants()[0]
         while p.item is None or p.app.worker.busy or p.app.session.pending is None:
             await asyncio.sleep(0.1)
-        await socket.send(update(uuids["Mode"], "Suggest (VLM proposes, you decide)"))
-        await socket.send(update(uuids["New episode"], True))
+        await socket.send(update(uuids["Accept the VLM's choice (Enter / Y)"], True))
         await asyncio.sleep(1.5)
+        while p.app.worker.busy:
+            await asyncio.sleep(0.1)
+        # Read while connected: a session without a server-issued cookie ends with its connection.
+        state = {"mode": p.app.session.mode, "reveal": p.app.session.reveal_vlm,
+                 "steps": p.app.session.counters.steps, "episode": p.app.session.episode_number}
         reader.cancel()
-    return notices
+    return notices, uuids, state
 
 
 def test_a_crafted_mode_switch_in_a_blind_block_is_refused(make_study):
     host = make_study(PROTOCOL)
-    notices = asyncio.run(participant(host.server.get_port(), host))
-    p = host.participants()[0]
-    wait_until(lambda: not p.app.worker.busy, "the session to be idle")
-    assert p.app.session.mode == "manual" and p.app.session.reveal_vlm is False
-    assert p.app.session.episode_number == 2  # the study's episode, not a New episode
+    notices, uuids, state = asyncio.run(asyncio.wait_for(participant(host.server.get_port(), host), 300))
+    assert "Mode" not in uuids and "New episode" not in uuids and "Scene" not in uuids
+    assert state["mode"] == "manual" and state["reveal"] is False
+    assert state["steps"] == 0  # the VLM's answer was not executed
+    assert state["episode"] == 2  # the study's episode, not a New episode
     assert any("not available right now" in n for n in notices), notices

@@ -1,27 +1,39 @@
-"""`serve --study FILE.toml`: the per-client console (console/sessions.py) with a `Participant`
-per session. The record directory gets `study.json` (the protocol as run) and one folder per
-participant (`pNNN-CODE/`: decisions.jsonl, images, participant.json) that `vlmnav-app report
-DIR` reads."""
+"""`serve --study FILE.toml`: the per-client sessions (console/sessions.py) with a `Participant`
+per session, drawn on a `StudyPage` (page.py) instead of the console: a participant's page is
+sent only what the model receives (issue 27). The record directory gets `study.json` (the
+protocol as run), one folder per participant (`pNNN-CODE/`: decisions.jsonl, images,
+participant.json; roster.py) that `vlmnav-app report DIR` reads, and `.study-cookie-secret`, so
+that a browser's session cookie still names it after a restart (resume.py)."""
 
 from __future__ import annotations
 
 import json
+import os
+import secrets
 import shutil
 from dataclasses import replace
 from pathlib import Path
 
+import viser
+
+from vlmnav_app.console.client_scope import ClientScope
+from vlmnav_app.console.gui_guard import GuiGuard
 from vlmnav_app.console.session import EpisodeSession
 from vlmnav_app.console.sessions import ClientSession, SessionHost
+from vlmnav_app.console.settings import GuardLimits
 from vlmnav_app.console.settings import ConsoleSettings
 from vlmnav_app.core.build import resolve_scene
 from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.goals import resolve_goal
 
+from .page import StudyPage
 from .participant import Participant
 from .poses import check_starts
 from .protocol import StudyProtocol, load_protocol
+from .roster import Roster, browser_digest
 
 STUDY_FILE = "study.json"
+SECRET_FILE = ".study-cookie-secret"
 DEFAULT_RECORD_DIR = Path("study-records")
 
 
@@ -60,24 +72,63 @@ class StudyHost(SessionHost):
             shutil.copyfile(source, self.record_root / "protocol.toml")
         # No teaching lab for a participant: its Ask all, Explain and Reveal outcomes would show
         # the VLM's answer (and the ground truth) before the human chooses.
-        super().__init__(settings, server=server, build_session=self._participant_session, on_show=self._show_study,
-                         with_lab=False)
+        self.roster = Roster(self.record_root)
+        super().__init__(settings, server=server, build_session=self._participant_session, with_lab=False)
+        # The session cookie's key outlives the process (the console's is made per start), so a
+        # participant's browser is still known after a restart and can resume (participant.py).
+        if hasattr(self.cookie, "_secret"):
+            self.cookie._secret = cookie_secret(self.record_root)
 
     def _participant_session(self, number: int) -> EpisodeSession:
-        first = Participant(self.protocol, number, self.record_root).items[0].episode
+        first = self.protocol.items_for(0)[0].episode  # any scene: Start loads the participant's own
         session = EpisodeSession(self.settings)  # its recorder is set once the code is entered
         session.load(scene=first.scene)
         return session
 
-    def _show_study(self, cs: ClientSession, app) -> None:
+    def _show(self, cs: ClientSession, client: viser.ClientHandle) -> None:
+        """SessionHost._show with a StudyPage instead of a ConsoleApp: the console's panels and
+        3D view are never built for a participant, so nothing of them is sent."""
+        with self.lock:
+            previous = self._detach(cs)
+            cs.client_id = client.client_id
+            cs.touch()
+        old = self.server.get_clients().get(previous) if previous is not None else None
+        if old is not None and previous != client.client_id:
+            self._tell_taken(old)
+        cs.guard = GuiGuard(self.server, self.upload_limits, GuardLimits(), client=client).install()
         participant = cs.extra.get("participant")
         if participant is None:
-            participant = cs.extra["participant"] = Participant(self.protocol, cs.number, self.record_root)
-        participant.show(app)
+            participant = cs.extra["participant"] = Participant(self.protocol, self.roster,
+                                                                browser=browser_digest(cs.sid))
+        with client.atomic():
+            page = StudyPage(self.settings, cs.session, ClientScope(client, self.server))
+            page.on_activity = getattr(cs, "use", cs.touch)
+            participant.show(page)
+        with self.lock:
+            taken = cs.client_id != client.client_id  # another tab took it meanwhile
+            if not taken:
+                cs.app = page
+        if taken:
+            page.worker.shutdown()
+            self._tell_taken(client)
 
     def participants(self) -> list[Participant]:
         with self.lock:
             return [cs.extra["participant"] for cs in self.sessions.values() if "participant" in cs.extra]
+
+
+def cookie_secret(root: Path) -> bytes:
+    """The study's cookie key, made once per record directory (owner-only)."""
+    path = root / SECRET_FILE
+    try:
+        return bytes.fromhex(path.read_text(encoding="ascii").strip())
+    except (OSError, ValueError):
+        pass
+    secret = secrets.token_bytes(32)
+    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(descriptor, "w", encoding="ascii") as handle:
+        handle.write(secret.hex())
+    return secret
 
 
 def start_study(settings: ConsoleSettings, path: Path) -> StudyHost:

@@ -1,63 +1,63 @@
 """One participant's run of a study, on a per-client console session.
 
 The participant's state (code, items, position) lives here and survives reloads: each new
-connection gets a new `ConsoleApp` on the same `EpisodeSession` and `show(app)` draws the
-study's widgets on it again. The console's own controls are hidden (its tab group) and the
-hotkeys that would bypass the protocol (step, run, teleop, stop, accepting a hidden answer)
-refuse; the participant sees the instructions, enters a code, then picks actions until the
-completion code. The episode loop is the session's (and so the core's): this file only
-configures each episode (scene, goal, start, condition) and records who decided under what.
+connection gets a new `StudyPage` (page.py: the participant's page, never the console) on the
+same `EpisodeSession`, and `show(page)` draws the study on it again. The participant sees the
+instructions, enters a code, then picks actions until the completion code. The episode loop is
+the session's (and so the core's): this file only configures each episode (scene, goal, start,
+condition, what the block shows) and records who decided under what.
+
+A code and its folder are the roster's (roster.py): a code in use is refused, the same browser
+coming back with its code resumes at the decision it left (resume.py), after a restart too.
 """
 
 from __future__ import annotations
 
-import json
+import math
 import secrets
 import time
 from dataclasses import dataclass, field
+from datetime import datetime, timezone
 from pathlib import Path
 
+from vlmnav_app.console import safe_text
+from vlmnav_app.console.panels import ChoiceOptions
+from vlmnav_app.console.recording import DECISIONS_FILE, Recorder, read_jsonl
+from vlmnav_app.console.safe_text import markdown
+from vlmnav_app.console.session import last_step_text
 from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.goals import resolve_goal
 from vlmnav_app.types import Pose2D
 
-from vlmnav_app.console import safe_text
-from vlmnav_app.console.panels import ChoiceOptions
-from vlmnav_app.console.recording import Recorder
-from vlmnav_app.console.safe_text import add_markdown, markdown
-from vlmnav_app.console.session import last_step_text
-
+from .page import StudyPage, decision_view
 from .protocol import CODE_PATTERN, StudyItem, StudyProtocol
+from .resume import replay
+from .roster import PARTICIPANT_FILE, Claim, Roster, write_participant
 
-PARTICIPANT_FILE = "participant.json"
-# The console's own inputs, hidden one by one as well as by their tab group: the GUI guard
-# refuses updates to a hidden widget, so a crafted websocket message cannot switch the mode
-# (and see a blind block's answer) or load another episode.
-HIDDEN_INPUTS = ("mode", "step", "run", "rate", "choices", "accept", "ask_vlm_in_manual", "teleop_left",
-                 "teleop_right", "teleop_forward", "turn_around", "stop_here", "goal_text", "set_goal",
-                 "goal_categories", "upload", "example_goal", "use_example", "reveal_goal", "scene", "method",
-                 "backend", "model", "new_episode", "reset", "follow", "recording", "record_dir")
-REFUSED_HOTKEYS = ("step", "toggle_run", "teleop_left", "teleop_right", "teleop_forward", "turn_around",
-                   "stop_here")
+__all__ = ["PARTICIPANT_FILE", "Participant"]
 
 
 @dataclass
 class Participant:
     protocol: StudyProtocol
-    number: int  # 1, 2, ... in order of arrival (row number - 1 of the Latin square: number - 1)
-    record_root: Path
+    roster: Roster
+    browser: str | None = None  # the digest of the browser's session cookie (roster.browser_digest)
+    number: int = 0  # 1, 2, ... given at Start from the folders on disk (Latin-square row: number - 1)
     items: list[StudyItem] = field(default_factory=list)
     code: str = ""
     position: int = -1  # -1: instructions; len(items): finished
     completion_code: str = ""
     started_at: float | None = None
     finished_at: float | None = None
+    directory: Path | None = None
+    resumed: int = 0  # how many times this participant came back (after a restart, another tab)
 
     def __post_init__(self) -> None:
-        self.items = self.protocol.items_for(self.number - 1)
-        self.completion_code = self.protocol.completion_code or f"C{secrets.token_hex(3).upper()}"
-        self.app = None
-        self.widgets: dict = {}
+        self.app: StudyPage | None = None
+
+    @property
+    def widgets(self) -> dict:
+        return self.app.widgets if self.app is not None else {}
 
     @property
     def item(self) -> StudyItem | None:
@@ -65,83 +65,51 @@ class Participant:
 
     @property
     def finished(self) -> bool:
-        return self.position >= len(self.items)
-
-    @property
-    def directory(self) -> Path:
-        return self.record_root / f"p{self.number:03d}-{self.code}"
+        return bool(self.items) and self.position >= len(self.items)
 
     # -- the page ------------------------------------------------------------------------------
 
-    def show(self, app) -> None:
-        """Draw the study on a (new) connection's console."""
-        self.app = app
-        app.panels.tabs.visible = False  # mode, goal, episode and record are the protocol's
-        self._hide_console_inputs(app)
-        for name in REFUSED_HOTKEYS:
-            setattr(app, name, _refuse)
-        original_choose = app.choose
-        app.choose = lambda number: self._choose(original_choose, number)
-        app.accept = self._accept
-        gui = app.server.gui
-        w = self.widgets = {}
-        w["intro"] = add_markdown(gui, safe_text.join([
+    def show(self, page: StudyPage) -> None:
+        """Draw the study on a (new) connection's page."""
+        self.app = page
+        w = page.widgets
+        w["intro"].content = safe_text.join([
             markdown("## {title}", title=self.protocol.title),
             markdown("{instructions}", instructions=self.protocol.instructions or "Follow the prompts below."),
-        ]))
-        w["progress"] = add_markdown(gui)
-        w["wait"] = add_markdown(gui)  # the model's queue ("waiting for the model: 2 ahead")
-        w["last"] = add_markdown(gui)  # what was executed (and the VLM's choice, where revealed)
-        w["code"] = gui.add_text("Participant code", "", hint="The code you were given (letters, digits, - or _); "
-                                 "no name or other personal data")
-        w["start"] = gui.add_button("Start the study")
-        w["choices"] = gui.add_button_group("Your choice (or keys 0-9)", ("-",))
-        w["accept"] = gui.add_button("Accept the VLM's choice (Enter / Y)")
-        w["next"] = gui.add_button("Next episode")
-        w["start"].on_click(lambda e: app._from_ui(e, lambda: self.start(w["code"].value)))
-        w["choices"].on_click(lambda e: app._from_ui(e, lambda: self._choose_label(e.target.value)))
-        w["accept"].on_click(lambda e: app._from_ui(e, app.accept))
-        w["next"].on_click(lambda e: app._from_ui(e, self.next))
-        app.after_publish = self.refresh
-        console_status = app._show_transient_status
+        ])
+        w["start"].on_click(lambda e: page.from_ui(e, lambda: self.start(w["code"].value)))
+        w["choices"].on_click(lambda e: page.from_ui(e, lambda: self._choose_label(e.target.value)))
+        w["accept"].on_click(lambda e: page.from_ui(e, self.accept))
+        w["next"].on_click(lambda e: page.from_ui(e, self.next))
+        page.hotkeys(self.choose, self.accept)
+        page.after_publish = self.refresh
+        page.session.on_status = self._status
+        if self.item is not None:
+            page.submit(lambda: page.show_block(self.item.show, page.session.scene), queue=True)
+        else:
+            self.refresh()
 
-        def transient(status: str, message: str) -> None:
-            console_status(status, message)
-            if status == "thinking" and "waiting for the model" in message:
-                w["wait"].content = markdown("*{message}*", message=message)
-
-        app.session.on_status = transient
-        self.refresh()
-
-    @staticmethod
-    def _hide_console_inputs(app) -> None:
-        for name in HIDDEN_INPUTS:
-            getattr(app.panels, name).visible = False
-        picker = app.panels.goal_picker
-        picker.objects.visible = picker.use.visible = False
+    def _status(self, status: str, message: str) -> None:
+        """The session's mid-job status: only the model's queue is a participant's to know."""
+        if status == "thinking" and "waiting for the model" in message and self.app is not None:
+            self.app.widgets["wait"].content = markdown("*{message}*", message=message)
 
     def refresh(self) -> None:
         """The study's widgets from the participant's state and the session's view."""
-        w, app = self.widgets, self.app
-        if not w or app is None:
+        page = self.app
+        if page is None:
             return
-        started, item = self.position >= 0, self.item
-        app.panels.ask_vlm_in_manual.visible = False  # Panels.draw shows it in manual mode
+        w, item = page.widgets, self.item
+        started = self.position >= 0
+        session = page.session
+        done = item is not None and session.stepper.done
+        page.draw(show_model=item is not None and item.condition == "suggest", active=item is not None)
         w["intro"].visible = not started
-        # The console's status line names its tabs and hotkeys and the distance left to the goal
-        # (not the participant's to know); the study's own lines say what to do.
-        app.panels.status.visible = False
-        app.panels.backend_note.visible = started and not self.finished
         w["wait"].content = safe_text.EMPTY
         w["code"].visible = w["start"].visible = not started
-        session = app.session
-        done = item is not None and session.stepper.done
-        w["choices"].visible = item is not None and not done
         w["accept"].visible = item is not None and not done and item.condition == "suggest"
+        w["accept"].disabled = session.pending is None or session.pending.decision is None
         w["next"].visible = done
-        if item is not None and not done:
-            w["choices"].options = app.panels.choices.options  # the VLM's mark only when it is shown
-            w["accept"].disabled = app.panels.accept.disabled
         w["progress"].content = self._progress(done)
         last = last_step_text(session.stepper.last_event, with_vlm=session.reveal_vlm) if item is not None else ""
         w["last"].content = markdown("Last step: {last}", last=last) if last else safe_text.EMPTY
@@ -154,17 +122,19 @@ class Participant:
         if self.finished:
             return markdown("## Thank you!\nYou have finished the study. Your completion code: **{code}**",
                             code=self.completion_code)
-        item = self.item
+        item, session = self.item, self.app.session
         where = "probe {n} of {total}".format(n=item.probe + 1, total=len(self.protocol.probes)) \
             if item.kind == "probe" else f"block {self._block_number(item)} of {len(self.protocol.blocks)}"
         how = {"suggest": "the VLM's choice is shown first", "blind": "choose first"}[item.condition]
         after = " · episode finished: press the button below" if done else ""
-        session = self.app.session
         decision = min(session.stepper.steps + 1, session.stepper.max_steps)
-        return markdown("**Episode {n} of {total}** ({where}; {how})  \nGoal: **{goal}** · decision {d} of {m}{after}",
-                        n=self.position + 1, total=len(self.items), where=where, how=how,
-                        goal=session.goal.label() if session.goal else "?", d=decision,
-                        m=session.stepper.max_steps, after=after)
+        view = self.app.view
+        stage = "  \nThe VLM said it may be at the goal; the numbers are its confirmation moves." \
+            if view is not None and view.on_redraw else ""
+        return markdown("**Episode {n} of {total}** ({where}; {how})  \nGoal: **{goal}** · decision {d} of {m}"
+                        "{after}{stage}", n=self.position + 1, total=len(self.items), where=where, how=how,
+                        goal=goal_words(session.goal), d=decision, m=session.stepper.max_steps, after=after,
+                        stage=stage)
 
     def _block_number(self, item: StudyItem) -> int:
         order = []
@@ -181,10 +151,35 @@ class Participant:
             raise UserError("the study has already started")
         if not CODE_PATTERN.fullmatch(code):
             raise UserError("enter the participant code you were given: 1-32 letters, digits, - or _")
-        self.code, self.started_at = code, time.time()
+        claim = self.roster.claim(code, self.browser, lambda c: self._first_save(code, c))
+        self.code, self.number, self.directory = code, claim.number, claim.directory
+        self.items = self.protocol.items_for(self.number - 1)
+        if claim.saved is None:
+            self.app.session.set_recorder(Recorder(self.directory))
+            self._begin(0)
+            return
+        self._resume(claim.saved)
+
+    def _first_save(self, code: str, claim: Claim) -> None:
+        self.code, self.number, self.directory = code, claim.number, claim.directory
+        self.items = self.protocol.items_for(self.number - 1)
+        self.completion_code = self.protocol.completion_code or f"C{secrets.token_hex(3).upper()}"
+        self.started_at = time.time()
+        self._save(position=0)
+
+    def _resume(self, saved: dict) -> None:
+        """The same browser with its code: back to the decision it left."""
+        self.completion_code = str(saved.get("completion_code") or "")
+        self.started_at, self.finished_at = saved.get("started_at"), saved.get("finished_at")
+        self.resumed = int(saved.get("resumed") or 0) + 1
+        position = int(saved.get("position") or 0)
         self.app.session.set_recorder(Recorder(self.directory))
-        self._save()
-        self._begin(0)
+        if position >= len(self.items):
+            self._begin(position)
+            return
+        rows, _ = read_jsonl(self.directory / DECISIONS_FILE) if (self.directory / DECISIONS_FILE).exists() \
+            else ([], 0)
+        self._begin(position, [r for r in rows if r.get("item") == position])
 
     def next(self) -> None:
         item = self.item
@@ -192,64 +187,98 @@ class Participant:
             raise UserError("finish this episode first: pick an action")
         self._begin(self.position + 1)
 
-    def _begin(self, position: int) -> None:
-        self.position = position
-        if self.finished:
-            self.finished_at = time.time()
-            self._save()
-
-            def finish() -> None:
-                self.app.session.recording = False
-
-            self.app._submit(finish, queue=True)
-            return
-        item, app = self.item, self.app
+    def _begin(self, position: int, resume_rows: list[dict] | None = None) -> None:
+        """Go to item `position`, on the worker: the position changes while the page is busy, and
+        a second click of Next (queued behind the first) finds it changed and does nothing."""
+        page = self.app
 
         def job() -> None:
-            session = app.session
-            spec = item.episode
-            if spec.scene != session.scene_name:
-                session.load(scene=spec.scene)
-                app.scene_view.show_scene(session.scene)
-            session.mode = "suggest" if item.condition == "suggest" else "manual"
-            session.precompute_vlm = item.condition == "blind"
-            session.reveal_vlm = item.condition == "suggest" or item.reveal
-            session.record_extra = {"participant": self.code, "participant_number": self.number,
-                                    "block": item.block, "condition": item.condition,
-                                    "item": item.index, "probe": item.probe}
-            goal = resolve_goal(session.scene, spec.goal).goal
-            start = Pose2D(spec.start[0], spec.start[1], spec.start[2] * 3.141592653589793 / 180) \
-                if spec.start else None
+            if self.position == position:
+                return
+            self.position = position
+            if self.finished:
+                self.finished_at = self.finished_at or time.time()
+                self._save()
+                page.session.recording = False
+                page.show_block(frozenset(), page.session.scene)
+                return
+            self._save()
+            self._start_item(self.item, resume_rows)
+
+        page.submit(job, queue=True)
+
+    def _start_item(self, item: StudyItem, resume_rows: list[dict] | None) -> None:
+        session = self.app.session
+        spec = item.episode
+        if spec.scene != session.scene_name:
+            session.load(scene=spec.scene)
+        self.app.show_block(item.show, session.scene)
+        session.mode = "suggest" if item.condition == "suggest" else "manual"
+        session.precompute_vlm = item.condition == "blind"
+        session.reveal_vlm = item.condition == "suggest" or item.reveal
+        session.record_extra = {"participant": self.code, "participant_number": self.number,
+                                "block": item.block, "condition": item.condition,
+                                "item": item.index, "probe": item.probe, "shown": shown_list(item)}
+        goal = resolve_goal(session.scene, spec.goal).goal
+        start = Pose2D(spec.start[0], spec.start[1], math.radians(spec.start[2])) if spec.start else None
+
+        def begin() -> None:
             session.start_episode(goal, seed=spec.seed, start=start,
                                   max_steps=item.decisions or self.protocol.decisions_per_episode)
 
-        app._submit(job, queue=True)
+        if resume_rows:
+            replay(session, resume_rows, begin)
+        else:
+            begin()
 
-    def _choose(self, original, number: int):
+    def choose(self, number: int):
         if self.item is None:
             raise UserError("press Start first" if self.position < 0 else "the study is finished")
-        return original(number)
+        page = self.app
+        show_model = self.item.condition == "suggest"
+
+        def job() -> None:
+            view = decision_view(page.session.pending, show_model)
+            page.session.human_choice(number, on_redraw=view is not None and view.on_redraw)
+
+        return page.submit(job)
 
     def _choose_label(self, label: str):
         number = ChoiceOptions.parse(label)
         if number is None:
             raise UserError("no action is offered right now")
-        return self.app.choose(number)
+        return self.choose(number)
 
-    def _accept(self):
+    def accept(self):
         item = self.item
         if item is None or item.condition != "suggest":
             raise UserError("pick a number: the VLM's choice is not shown in this episode")
-        return self.app._submit(self.app.session.accept)
+        return self.app.submit(self.app.session.accept)
 
-    def _save(self) -> None:
-        self.directory.mkdir(parents=True, exist_ok=True)
-        (self.directory / PARTICIPANT_FILE).write_text(json.dumps({
+    def _save(self, position: int | None = None) -> None:
+        write_participant(self.directory, {
             "code": self.code, "number": self.number, "completion_code": self.completion_code,
             "order": [it.block for it in self.items], "started_at": self.started_at,
-            "finished_at": self.finished_at, "study": self.protocol.title,
-        }, indent=2), encoding="utf-8")
+            "finished_at": self.finished_at, "started": iso(self.started_at), "finished": iso(self.finished_at),
+            "study": self.protocol.title, "position": self.position if position is None else position, "browser": self.browser,
+            "resumed": self.resumed,
+        })
 
 
-def _refuse(*args, **kwargs):
-    raise UserError("not available in a study: pick a number")
+def shown_list(item: StudyItem) -> list[str]:
+    """What the person was shown for each decision of this item (recorded in every row)."""
+    shown = ["annotated_image", "goal"]
+    if item.condition == "suggest":
+        shown.append("vlm_choice")
+    return shown + sorted(item.show)
+
+
+def goal_words(goal) -> str:
+    """The goal as the model gets it: its text; an image goal is the image (never its category)."""
+    if goal is None:
+        return "?"
+    return "the image on the left" if goal.kind == "image" else goal.text or goal.label()
+
+
+def iso(stamp: float | None) -> str | None:
+    return datetime.fromtimestamp(stamp, timezone.utc).isoformat(timespec="seconds") if stamp else None
