@@ -165,7 +165,7 @@ def test_a_study_directory_becomes_one_dataset(console_run, tmp_path):
 @pytest.mark.skipif(LeRobotDataset is None, reason=LEROBOT_MISSING or "lerobot")
 def test_lerobot_own_loader_reads_the_export(eval_dataset):
     out, episodes = eval_dataset
-    dataset = LeRobotDataset("local/vlmnav", root=out, video_backend="pyav")
+    dataset = LeRobotDataset("local/vlmnav", root=out)  # offline: the root holds it all
     steps = [(episode, step) for _, episode in episodes for step in episode.steps]
     assert dataset.num_episodes == len(episodes) and dataset.num_frames == len(steps) == len(dataset)
     for index, (episode, step) in enumerate(steps):

@@ -116,6 +116,7 @@ def test_export_cli_parts_and_progress(long_run, tmp_path):
     """--steps A:B exports a part; a part past the GIF's limit is refused in one line, exit 2."""
     done = run_cli("export", str(long_run), "--steps", "2:5", "--out", str(tmp_path / "part.gif"))
     assert done.returncode == 0, done.stderr
+    assert "gif episode steps 2-4" in done.stderr and "%|" in done.stderr  # tqdm's bar on stderr
     with Image.open(tmp_path / "part.gif") as gif:
         assert gif.n_frames == 3 + 1
     bad = run_cli("export", str(long_run), "--steps", "5:2", "--out", str(tmp_path / "bad.gif"))
