@@ -105,7 +105,7 @@ class ReplayImageWriter:
 
 def step_images(stepper: Any, event: StepEvent) -> dict[str, np.ndarray | None]:
     """What a replay shows of the step the stepper just committed: the view as the model saw it
-    with the executed number highlighted, the raw camera image where it was seen, and the
+    with the executed number highlighted (none for a STOP), the raw camera image where it was seen, and the
     explored map with that step's candidates. A teleop move has no proposal: its raw image is
     the view it arrived at."""
     if event.executed.chooser == "teleop" or stepper.last_proposal is None:
@@ -114,7 +114,11 @@ def step_images(stepper: Any, event: StepEvent) -> dict[str, np.ndarray | None]:
     chosen = event.executed.number
     if chosen is None and decision is not None:
         chosen = decision.action
-    if decision is not None and decision.redraw is None and decision.candidates is None \
+    if event.executed.stop:
+        # A STOP moves along no arrow: the action question's number (asked before the stop
+        # question) is not drawn, as the console does not draw it.
+        annotated = getattr(proposal, "annotated", None)
+    elif decision is not None and decision.redraw is None and decision.candidates is None \
             and chosen == decision.action and decision.annotated_chosen is not None:
         annotated = decision.annotated_chosen  # the same drawing, made when the VLM chose
         # (not PIVOT's, whose final samples differ from the proposal's arrows)
