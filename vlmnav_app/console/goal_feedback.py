@@ -19,8 +19,9 @@ def goal_feedback_markdown(scene, text: str, resolution: Resolution) -> Markdown
     found = goal_instances(scene, goal)
     if goal.kind == "object":
         count = len(found)
-        return markdown("**{typed}** -> **{category}**, {count} in this home (any of them counts)",
-                        typed=typed, category=goal.label().replace("_", " "), count=count)
+        which = "any of them counts" if count > 1 else "it is the goal"
+        return markdown("**{typed}** -> **{category}**, {count} in this home ({which})",
+                        typed=typed, category=goal.label().replace("_", " "), count=count, which=which)
     # A description names one object: say which, as the object picker words it (no id).
     names = {obj.id: label for label, obj in object_choices(scene).items()}
     which = names.get(found[0].id, "one object") if found else "one object"
