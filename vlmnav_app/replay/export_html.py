@@ -71,7 +71,7 @@ def export_html(run: ReplayRun, episode: ReplayEpisode, out: Path, with_3d: bool
     check_html(episode, html_image_bytes(episode, IMAGE_KINDS), limits)
     payload = episode_payload(run, episode, show_progress)
     title = html.escape(f"VLMnav replay: {episode.id} ({episode.scene})")
-    viewer, note = scene_recording_html(run, episode) if with_3d else (None, "left out (--no-3d)")
+    viewer, note = scene_recording_html(run, episode) if with_3d else (None, "left out")
     if viewer is not None:
         frame = (f'<iframe id="scene3d" title="3D view" srcdoc="{html.escape(viewer, quote=True)}"></iframe>'
                  f'<p class="note">{html.escape(note)}</p>' if note else

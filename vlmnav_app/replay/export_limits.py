@@ -44,7 +44,7 @@ def check_html(episode: ReplayEpisode, page_bytes: int, limits: ExportLimits = E
     if page_bytes > limits.html_max_bytes:
         raise UserError(f"the HTML page of episode {episode.id} would be {page_bytes / 2**20:.0f} MB, over the "
                         f"{limits.html_max_bytes / 2**20:.0f} MB limit of one page: export a part with --steps A:B "
-                        f"(or --no-3d), or .mp4")
+                        f"(the images are inlined: about 450 steps fit), or export .mp4 (it streams)")
 
 
 def progress(items: Iterable[T], total: int, label: str, enabled: bool, unit: str = "frame") -> Iterator[T]:
