@@ -7,15 +7,16 @@ Contract (stable; other parts build on it):
 
 - `path`: a render mesh `NAME.glb` / `.gltf` / `.obj` / `.ply`; its siblings are found
   (`layout.py`): HM3D-Semantics v0.2 (`NAME.semantic.glb` + `NAME.semantic.txt`) or this
-  project's `NAME.annotation.json` (`annotation.py`); a mesh with neither has no objects. A path
-  may end in `#up=y` / `#up=z`.
+  project's `NAME.annotation.json` (`annotation.py`); a mesh with neither has no objects. Or a
+  habitat `NAME.scene_instance.json` (HSSD, ReplicaCAD: `habitat_scene.py`, `instances.py`): its
+  stage and object instances from the scene dataset above it. A path may end in `#up=y` / `#up=z`.
 - `up`: "y", "z" or None (detected from the large horizontal surfaces, `axis.py`). The result is
   in the simulator's frame: Z-up metres, the ground floor at z = 0; a Y-up file goes through
   `scenes.habitat_frame` (sim (x, y, z) = (hx, -hz, hy)); nothing else moves it (no recentring),
   so a habitat position p in the file lands at `position_to_sim(p) - (0, 0, floor)` where
   `floor` is the ground floor's height in the file (`scene.mesh.parts`' z is already shifted).
 - The `Scene` is the same type as a JSON apartment's: `objects` are the annotated objects
-  (id `CATEGORY_SEMANTICID` for HM3D, the annotation's id otherwise; category through the goal
+  (id `CATEGORY_SEMANTICID` for HM3D, `CATEGORY_INDEX` for a scene instance, the annotation's id otherwise; category through the goal
   resolver's synonyms, else the raw name made a slug), `rooms` the regions, `walls` empty, and
   `scene.mesh` a `home.MeshHome` (its `digest` is the content digest of the files and options;
   `parts` one `Part(shape="mesh")` per owner, which `scenes.parts.scene_parts` returns).

@@ -4,6 +4,8 @@
     path/NAME.semantic.glb         HM3D-Semantics: the same surfaces coloured per object
     path/NAME.semantic.txt         HM3D-Semantics: id,HEXCOLOUR,"raw category",region per object
     path/NAME.annotation.json      this project's annotation of a plain mesh (annotation.py)
+    path/NAME.scene_instance.json  a habitat scene instance (HSSD, ReplicaCAD): a stage and object
+                                   instances from the scene dataset above it (habitat_scene.py)
 
 `--scene path/NAME.glb` finds its siblings; giving `NAME.semantic.glb` itself means its render
 mesh beside it. A reference may end in `#up=y` or `#up=z` (what `--up` adds), so that an episode
@@ -30,6 +32,7 @@ class HomeFiles:
     semantic_mesh: Path | None = None
     semantic_table: Path | None = None
     annotation: Path | None = None
+    scene_instance: bool = False  # `render` is a habitat NAME.scene_instance.json
 
 
 def is_mesh_reference(text: str) -> bool:
@@ -61,8 +64,7 @@ def home_files(path: Path) -> HomeFiles:
     if not path.is_file():
         raise SceneError(source, "file", "not found")
     if path.name.lower().endswith(SCENE_INSTANCE_SUFFIX):
-        raise SceneError(source, "file", "habitat scene-instance JSON (HSSD, ReplicaCAD) is not read yet: give its "
-                         "stage's .glb, with a NAME.annotation.json for its objects (docs/SCENES.md)")
+        return HomeFiles(path.name[: -len(SCENE_INSTANCE_SUFFIX)], path, scene_instance=True)
     name = path.name
     for suffix in MESH_SUFFIXES:
         if name.lower().endswith(suffix):

@@ -20,6 +20,7 @@ class MeshLimits:
     max_extent_m: float = 100.0  # the home's side, after the up axis is applied
     min_floor_area_m2: float = 1.0  # less upward-facing surface at the floor level: no floor
     max_objects: int = 5000
+    max_instances: int = 5000  # object instances of a habitat scene instance (HSSD: a few hundred)
 
 
 MESH_LIMITS = MeshLimits()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import os
 import re
 from functools import lru_cache
 from pathlib import Path
@@ -16,6 +17,7 @@ from .annotation import Annotation, faces_in_box, read_annotation
 from .axis import apply, face_normals, frame_to_sim
 from .cache import load_home, save_home
 from .home import OwnerSpec, build_scene, measure
+from .habitat_scene import ScenePlan, read_plan
 from .layout import HomeFiles, home_files, split_up
 from .limits import MESH_LIMITS, MeshLimits
 from .semantic import SemanticObject, read_table, semantic_ids, transfer_ids
@@ -35,11 +37,14 @@ def load_mesh_home(path: str | Path, up: str | None = None, limits: MeshLimits =
     """The mesh home at `path` (a reference may carry `#up=y|z`; `up` overrides it)."""
     text, marked = split_up(str(path))
     files = home_files(Path(text))
+    if files.scene_instance:
+        plan = read_plan(files.render, limits)
+        return _load(files, up or marked, limits, _digest(files, up or marked, plan), plan)
     return _load(files, up or marked, limits, _digest(files, up or marked))
 
 
 @lru_cache(maxsize=4)
-def _load(files: HomeFiles, up: str | None, limits: MeshLimits, digest: str) -> Scene:
+def _load(files: HomeFiles, up: str | None, limits: MeshLimits, digest: str, plan: ScenePlan | None = None) -> Scene:
     """Scenes are immutable: one load per content digest per process (the digest is in the key)."""
     source = str(files.render)
     entry = f"{digest}-{_code_digest()}"  # the cache entry: these files read by this code
@@ -48,6 +53,11 @@ def _load(files: HomeFiles, up: str | None, limits: MeshLimits, digest: str) -> 
         soup, specs, measures, chosen, notes = cached
         check_soup(soup, source, limits)
         _check_extent(soup, source, limits)
+        return build_scene(files.name, soup, specs, measures, digest, source, chosen, notes)
+    if plan is not None:
+        soup, specs, chosen, notes = _read_scene_instance(plan, up, limits)
+        specs, measures = measure(soup, specs)
+        save_home(entry, soup, specs, measures, chosen, notes)
         return build_scene(files.name, soup, specs, measures, digest, source, chosen, notes)
     from .reader import read_soup  # trimesh: only when the home is read, not found in the cache
 
@@ -71,6 +81,26 @@ def _load(files: HomeFiles, up: str | None, limits: MeshLimits, digest: str) -> 
     specs, measures = measure(soup, specs)
     save_home(entry, soup, specs, measures, chosen, notes)
     return build_scene(files.name, soup, specs, measures, digest, source, chosen, notes)
+
+
+def _read_scene_instance(plan: ScenePlan, up: str | None, limits: MeshLimits):
+    """A habitat scene instance: the stage and every object instance in one soup, in habitat's
+    Y-up world frame, converted as any Y-up file (`--up z` overrides: the world taken as Z-up)."""
+    from .instances import build_soup
+
+    source = str(plan.source)
+    soup, owned = build_soup(plan, limits)
+    rotation, chosen, floor = frame_to_sim(soup.positions, up or "y", source, limits.min_floor_area_m2)
+    soup = _moved(soup, rotation, floor)
+    _check_extent(soup, source, limits)
+    specs = []
+    for placement, faces in owned:
+        raw = placement.raw_category
+        if not raw or raw in FLOOR_WORDS or raw in STRUCTURE_WORDS:
+            continue  # the building (a door, a window) or nameless: structure
+        category = category_of_phrase(raw) or _slug(raw)
+        specs.append(OwnerSpec(f"{category}_{placement.index}", category, faces, raw_category=raw))
+    return soup, specs, chosen, list(plan.notes) + _level_notes(soup)
 
 
 def _moved(soup: MeshSoup, rotation: np.ndarray, floor: float) -> MeshSoup:
@@ -149,17 +179,26 @@ def _slug(text: str) -> str:
     return slug[:40] or "object"
 
 
-def _digest(files: HomeFiles, up: str | None) -> str:
+def _digest(files: HomeFiles, up: str | None, plan: ScenePlan | None = None) -> str:
+    """The files' bytes and the options; a scene instance's: every file its plan read and every
+    mesh it places, each by its path too (a template resolved to another config is another home)."""
     digest = hashlib.sha256(f"mesh-home:{LOADER_VERSION}:{up}".encode())
-    for path in (files.render, files.semantic_mesh, files.semantic_table, files.annotation):
+    if plan is not None:
+        paths = [files.render, *plan.files, *plan.meshes]
+    else:
+        paths = [files.render, files.semantic_mesh, files.semantic_table, files.annotation]
+    for path in paths:
         if path is None:
             digest.update(b"-")
             continue
+        if plan is not None:  # where it lies beside the scene instance (a moved dataset is the same home)
+            digest.update(os.path.relpath(path.resolve(), files.render.resolve().parent).encode())
         with open(path, "rb") as handle:
             for block in iter(lambda: handle.read(1 << 20), b""):
                 digest.update(block)
         digest.update(b"|")
-    _hash_gltf_resources(files.render, digest)
+    for mesh in plan.meshes if plan is not None else [files.render]:
+        _hash_gltf_resources(mesh, digest)
     return digest.hexdigest()[:16]
 
 
