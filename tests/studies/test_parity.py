@@ -92,6 +92,7 @@ def test_a_participant_page_is_sent_only_what_the_model_receives_unless_the_bloc
         assert "GlbMessage" in more["scene"] or more["glb"], more["scene"]
         assert "Explored map (top-down)" in more["images"], more["images"]
         assert more["distance"], "no distance text in the block with show = ['distance']"
+        assert "Stop here" not in more["distance"]  # the page has no Stop here (K): not offered
         decide(page, participant)
     rows, _ = read_jsonl(participant.directory / DECISIONS_FILE)
     assert [row["shown"] for row in rows] == [["annotated_image", "goal", "vlm_choice"],

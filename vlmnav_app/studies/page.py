@@ -201,7 +201,8 @@ class StudyPage:
                 session.agent.render_map(pending.proposal if pending.candidates else None),
                 self.settings.sidebar_image_width)
         if "distance" in self.optional:
-            self.optional["distance"].content = success_region_markdown(session.view())
+            # can_stop=False: this page has no Stop here (K), so the line must not offer it.
+            self.optional["distance"].content = success_region_markdown(session.view(), can_stop=False)
         if self.scene_view is not None:
             view = session.view()
             self.scene_view.show_agent(view.pose, view.cam_to_world, view.vfov, view.aspect, view.raw_image)
