@@ -451,12 +451,13 @@ def test_a_first_yes_redraws_the_step_with_the_confirmation_moves():
     action = agent.commit(proposal, decision)
     assert (action.theta, action.r) == (confirm[0].theta, confirm[0].r)  # "{'action': 1}" of the redraw
     assert action.r <= 1.5 + 1e-9 and decision.record.details["first_yes_redraw"]
+    assert proposal.phase == "explore" and decision.record.phase == "confirm"  # what was chosen among
 
     old = agent_with(ScriptedPolicy(stop_texts=("{'done': 1}",)),
                      settings=MethodSettings().with_overrides(stop={"first_yes_redraw": False}))
     proposal = old.propose(obs)
     decision = old.decide(proposal)
-    assert decision.candidates is None and len(decision.record.calls) == 2
+    assert decision.candidates is None and len(decision.record.calls) == 2 and decision.record.phase == "explore"
     assert old.commit(proposal, decision).r == proposal.candidate(1).r  # the exploring move
 
 

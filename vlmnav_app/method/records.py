@@ -111,7 +111,7 @@ class StepRecord:
     method: str
     goal: dict  # kind, label (never the privileged instance id)
     pose: list[float]  # x, y, yaw
-    phase: str  # "explore" or "confirm" (after a first stop yes)
+    phase: str  # "explore" or "confirm" (after a first stop yes; also the step a first yes redrew)
     candidates: list[dict]
     valid_actions: list[int]
     navigability: dict = field(default_factory=dict)  # mode, usable directions, r summary

@@ -302,6 +302,9 @@ class BaseAgent:
         parsed = self._parse_action_response(response, redraw.valid_actions)
         record.add_call(self._call_record("action", redraw.action_prompt, redraw.system_prompt, redraw.action_images, redraw.action_image_roles, response, parsed))
         record.details["first_yes_redraw"] = True
+        # The executed move is one of the confirmation moves: the step's record is in the
+        # confirm phase (it said "explore", the proposal's phase, though the choice was not).
+        record.phase = redraw.phase
         decision = self._finish(proposal, record, parsed, stop_parsed, list(redraw.candidates))
         decision.redraw = redraw
         return decision
