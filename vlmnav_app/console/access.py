@@ -33,7 +33,6 @@ request is still dropped unanswered (docs/upstream/websockets-431.patch: answer 
 from __future__ import annotations
 
 import asyncio
-import gc
 import hmac
 import inspect
 import ipaddress
@@ -156,12 +155,14 @@ def cookie_values(cookie_headers, name: str) -> list[str]:
 def install_guards(viser_server, guards: Sequence[HandshakeGuard]) -> None:
     """Run `guards`, in order, on every HTTP request and websocket handshake of a running
     viser server, and close any connection that got in before they were installed."""
-    websock = viser_server._websock_server
-    live = getattr(websock, "_live_connections", None)
+    from . import viser_internals as vi  # here: importing access.py alone imports no viser, as before
+
+    websock = vi.websock_server(viser_server)
+    live = vi.live_connections(viser_server, default=None)
     if live is None or not hasattr(websock, "on_client_connect"):
         raise RuntimeError("cannot guard the console's connections with this viser version")
     allow_long_header_lines()
-    ws_server = _websockets_server(viser_server.get_port())
+    ws_server = vi.websockets_server_on_port(viser_server.get_port())
     original = ws_server.process_request
 
     def first_refusal(request) -> Refusal | None:
@@ -190,7 +191,7 @@ def install_guards(viser_server, guards: Sequence[HandshakeGuard]) -> None:
 
     websock.on_client_connect(on_connect)
     # Anyone who connected before the guards were in place is checked now.
-    loop = websock._background_event_loop
+    loop = vi.event_loop(viser_server)
     for connection in tuple(live.values()):
         refusal = first_refusal(connection.request)
         if refusal is not None:
@@ -207,15 +208,3 @@ def allow_long_header_lines(limit: int = MAX_HEADER_LINE) -> None:
 
 def _reason(refusal: Refusal) -> str:
     return refusal.text.strip()[:120]  # a close reason has at most 123 bytes
-
-
-def _websockets_server(port: int):
-    """The websockets Server listening on `port` (viser keeps it in a local variable)."""
-    from websockets.asyncio.server import Server
-
-    for candidate in gc.get_objects():
-        # type() rather than isinstance(): no object's __class__ hook runs during the scan.
-        if issubclass(type(candidate), Server) and getattr(candidate, "server", None) is not None:
-            if any(sock.getsockname()[1] == port for sock in candidate.server.sockets or ()):
-                return candidate
-    raise RuntimeError("cannot enforce the access token: viser's websocket server was not found")

@@ -12,7 +12,8 @@ notification's text wrap (viser clips it to one line).
 from __future__ import annotations
 
 import viser
-from viser import _messages
+
+from . import viser_internals
 
 VISER_TITLE = "Software WebGL rendering detected"
 TITLE = "No GPU for the 3D view"
@@ -67,4 +68,4 @@ def script() -> str:
 def reword_software_webgl_toast(server: viser.ViserServer) -> None:
     """Once per server: the message is kept in viser's scene state, so every tab that connects,
     now or later, runs it (as viser sends plotly.js)."""
-    server.gui._websock_interface.queue_message(_messages.RunJavascriptMessage(source=script()))
+    viser_internals.run_javascript(server.gui, script())

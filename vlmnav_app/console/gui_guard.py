@@ -36,10 +36,11 @@ from http import HTTPStatus
 from typing import Callable
 
 import viser
-from viser import _messages as messages
 
+from . import viser_internals as vi
 from .access import Refusal
 from .settings import GuardLimits, UploadLimits
+from .viser_internals import messages
 
 log = logging.getLogger(__name__)
 
@@ -122,8 +123,8 @@ class GuiGuard:
         self._tell = tell or self._notify
         self._client = client
         self._gui = client.gui if client is not None else server.gui
-        self._websock = client._websock_connection if client is not None else server._websock_server
-        self._loop_owner = server._websock_server  # the event loop lives on the server
+        self._websock = vi.client_connection(client) if client is not None else vi.websock_server(server)
+        self._loop_owner = server  # the event loop lives on the server
         self._uploads: dict[str, _Transfer] = {}  # in flight, by transfer uuid
         self.refusals = 0  # how many client messages were dropped (tests read it)
 
@@ -131,9 +132,12 @@ class GuiGuard:
 
     def install(self) -> "GuiGuard":
         gui, websock = self._gui, self._websock
-        self._handle_update = _take_handler(websock, messages.GuiUpdateMessage, gui._handle_gui_updates)
-        self._handle_start = _take_handler(websock, messages.FileTransferStartUpload, gui._handle_file_transfer_start)
-        self._handle_part = _take_handler(websock, messages.FileTransferPart, gui._handle_file_transfer_part)
+        self._handle_update = _take_handler(websock, messages.GuiUpdateMessage,
+                                            vi.viser_gui_handler(gui, messages.GuiUpdateMessage))
+        self._handle_start = _take_handler(websock, messages.FileTransferStartUpload,
+                                           vi.viser_gui_handler(gui, messages.FileTransferStartUpload))
+        self._handle_part = _take_handler(websock, messages.FileTransferPart,
+                                          vi.viser_gui_handler(gui, messages.FileTransferPart))
         websock.register_handler(messages.GuiUpdateMessage, self._checked_update)
         websock.register_handler(messages.FileTransferStartUpload, self._checked_upload_start)
         websock.register_handler(messages.FileTransferPart, self._checked_upload_part)
@@ -145,7 +149,7 @@ class GuiGuard:
 
     async def _checked_update(self, client_id: int, message) -> None:
         uuid = getattr(message, "uuid", None)
-        handle = self._gui._gui_input_handle_from_uuid.get(uuid) if isinstance(uuid, str) else None
+        handle = vi.gui_input_handle(self._gui, uuid) if isinstance(uuid, str) else None
         if handle is None:
             return  # viser ignores updates for unknown handles too
         try:
@@ -162,7 +166,7 @@ class GuiGuard:
         shown the value it sent)."""
         client = self.server.get_clients().get(client_id)
         if client is not None and not isinstance(handle, viser.GuiButtonHandle):
-            client._websock_connection.queue_message(messages.GuiUpdateMessage(handle._impl.uuid, {"value": handle.value}))
+            vi.queue_to_client(client, vi.gui_update_message(handle))
 
     # -- uploads ---------------------------------------------------------------------------
 
@@ -170,7 +174,7 @@ class GuiGuard:
         from .uploads import UploadError, check_declared_size
 
         uuid = getattr(message, "source_component_uuid", None)
-        handle = self._gui._gui_input_handle_from_uuid.get(uuid) if isinstance(uuid, str) else None
+        handle = vi.gui_input_handle(self._gui, uuid) if isinstance(uuid, str) else None
         if not isinstance(handle, viser.GuiUploadButtonHandle):
             return
         try:
@@ -202,7 +206,7 @@ class GuiGuard:
         state.received += len(content)
         state.last_part_at = time.monotonic()
         if state.received > state.size:  # more bytes than declared: viser would keep them all
-            self._gui._current_file_upload_states.pop(transfer, None)
+            vi.drop_upload_state(self._gui, transfer)
             self._uploads.pop(transfer, None)
             self._drop_acks(transfer)
             self._refuse(client_id, "Upload refused: it sent more bytes than it declared")
@@ -217,7 +221,7 @@ class GuiGuard:
         state = self._uploads.get(transfer)
         if state is None:
             return
-        in_viser = self._gui._current_file_upload_states.get(transfer)
+        in_viser = vi.upload_state(self._gui, transfer)
         transferred = in_viser["transferred_bytes"] if in_viser is not None else state.size
         key = messages.FileTransferPartAck(None, transfer, transferred, state.size).redundancy_key()
         if state.last_ack_key is not None and state.last_ack_key != key:
@@ -225,19 +229,15 @@ class GuiGuard:
         state.last_ack_key = key
         if in_viser is None:  # finished (or dropped by viser)
             self._uploads.pop(transfer, None)
-            loop = self._loop_owner._background_event_loop
+            loop = vi.event_loop(self._loop_owner)
             loop.call_soon_threadsafe(loop.call_later, self.limits.ack_linger_s, self._drop_acks, transfer)
 
     def _drop_buffered(self, redundancy_key: str) -> None:
-        buffer = self._websock.get_message_buffer()
-        with buffer.buffer_lock:
-            message_id = buffer.id_from_redundancy_key.get(redundancy_key)
-            if message_id is not None:
-                buffer.pop_message_locked(message_id)
+        vi.drop_buffered_by_key(self._websock, redundancy_key)
 
     def _drop_acks(self, transfer: str) -> None:
-        self._websock.get_message_buffer().remove_from_buffer(
-            lambda m: isinstance(m, messages.FileTransferPartAck) and m.transfer_uuid == transfer)
+        vi.drop_buffered_where(
+            self._websock, lambda m: isinstance(m, messages.FileTransferPartAck) and m.transfer_uuid == transfer)
 
     def _drop_stalled(self) -> None:
         """Uploads that sent no part for `upload_stall_s` stop counting; viser's partial
@@ -246,7 +246,7 @@ class GuiGuard:
         for transfer, state in list(self._uploads.items()):
             if now - state.last_part_at > self.limits.upload_stall_s:
                 self._uploads.pop(transfer, None)
-                self._gui._current_file_upload_states.pop(transfer, None)
+                vi.drop_upload_state(self._gui, transfer)
                 self._drop_acks(transfer)
                 self._refuse(state.client_id, f"Upload stopped: no data arrived for "
                                               f"{self.limits.upload_stall_s:g} s; choose the file again")
@@ -263,7 +263,7 @@ class GuiGuard:
         client = self.server.get_clients().get(client_id)
         if client is not None:
             size = message.size_bytes if isinstance(message.size_bytes, int) else 0
-            client._websock_connection.queue_message(messages.FileTransferPartAck(
+            vi.queue_to_client(client, messages.FileTransferPartAck(
                 source_component_uuid=message.source_component_uuid, transfer_uuid=str(message.transfer_uuid),
                 transferred_bytes=size, total_bytes=size))
 
@@ -283,7 +283,7 @@ class GuiGuard:
 def _take_handler(websock, message_cls, handler):
     """Remove viser's own handler for `message_cls` and return it (the guard calls it after
     its checks). Refuse to run unguarded when viser's handlers are not where expected."""
-    handlers = websock._incoming_handlers.get(message_cls, [])
+    handlers = vi.incoming_handlers(websock, message_cls)
     if handler not in handlers:
         raise RuntimeError(f"cannot guard {message_cls.__name__} with this viser version")
     websock.unregister_handler(message_cls, handler)
@@ -294,7 +294,7 @@ class ConnectionLimit:
     """A HandshakeGuard (access.install_guards): no more than `limit` connections at once."""
 
     def __init__(self, server: viser.ViserServer, limit: int):
-        self._live = server._websock_server._live_connections
+        self._live = vi.live_connections(server)
         self.limit = limit
 
     def refusal(self, request) -> Refusal | None:
@@ -316,9 +316,7 @@ class ConnectionLimit:
 def quiet_malformed_frames(server: viser.ViserServer) -> None:
     """A connection whose frames are not viser messages is closed with one log line (viser's
     handler raised, and websockets logged a full traceback for each such connection)."""
-    from .access import _websockets_server
-
-    ws_server = _websockets_server(server.get_port())
+    ws_server = vi.websockets_server_on_port(server.get_port())
     original = ws_server.handler
 
     async def handler(connection) -> None:
@@ -331,7 +329,7 @@ def quiet_malformed_frames(server: viser.ViserServer) -> None:
             await connection.close(CLOSE_CODE_MALFORMED, "malformed message")
 
     ws_server.handler = handler
-    loop = server._websock_server._background_event_loop
+    loop = vi.event_loop(server)
     loop.call_soon_threadsafe(loop.set_exception_handler, _one_line_task_errors)
 
 

@@ -39,7 +39,7 @@ from typing import Callable
 
 import viser
 
-from . import safe_text
+from . import safe_text, viser_internals
 from vlmnav_app.lab.quiz import QuizClass, QuizSeat
 
 from .app import ConsoleApp, install_server_pieces, quiet_server
@@ -186,7 +186,7 @@ class SessionHost:
 
     def _session_id(self, client_id: int) -> str | None:
         """The server-issued session id the connection's handshake carried, if any."""
-        connection = self.server._websock_server._live_connections.get(client_id)
+        connection = viser_internals.live_connection(self.server, client_id)
         request = getattr(connection, "request", None)
         return self.cookie.session_id(request.headers.get_all("Cookie")) if request is not None else None
 

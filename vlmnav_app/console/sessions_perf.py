@@ -41,13 +41,10 @@ class Round:
 
 
 def decode(payload: bytes) -> list[dict]:
-    import msgspec
-    import zstandard
+    """The messages in one binary frame the console sent (viser's wire format)."""
+    from .viser_internals import decode_frame
 
-    size = int.from_bytes(payload[:8], "little")
-    compressed = int.from_bytes(payload[8:16], "little")
-    inner = zstandard.ZstdDecompressor().decompress(payload[16:16 + compressed], max_output_size=size)
-    return msgspec.msgpack.decode(inner)["messages"]
+    return decode_frame(payload)
 
 
 class Participant:
@@ -138,10 +135,11 @@ async def _measure(url, pid, n, period_s, duration_s, rss_idle) -> Round:
 
 
 async def _connect_and_wait(p: Participant):
-    import viser
     import websockets
 
-    socket = await websockets.connect(p.url, subprotocols=[f"viser-v{viser.__version__}"],
+    from .viser_internals import client_subprotocol
+
+    socket = await websockets.connect(p.url, subprotocols=[client_subprotocol()],
                                       additional_headers={"Cookie": f"vlmnav_session_{p._port()}={p.cookie}"},
                                       max_size=None, open_timeout=120)
     reader = asyncio.create_task(p._read(socket))

@@ -30,6 +30,7 @@ from vlmnav_app.console.safe_text import EMPTY, code_block, join, markdown
 from vlmnav_app.console.scene_view import SceneView
 from vlmnav_app.console.settings import GuardLimits
 from vlmnav_app.console.view_state import CandidateView
+from vlmnav_app.console.viser_internals import set_image_bytes
 from vlmnav_app.errors import UserError
 
 from .panels import REPLAY_WRAP_CHARS, ReplayPanels
@@ -60,8 +61,7 @@ def show_jpeg(handle, path: Path | None, missing: str, width: int) -> None:
     if data is None:
         handle.image = placeholder(width, width * 9 // 16, missing)
         return
-    handle._format = "jpeg"  # noqa: SLF001 - see the docstring
-    handle._data = data  # noqa: SLF001
+    set_image_bytes(handle, "jpeg", data)  # see the docstring
 
 
 class ReplayApp:
