@@ -113,6 +113,17 @@ def rotation_matrix(wxyz) -> np.ndarray:
 
 
 def read_plan(path: Path, limits: MeshLimits) -> ScenePlan:
+    """The plan of the scene instance at `path`; SceneError (one line) for anything malformed."""
+    try:
+        return _read_plan(path, limits)
+    except SceneError:
+        raise
+    except (AttributeError, TypeError, KeyError, ValueError, IndexError, OSError) as error:  # a shape not foreseen
+        raise SceneError(str(path), "file", f"malformed habitat scene data ({type(error).__name__}: "
+                         f"{str(error).splitlines()[0][:160] if str(error) else 'no message'})") from None
+
+
+def _read_plan(path: Path, limits: MeshLimits) -> ScenePlan:
     source = str(path)
     reading = _Reading()
     scene = reading.json(path)
@@ -316,7 +327,8 @@ class _Semantics:
         (`*.semantic_config.json`) is not a lexicon."""
         key = scene.get("semantic_scene_instance")
         if key is None:
-            defaults = (dataset.get("scene_instances") or {}).get("default_attributes") or {}
+            instances = dataset.get("scene_instances")
+            defaults = instances.get("default_attributes") if isinstance(instances, dict) else None
             key = defaults.get("semantic_scene_instance") if isinstance(defaults, dict) else None
         descriptors = dataset.get("semantic_scene_descriptor_instances") or {}
         candidates: list[Path] = []
