@@ -6,6 +6,8 @@ Scenes should pick colours from `PALETTE` so that the word a description uses is
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 from .schema import RGB
 
 PALETTE: dict[str, RGB] = {
@@ -43,4 +45,10 @@ def _distance(a: RGB, b: RGB) -> float:
 
 def color_name(rgb: RGB) -> str:
     """The palette word nearest to `rgb`."""
-    return min(PALETTE, key=lambda name: _distance(PALETTE[name], tuple(rgb)))
+    return _nearest(tuple(rgb))
+
+
+@lru_cache(maxsize=65536)
+def _nearest(rgb: RGB) -> str:
+    """Cached: a mesh home's descriptions name the colours of hundreds of objects many times."""
+    return min(PALETTE, key=lambda name: _distance(PALETTE[name], rgb))

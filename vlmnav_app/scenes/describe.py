@@ -8,6 +8,7 @@ and the brown coffee table." The generator and the hand-made scenes' description
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 from .categories import describable
@@ -86,9 +87,14 @@ def placement(obj: ObjectInstance, room: Room) -> str:
 def neighbours(obj: ObjectInstance, objects: Sequence[ObjectInstance], limit: float) -> list[tuple[float, ObjectInstance]]:
     """Other objects in the same room whose footprint is within `limit` metres, nearest first."""
     own = object_footprint(obj)
+    reach = math.hypot(obj.size[0], obj.size[1]) / 2 + limit
     found = []
     for other in objects:
         if other.id == obj.id or other.room != obj.room:
+            continue
+        # footprints lie within their half diagonals of their centres: farther apart, the gap is over `limit`
+        apart = math.hypot(other.position[0] - obj.position[0], other.position[1] - obj.position[1])
+        if apart - math.hypot(other.size[0], other.size[1]) / 2 > reach:
             continue
         distance = gap(own, object_footprint(other))
         if distance <= limit:
