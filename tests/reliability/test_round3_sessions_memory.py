@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import gc
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -38,9 +39,17 @@ def rss_mb() -> float:
     raise AssertionError("no VmRSS in /proc/self/status")
 
 
-def alive(kind) -> int:
+KINDS = (ClientSession, ConsoleApp, EpisodeSession, viser.ClientHandle)
+
+
+def alive() -> dict[str, set[int]]:
+    """The ids of every live object of KINDS, by kind name."""
     gc.collect()
-    return sum(1 for obj in gc.get_objects() if type(obj) is kind)
+    found: dict[str, set[int]] = {kind.__name__: set() for kind in KINDS}
+    for obj in gc.get_objects():
+        if type(obj) in KINDS:
+            found[type(obj).__name__].add(id(obj))
+    return found
 
 
 @pytest.fixture
@@ -77,11 +86,24 @@ def open_and_free(host, count: int) -> None:
 
 def test_sessions_opened_and_freed_leave_nothing_behind(host):
     open_and_free(host, WARM_UP)
+    # Objects alive before the soak (another test file's, in the same worker process) are not
+    # this soak's: only what the soak made and left alive counts.
+    before = alive()
     start = rss_mb()
     open_and_free(host, SOAK)
     assert not host.sessions
-    assert {kind.__name__: alive(kind) for kind in (ClientSession, ConsoleApp, EpisodeSession, viser.ClientHandle)} \
-        == {"ClientSession": 0, "ConsoleApp": 0, "EpisodeSession": 0, "ClientHandle": 0}
+    # A freed session's last references go with threads that end a moment later (the lab's
+    # quiet-time refresh timer, viser's send loop): measured gone within 1 s. Ten seconds is a leak.
+    left = {}
+
+    def nothing_left() -> bool:
+        left.update({name: len(ids - before[name]) for name, ids in alive().items()})
+        return not any(left.values())
+
+    deadline = time.monotonic() + 10.0
+    while not nothing_left() and time.monotonic() < deadline:
+        time.sleep(0.25)
+    assert left == {"ClientSession": 0, "ConsoleApp": 0, "EpisodeSession": 0, "ClientHandle": 0}, left
     books = host.quiz_class._books
     assert all(r.proposal is None and r.image.size == 0 for book in books.values() for r in book.rounds)
     grown = rss_mb() - start
