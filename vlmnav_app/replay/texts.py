@@ -71,8 +71,10 @@ def _parsed(decision: Any) -> str:
 
 def model_words(backend: str) -> str:
     """"the oracle" for a privileged backend (plugins.PluginSpec.privileged: not a VLM), else
-    "the VLM"."""
-    return "the oracle" if backend in BACKENDS and BACKENDS.spec(backend).privileged else "the VLM"
+    "the VLM". `backend` is a registry name (an eval run's "oracle") or a backend's label, which
+    begins with it (an `episode` run's "oracle (privileged, not a VLM)")."""
+    name = backend if backend in BACKENDS else (backend.split(" (", 1)[0] if " (" in backend else "")
+    return "the oracle" if name in BACKENDS and BACKENDS.spec(name).privileged else "the VLM"
 
 
 def chosen_text(event: dict[str, Any], backend: str = "") -> str:
