@@ -56,7 +56,7 @@ def test_a_gemini_run_replays_with_no_key_no_server_no_backend(gemini_run, tmp_p
     monkeypatch.setattr(GeminiBackend, "__init__", no_model)
     run = open_run(gemini_run)
     episode = run.episodes[0]
-    texts = [step_texts(step) for step in episode.steps]
+    texts = [step_texts(step, episode.backend) for step in episode.steps]
     assert all("Going on." in t.answer and "I see a room." in t.answer for t in texts)  # the stored answers
     for suffix in (".html", ".gif", ".mp4"):
         export_episode(run, episode, tmp_path / f"ep{suffix}")

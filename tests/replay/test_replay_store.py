@@ -62,7 +62,7 @@ def test_a_console_recording_keeps_every_step_and_who_chose(console_run):
     decision = read_jsonl_objects(console_run / DECISIONS_FILE).rows[0]
     # The decision line names the step's images instead of writing the same view twice.
     assert decision["images"] == {k: str(p.relative_to(console_run.resolve())) for k, p in human.images.items()}
-    texts = step_texts(human)
+    texts = step_texts(human, run.episodes[0].backend)
     assert "by a human" in texts.chosen and "[action]" in texts.answer and "TASK" in texts.prompt
 
 

@@ -5,6 +5,7 @@ registry name ("oracle"); both are the oracle, not "the VLM" (the GIF of an `epi
 
 import pytest
 
+from vlmnav_app.replay.export_html import episode_payload
 from vlmnav_app.replay.reader import open_run
 from vlmnav_app.replay.texts import caption, chosen_text, model_words
 from vlmnav_app.runner import run_episode
@@ -35,3 +36,6 @@ def test_an_episode_runs_captions_name_the_oracle(tmp_path):
     texts = [caption(episode, i) for i in range(len(episode.steps))]
     assert all("by the oracle" in t and "by the VLM" not in t for t in texts), texts
     assert chosen_text({"executed": {"chooser": "vlm", "number": 2}}, episode.backend) == "action 2 by the oracle"
+    run = open_run(tmp_path / "run")  # the HTML page's texts (it called step_texts without the backend)
+    page = [step["chosen"] for step in episode_payload(run, run.episodes[0])["steps"]]
+    assert page and all(c.endswith("by the oracle") for c in page), page

@@ -69,7 +69,7 @@ def export_rrd(run: ReplayRun, episode: ReplayEpisode, out: Path, show_progress:
         recording.set_time(TIMELINE, sequence=position)
         _images(recording, step)
         _world(recording, step, path)
-        _texts(recording, step)
+        _texts(recording, step, episode.backend)
         _scalars(recording, step)
     recording.flush()
     recording.disconnect()
@@ -115,8 +115,8 @@ def _world(recording, step: ReplayStep, path: list[list[float]]) -> None:
         colors=[(40, 200, 80) if c["number"] == executed else (230, 40, 40) for c in offered]))
 
 
-def _texts(recording, step: ReplayStep) -> None:
-    texts = step_texts(step)
+def _texts(recording, step: ReplayStep, backend: str) -> None:
+    texts = step_texts(step, backend)
     recording.log("text/prompt", rr.TextDocument(texts.prompt, media_type="text/plain"))
     recording.log("text/answer", rr.TextDocument(texts.answer, media_type="text/plain"))
     recording.log("text/chosen", rr.TextLog(f"{texts.chosen} · {texts.outcome}"))

@@ -23,8 +23,9 @@ class StepTexts:
     outcome: str  # where it ended: collided, distance to the goal
 
 
-def step_texts(step: ReplayStep, backend: str = "") -> StepTexts:
-    """`backend`: the episode's (the step's own stored name when it has one wins)."""
+def step_texts(step: ReplayStep, backend: str) -> StepTexts:
+    """`backend`: the episode's (the step's own stored name when it has one wins); required, so
+    that no front end words an oracle's step as the VLM's."""
     record = step.record or {}
     calls = [c for c in record.get("calls", []) if isinstance(c, dict)]
     return StepTexts(
