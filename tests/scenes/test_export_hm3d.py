@@ -233,10 +233,9 @@ def test_eval_on_an_export_gives_the_same_success(exports, tmp_path):
     assert results["json"][0] == 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="the mesh raster's obstacle distance is one raster cell (0.025 m) "
-                   "short: compact_flat-000's start, 0.175 m from the walls (radius 0.17), measures 0.15 m "
-                   "on the export and is blocked")
 def test_every_bundled_start_is_navigable_on_the_export(compact_envs):
+    """compact_flat-000's start is 0.175 m from the walls (radius 0.17): it measured 0.15 m on
+    the export while the raster's distance ran to the marked cells' edges (issue 24)."""
     original, imported = compact_envs
     bundled = json.loads((bundled_episodes_dir() / "objectnav_v1.json").read_text())
     starts = [e["start"] for e in bundled["episodes"] if e["scene"] == "compact_flat"]
