@@ -99,14 +99,7 @@ def load_episode_set(path: str | os.PathLike, *, load_images: bool = True) -> Ep
         raise EpisodeFileError(source, "", "not a text file (expected UTF-8 JSON)") from None
     except OSError as error:
         raise EpisodeFileError(source, "", f"cannot read ({error.strerror or error.__class__.__name__})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise EpisodeFileError(source, "", f"not valid JSON (line {error.lineno}: {error.msg})") from None
-    except RecursionError:
-        raise EpisodeFileError(source, "", "not an episode file: nested too deeply") from None
-    except ValueError as error:  # an integer literal with thousands of digits
-        raise EpisodeFileError(source, "", f"not valid JSON ({str(error).split(':')[0]})") from None
+    data = parse_json(source, text)
     return parse_episode_set(data, source=source, base_dir=path.parent, load_images=load_images)
 
 
@@ -335,3 +328,15 @@ def save_episode_set(episode_set: EpisodeSet, path: str | os.PathLike, images: d
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(episode_set_to_json(episode_set), indent=1) + "\n", encoding="utf-8")
     os.replace(tmp, path)
+
+
+def parse_json(source: str, text: str):
+    """One JSON document, or an EpisodeFileError in one line (never a traceback)."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as error:
+        raise EpisodeFileError(source, "", f"not valid JSON (line {error.lineno}: {error.msg})") from None
+    except RecursionError:
+        raise EpisodeFileError(source, "", "not an episode file: nested too deeply") from None
+    except ValueError as error:  # an integer literal with thousands of digits
+        raise EpisodeFileError(source, "", f"not valid JSON ({str(error).split(':')[0]})") from None

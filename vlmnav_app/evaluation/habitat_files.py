@@ -9,12 +9,11 @@ A habitat split file (`val/val.json.gz`) often holds no episodes itself: they ar
 from __future__ import annotations
 
 import gzip
-import json
 import zlib
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-from .episode_io import EpisodeFileError
+from .episode_io import EpisodeFileError, parse_json
 
 MAX_FILE_BYTES = 200_000_000  # a file on disk; HM3D's and GOAT-Bench's are a few MB to tens of MB
 MAX_JSON_BYTES = 400_000_000  # after gunzip: a gzip bomb stops here, not at the memory limit
@@ -37,15 +36,10 @@ def read_json_file(path: Path) -> Any:
         raise EpisodeFileError(source, "", f"larger than {MAX_FILE_BYTES // 1_000_000} MB (not an episode file)")
     raw = _read_bounded(path)
     try:
-        return json.loads(raw.decode("utf-8"))
+        text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise EpisodeFileError(source, "", "not a text file (expected UTF-8 JSON, or gzip of it)") from None
-    except json.JSONDecodeError as error:
-        raise EpisodeFileError(source, "", f"not valid JSON (line {error.lineno}: {error.msg})") from None
-    except RecursionError:
-        raise EpisodeFileError(source, "", "not an episode file: nested too deeply") from None
-    except ValueError as error:  # an integer literal with thousands of digits
-        raise EpisodeFileError(source, "", f"not valid JSON ({str(error).split(':')[0]})") from None
+    return parse_json(source, text)
 
 
 def _read_bounded(path: Path) -> bytes:

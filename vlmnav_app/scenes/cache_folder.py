@@ -33,8 +33,13 @@ def entry_path(kind: str, name: str) -> Path | None:
 
 def write_entry(kind: str, name: str, arrays: dict[str, np.ndarray]) -> None:
     path = entry_path(kind, name)
-    if path is None:
-        return
+    if path is not None:
+        save_npz_atomic(path, arrays)
+
+
+def save_npz_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """`arrays` as one .npz at `path`, written beside it and renamed into place, so a reader
+    never sees half a file; a disk that refuses is ignored."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")

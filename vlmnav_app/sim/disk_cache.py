@@ -12,15 +12,13 @@ mismatched file is ignored (and recomputed), never an error.
 from __future__ import annotations
 
 import hashlib
-import os
-import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from vlmnav_app.scenes.cache_folder import cache_dir
+from vlmnav_app.scenes.cache_folder import cache_dir, save_npz_atomic
 
 _CODE = ("occupancy.py", "regions.py", "footprint.py", "motion.py", "scene_maps.py", "disk_cache.py")
 
@@ -57,14 +55,7 @@ def save_maps(scene_digest: str, key, maps) -> None:
         arrays[f"field_names_{n}"] = np.asarray(list(instances) or [""])
         arrays[f"field_region_{n}"] = field.region
         arrays[f"field_{n}"] = field.field
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        with os.fdopen(fd, "wb") as handle:
-            np.savez(handle, **arrays)
-        os.replace(tmp, path)
-    except OSError:
-        pass  # a read-only or full disk: the cache is an optimisation, never a failure
+    save_npz_atomic(path, arrays)
 
 
 @dataclass
