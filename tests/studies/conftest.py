@@ -20,8 +20,9 @@ def make_study(tmp_path):
 
     hosts = []
 
-    def build(protocol: dict):
-        settings = replace(console_settings(), record_dir=tmp_path / "records")
+    def build(protocol: dict, **overrides):
+        """`overrides`: console settings (port=P to start again where a closed host was)."""
+        settings = replace(console_settings(**overrides), record_dir=tmp_path / "records")
         host = StudyHost(settings, parse_protocol(protocol))
         hosts.append(host)
         return host

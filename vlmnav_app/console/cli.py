@@ -98,6 +98,9 @@ def _register_report(subparsers) -> None:
                         help="a study directory: its decisions to FILE.csv and the statistics to FILE.summary.csv")
     parser.add_argument("--parquet", type=Path, metavar="FILE",
                         help="a study directory: the same as Parquet (FILE.parquet, FILE.summary.parquet)")
+    parser.add_argument("--against", type=Path, metavar="EVAL_RUN_DIR",
+                        help="a study with episode blocks: the model's SR/SPL/steps from this eval run on the same "
+                        "episode ids, with paired bootstrap intervals of the difference")
     parser.set_defaults(handler=_report)
 
 
@@ -199,7 +202,9 @@ def _report(args: argparse.Namespace) -> int:
     if is_study(args.directory):  # written by `serve --study` (docs/STUDIES.md)
         from vlmnav_app.studies.cli import report_study
 
-        return report_study(args.directory, csv_path=args.csv, parquet_path=args.parquet)
+        return report_study(args.directory, csv_path=args.csv, parquet_path=args.parquet, against=args.against)
+    if args.against:
+        raise UserError(f"{args.directory} is not a study directory (no study.json): --against is for studies")
     if args.csv or args.parquet:
         raise UserError(f"{args.directory} is not a study directory (no study.json): use --export FILE")
     from .report import export, format_summary, load_recording, summarise

@@ -57,7 +57,9 @@ def check_protocol(protocol: StudyProtocol) -> None:
         resolution = resolve_goal(scene, spec.goal)
         if not resolution.located:
             raise UserError(f"study: goal {spec.goal!r} is not located in scene {spec.scene!r}: {resolution.problem}")
-    check_starts(specs, scenes)
+    # Episodes from an eval episode file start where eval starts them (that file was checked
+    # when it was generated and validated), so only the protocol's own starts are checked here.
+    check_starts([(where, spec) for where, spec in specs if spec.source is None], scenes)
 
 
 class StudyHost(SessionHost):

@@ -7,7 +7,9 @@ what the model receives for the decision: the annotated image the method sends (
 action images: the history frames), the goal as the model gets it (its text, or its image, never
 the category of an image goal), and the choices. A block opts in to more with
 `show = ["map", "3d", "distance"]`: those widgets are created when such a block begins and
-removed when a block without them begins; otherwise they do not exist.
+removed when a block without them begins; otherwise they do not exist. In the same way an
+episode block (`kind = "episode"`, a human baseline: baseline.py) gets a **Stop here** button and,
+with `teleop = true`, the teleop moves; a decision block's page has neither.
 
 One numbering: the buttons are the numbers of the image shown (decision_view). In a suggest
 block, after the model's first yes it chose on the confirmation moves, so that drawing is shown
@@ -36,6 +38,7 @@ log = logging.getLogger(__name__)
 
 IMAGE_LABEL = "What the model is shown (choose on this image)"
 HISTORY_LABEL = "Also sent to the model: its earlier views"
+TELEOP_LABELS = {"Turn left": "left", "Forward": "forward", "Turn right": "right", "Turn around": "turn_around"}
 
 
 @dataclass(frozen=True)
@@ -87,6 +90,7 @@ class StudyPage:
         self.view: DecisionView | None = None
         self.widgets: dict = {}
         self.optional: dict = {}  # "map", "distance": created only for a block that shows them
+        self.controls: dict = {}  # "stop", "teleop": created only for an episode block
         self._build()
 
     # -- widgets -------------------------------------------------------------------------------
@@ -146,6 +150,21 @@ class StudyPage:
         for name in [n for n in self.optional if n not in show]:
             self.optional.pop(name).remove()
         self.shown = frozenset(show)
+
+    def episode_controls(self, stop: Callable[[], object] | None, teleop: Callable[[str], object] | None) -> None:
+        """Create Stop here (and the teleop moves) for an episode block, remove them otherwise
+        (on the worker, as show_block): a decision block's page is never sent them."""
+        gui = self.server.gui
+        if stop is not None and "stop" not in self.controls:
+            button = self.controls["stop"] = gui.add_button("Stop here (I am at the goal)", order=1000)
+            button.on_click(lambda e: self.from_ui(e, stop))
+        if teleop is not None and "teleop" not in self.controls:
+            group = self.controls["teleop"] = gui.add_button_group("Teleop (free moves, not steps)",
+                                                                   tuple(TELEOP_LABELS), order=1001)
+            group.on_click(lambda e: self.from_ui(e, lambda: teleop(TELEOP_LABELS.get(e.target.value, ""))))
+        for name, wanted in (("stop", stop), ("teleop", teleop)):
+            if wanted is None and name in self.controls:
+                self.controls.pop(name).remove()
 
     def draw(self, show_model: bool, active: bool) -> None:
         """The decision's image and buttons, and the optional views, from the session."""

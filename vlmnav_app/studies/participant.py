@@ -9,6 +9,11 @@ condition, what the block shows) and records who decided under what.
 
 A code and its folder are the roster's (roster.py): a code in use is refused, the same browser
 coming back with its code resumes at the decision it left (resume.py), after a restart too.
+
+An episode block (`kind = "episode"`, baseline.py) is a human baseline: no model is asked; the
+person presses the candidate numbers, Stop here and (with `teleop = true`) teleop moves until Stop
+or the step budget; every step and the episode's measures are recorded, and a returning
+participant resumes at the step they left (the inputs pressed again).
 """
 
 from __future__ import annotations
@@ -22,13 +27,15 @@ from pathlib import Path
 
 from vlmnav_app.console import safe_text
 from vlmnav_app.console.panels import ChoiceOptions
-from vlmnav_app.console.recording import DECISIONS_FILE, Recorder, read_jsonl
+from vlmnav_app.console.recording import DECISIONS_FILE, EPISODES_FILE, STEPS_FILE, read_jsonl
 from vlmnav_app.console.safe_text import markdown
 from vlmnav_app.console.session import last_step_text
 from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.goals import resolve_goal
 from vlmnav_app.types import Pose2D
 
+from . import baseline
+from .baseline import StudyRecorder
 from .page import StudyPage, decision_view
 from .protocol import CODE_PATTERN, StudyItem, StudyProtocol
 from .resume import replay
@@ -85,7 +92,11 @@ class Participant:
         page.after_publish = self.refresh
         page.session.on_status = self._status
         if self.item is not None:
-            page.submit(lambda: page.show_block(self.item.show, page.session.scene), queue=True)
+            def again() -> None:
+                page.show_block(self.item.show, page.session.scene)
+                self._controls(self.item)
+
+            page.submit(again, queue=True)
         else:
             self.refresh()
 
@@ -110,6 +121,10 @@ class Participant:
         w["accept"].visible = item is not None and not done and item.condition == "suggest"
         w["accept"].disabled = session.pending is None or session.pending.decision is None
         w["next"].visible = done
+        if "stop" in page.controls:
+            page.controls["stop"].visible = item is not None and not done
+        if "teleop" in page.controls:
+            page.controls["teleop"].visible = item is not None and not done
         w["progress"].content = self._progress(done)
         last = last_step_text(session.stepper.last_event, with_vlm=session.reveal_vlm) if item is not None else ""
         w["last"].content = markdown("Last step: {last}", last=last) if last else safe_text.EMPTY
@@ -125,8 +140,14 @@ class Participant:
         item, session = self.item, self.app.session
         where = "probe {n} of {total}".format(n=item.probe + 1, total=len(self.protocol.probes)) \
             if item.kind == "probe" else f"block {self._block_number(item)} of {len(self.protocol.blocks)}"
-        how = {"suggest": "the VLM's choice is shown first", "blind": "choose first"}[item.condition]
+        how = {"suggest": "the VLM's choice is shown first", "blind": "choose first",
+               "human": "you drive the whole episode: pick numbers, press Stop here at the goal"}[item.condition]
         after = " · episode finished: press the button below" if done else ""
+        if item.block_kind == baseline.KIND:
+            step = min(session.stepper.steps + 1, session.stepper.max_steps)
+            return markdown("**Episode {n} of {total}** ({where}; {how})  \nGoal: **{goal}** · step {d} of {m}"
+                            "{after}", n=self.position + 1, total=len(self.items), where=where, how=how,
+                            goal=goal_words(session.goal), d=step, m=session.stepper.max_steps, after=after)
         decision = min(session.stepper.steps + 1, session.stepper.max_steps)
         view = self.app.view
         stage = "  \nThe VLM said it may be at the goal; the numbers are its confirmation moves." \
@@ -155,7 +176,7 @@ class Participant:
         self.code, self.number, self.directory = code, claim.number, claim.directory
         self.items = self.protocol.items_for(self.number - 1)
         if claim.saved is None:
-            self.app.session.set_recorder(Recorder(self.directory))
+            self.app.session.set_recorder(StudyRecorder(self.directory))
             self._begin(0)
             return
         self._resume(claim.saved)
@@ -173,9 +194,14 @@ class Participant:
         self.started_at, self.finished_at = saved.get("started_at"), saved.get("finished_at")
         self.resumed = int(saved.get("resumed") or 0) + 1
         position = int(saved.get("position") or 0)
-        self.app.session.set_recorder(Recorder(self.directory))
+        self.app.session.set_recorder(StudyRecorder(self.directory))
         if position >= len(self.items):
             self._begin(position)
+            return
+        if self.items[position].block_kind == baseline.KIND:  # back to the step they left
+            lines, _ = read_jsonl(self.directory / STEPS_FILE) if (self.directory / STEPS_FILE).exists() \
+                else ([], 0)
+            self._begin(position, [r for r in lines if r.get("kind") == baseline.KIND and r.get("item") == position])
             return
         rows, _ = read_jsonl(self.directory / DECISIONS_FILE) if (self.directory / DECISIONS_FILE).exists() \
             else ([], 0)
@@ -210,9 +236,16 @@ class Participant:
     def _start_item(self, item: StudyItem, resume_rows: list[dict] | None) -> None:
         session = self.app.session
         spec = item.episode
-        if spec.scene != session.scene_name:
+        if spec.scene != session.scene_name and spec.scene != str(getattr(session.scene, "source", "")):
             session.load(scene=spec.scene)
         self.app.show_block(item.show, session.scene)
+        self._controls(item)
+        if item.block_kind == baseline.KIND:
+            self._start_episode_item(item, resume_rows)
+            return
+        session.ask_vlm_in_manual = True
+        if isinstance(session.recorder, StudyRecorder):
+            session.recorder.step_extra, session.recorder.outcome = {}, None
         session.mode = "suggest" if item.condition == "suggest" else "manual"
         session.precompute_vlm = item.condition == "blind"
         session.reveal_vlm = item.condition == "suggest" or item.reveal
@@ -231,10 +264,89 @@ class Participant:
         else:
             begin()
 
+    def _controls(self, item: StudyItem | None) -> None:
+        """Stop here and the teleop moves exist on the page only in an episode block."""
+        episode = item is not None and item.block_kind == baseline.KIND
+        self.app.episode_controls(self.stop_here if episode else None,
+                                  self.teleop if episode and item.teleop else None)
+
+    def _start_episode_item(self, item: StudyItem, resume_rows: list[dict] | None) -> None:
+        """A human baseline episode: manual mode, the model never asked nor shown."""
+        session, spec = self.app.session, item.episode
+        session.mode = "manual"
+        session.precompute_vlm = False
+        session.ask_vlm_in_manual = False  # the human baseline: the model is not consulted
+        session.reveal_vlm = False
+        fields = {"participant": self.code, "participant_number": self.number, "block": item.block,
+                  "kind": baseline.KIND, "item": item.index, "episode_id": spec.episode_id}
+        session.record_extra = dict(fields)  # no decision rows are written; kept for symmetry
+        if spec.source is not None:  # eval's episode: its goal and start pose exactly
+            goal, start = spec.source.goals[0].to_goal(), spec.source.start
+        else:
+            goal = resolve_goal(session.scene, spec.goal).goal
+            start = Pose2D(spec.start[0], spec.start[1], math.radians(spec.start[2])) if spec.start else None
+
+        def begin() -> None:
+            session.start_episode(goal, seed=spec.seed, start=start, max_steps=item.max_steps)
+
+        if resume_rows:
+            baseline.replay_inputs(session, resume_rows, begin)
+        else:
+            begin()
+        # Only now: the previous episode's last line (written by start_episode) kept its own fields.
+        recorder = session.recorder
+        if isinstance(recorder, StudyRecorder):
+            recorder.step_extra = dict(fields)
+            stepper = session.stepper
+            recorder.outcome = lambda: baseline.outcome_fields(stepper, fields)
+        if resume_rows and session.stepper.done:
+            self._finish_replayed(item)
+
+    def _finish_replayed(self, item: StudyItem) -> None:
+        """A resumed episode that had ended: its result line was written before (or, killed
+        between the last step and that line, is written now); never an "abandoned" copy."""
+        session = self.app.session
+        path = self.directory / EPISODES_FILE
+        lines = read_jsonl(path)[0] if path.exists() else []
+        written = any(r.get("kind") == baseline.KIND and r.get("item") == item.index
+                      and r.get("outcome") in baseline.FINISHED for r in lines)
+        session._logged = written  # the session's own episode line (console/session.py)
+        if not written:
+            stepper = session.stepper
+            session._finish_episode("success" if stepper.success else ("stopped" if stepper.stopped else "budget"))
+
+    def _drive(self, human_input, action):
+        """An input of an episode block, recorded on its step line as `human_input`."""
+        page = self.app
+
+        def job() -> None:
+            recorder = page.session.recorder
+            if isinstance(recorder, StudyRecorder):
+                recorder.step_extra = {**recorder.step_extra, "human_input": human_input}
+            action()
+
+        return page.submit(job)
+
+    def stop_here(self):
+        item = self.item
+        if item is None or item.block_kind != baseline.KIND:
+            raise UserError("there is no Stop here in this block: pick a number")
+        return self._drive("stop", self.app.session.stop_here)
+
+    def teleop(self, kind: str):
+        item = self.item
+        if item is None or item.block_kind != baseline.KIND or not item.teleop:
+            raise UserError("teleop moves are not allowed in this block: pick a number")
+        if kind not in baseline.TELEOP_MOVES:
+            raise UserError("unknown teleop move")
+        return self._drive(f"teleop:{kind}", lambda: self.app.session.teleop(kind))
+
     def choose(self, number: int):
         if self.item is None:
             raise UserError("press Start first" if self.position < 0 else "the study is finished")
         page = self.app
+        if self.item.block_kind == baseline.KIND:
+            return self._drive(int(number), lambda: page.session.human_choice(int(number)))
         show_model = self.item.condition == "suggest"
 
         def job() -> None:

@@ -7,6 +7,13 @@ A study is blocks of episodes (scene, goal, start), each block with a condition:
   click) and shown only afterwards, and only if the block says `reveal = true`;
 - `suggest`: the VLM's choice is shown first, the human accepts or overrides it.
 
+A block of `kind = "episode"` is a human baseline (Habitat-Web's): the participant drives whole
+episodes through the method's candidate arrows (and Stop here, and teleop if the block allows it),
+the model is not asked, and the report gives human SR / SPL / steps beside an eval run's on the
+same episodes. Its episodes are written inline or named in an eval episode file
+(`episode_file` + `episode_ids`, read with the evaluation's own reader, so starts, goals and
+seeds are eval's).
+
 Blocks are assigned to participants in a counterbalanced order (assignment.py). Probes are
 fixed observations (scene, goal, start) that every participant sees, blind and unrevealed, after
 the blocks: one decision each, for human-human agreement; with `repeat_probes = true` every
@@ -27,7 +34,7 @@ import os
 import re
 import stat
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -35,8 +42,11 @@ from vlmnav_app.errors import UserError
 
 from .assignment import block_order
 
-Condition = Literal["blind", "suggest"]
-CONDITIONS: tuple[Condition, ...] = ("blind", "suggest")
+Condition = Literal["blind", "suggest", "human"]  # "human": an episode block (no model)
+CONDITIONS: tuple[Condition, ...] = ("blind", "suggest")  # what a decisions block may say
+BlockKind = Literal["decisions", "episode"]
+BLOCK_KINDS: tuple[BlockKind, ...] = ("decisions", "episode")
+EPISODE_BLOCK_ONLY = ("teleop", "max_steps", "episode_file", "episode_ids")
 MAX_TEXT = 4000
 CODE_PATTERN = re.compile(r"[A-Za-z0-9_-]{1,32}")
 SHOWABLE = ("map", "3d", "distance")  # what a block may show beyond what the model receives
@@ -59,6 +69,10 @@ class EpisodeSpec:
     goal: str
     seed: int = 0
     start: tuple[float, float, float] | None = None  # x, y (m), yaw (degrees); None: seed's start
+    # From an eval episode file (episode blocks): its id and the evaluation's own Episode (start
+    # pose in radians, goal spec, scene), used as eval uses them; None for inline episodes.
+    episode_id: str | None = None
+    source: Any = field(default=None, compare=False, repr=False)  # evaluation.episode_set.Episode
 
 
 @dataclass(frozen=True)
@@ -69,6 +83,10 @@ class Block:
     episodes: tuple[EpisodeSpec, ...]
     # Beyond what the model receives (information parity, studies/page.py): SHOWABLE's names.
     show: frozenset[str] = frozenset()
+    kind: BlockKind = "decisions"
+    teleop: bool = False  # episode blocks: free teleop moves allowed
+    max_steps: int | None = None  # episode blocks: the step budget (the episode set's / eval's)
+    episode_file: str | None = None  # episode blocks: the eval episode file the episodes come from
 
 
 @dataclass(frozen=True)
@@ -85,6 +103,9 @@ class StudyItem:
     decisions: int | None = None  # probes: one decision
     repeat: int = 0  # probes: 0 the first showing, 1 the second (repeat_probes)
     show: frozenset[str] = frozenset()  # the block's `show` (probes: nothing beyond parity)
+    block_kind: BlockKind = "decisions"  # "episode": the person drives the whole episode
+    teleop: bool = False
+    max_steps: int | None = None  # episode blocks' step budget
 
 
 @dataclass(frozen=True)
@@ -107,7 +128,8 @@ class StudyProtocol:
             block = self.blocks[b]
             for episode in block.episodes:
                 items.append(StudyItem("block", block.name, block.condition, block.reveal, episode, len(items),
-                                       show=block.show))
+                                       show=block.show, block_kind=block.kind, teleop=block.teleop,
+                                       max_steps=block.max_steps))
         # The second showing comes after every probe was seen once, in the same order, so the
         # same view is never shown twice in a row.
         for repeat in range(2 if self.repeat_probes else 1):
@@ -119,9 +141,17 @@ class StudyProtocol:
     def to_json(self) -> dict:
         return {"title": self.title, "method": self.method, "vlm": self.vlm, "model": self.model,
                 "decisions_per_episode": self.decisions_per_episode,
-                "blocks": [{"name": b.name, "condition": b.condition, "reveal": b.reveal,
-                            "episodes": len(b.episodes), "show": sorted(b.show)} for b in self.blocks],
+                "blocks": [_block_json(b) for b in self.blocks],
                 "probes": len(self.probes), "repeat_probes": self.repeat_probes}
+
+
+def _block_json(block: Block) -> dict:
+    data = {"name": block.name, "condition": block.condition, "reveal": block.reveal,
+            "episodes": len(block.episodes), "show": sorted(block.show)}
+    if block.kind == "episode":  # decision blocks' entries stay as they were
+        data.update(kind="episode", teleop=block.teleop, max_steps=block.max_steps,
+                    episode_file=block.episode_file, episode_ids=[e.episode_id for e in block.episodes])
+    return data
 
 
 def load_protocol(path: Path, limits: ProtocolLimits = LIMITS) -> StudyProtocol:
@@ -134,7 +164,7 @@ def load_protocol(path: Path, limits: ProtocolLimits = LIMITS) -> StudyProtocol:
         raise UserError(f"{path}: not valid TOML: {error}") from None
     except RecursionError:  # tomllib parses nested arrays and tables recursively
         raise UserError(f"{path}: nested too deeply to be a study file") from None
-    return parse_protocol(data, str(path), limits)
+    return parse_protocol(data, str(path), limits, base_dir=path.parent)
 
 
 def read_study_file(path: Path, limits: ProtocolLimits = LIMITS) -> str:
@@ -164,13 +194,15 @@ def read_study_file(path: Path, limits: ProtocolLimits = LIMITS) -> str:
     return raw.decode("utf-8")
 
 
-def parse_protocol(data: dict, where: str = "study", limits: ProtocolLimits = LIMITS) -> StudyProtocol:
+def parse_protocol(data: dict, where: str = "study", limits: ProtocolLimits = LIMITS,
+                   base_dir: Path | None = None) -> StudyProtocol:
+    """`base_dir`: the study file's folder (an `episode_file` is looked for there too)."""
     _only(data, {"title", "instructions", "completion_code", "method", "vlm", "model",
                  "decisions_per_episode", "blocks", "probes", "repeat_probes"}, where)
     blocks = _list(data, "blocks", where)
     if not 1 <= len(blocks) <= limits.max_blocks:
         raise UserError(f"{where}: a study needs 1 to {limits.max_blocks} [[blocks]]")
-    parsed = tuple(_block(b, f"{where}: blocks[{i}]", limits) for i, b in enumerate(blocks))
+    parsed = tuple(_block(b, f"{where}: blocks[{i}]", limits, base_dir) for i, b in enumerate(blocks))
     names = [b.name for b in parsed]
     if len(set(names)) != len(names) or "probe" in names:
         raise UserError(f"{where}: block names must be unique and not 'probe'")
@@ -198,10 +230,18 @@ def parse_protocol(data: dict, where: str = "study", limits: ProtocolLimits = LI
     )
 
 
-def _block(data: Any, where: str, limits: ProtocolLimits) -> Block:
+def _block(data: Any, where: str, limits: ProtocolLimits, base_dir: Path | None = None) -> Block:
     if not isinstance(data, dict):
         raise UserError(f"{where}: must be a table")
-    _only(data, {"name", "condition", "reveal", "episodes", "show"}, where)
+    kind = data.get("kind", "decisions")
+    if kind not in BLOCK_KINDS:
+        raise UserError(f"{where}: kind must be one of {', '.join(BLOCK_KINDS)}")
+    if kind == "episode":
+        return _episode_block(data, where, limits, base_dir)
+    _only(data, {"name", "condition", "reveal", "episodes", "show", "kind"} | set(EPISODE_BLOCK_ONLY), where)
+    for key in EPISODE_BLOCK_ONLY:
+        if key in data:
+            raise UserError(f'{where}: {key} is for kind = "episode" blocks only')
     condition = data.get("condition")
     if condition not in CONDITIONS:
         raise UserError(f"{where}: condition must be one of {', '.join(CONDITIONS)}")
@@ -211,12 +251,101 @@ def _block(data: Any, where: str, limits: ProtocolLimits) -> Block:
     reveal = data.get("reveal", True)
     if not isinstance(reveal, bool):
         raise UserError(f"{where}: reveal must be true or false")
+    return Block(name=_text(data.get("name", ""), f"{where}: name", 40, pattern=CODE_PATTERN),
+                 condition=condition, reveal=reveal, show=_show(data, where),
+                 episodes=tuple(_episode(e, f"{where}.episodes[{i}]") for i, e in enumerate(episodes)))
+
+
+def _show(data: dict, where: str) -> frozenset[str]:
     show = data.get("show", [])
     if not (isinstance(show, list) and all(v in SHOWABLE for v in show)):
         raise UserError(f"{where}: show must be a list of {', '.join(repr(v) for v in SHOWABLE)}")
-    return Block(name=_text(data.get("name", ""), f"{where}: name", 40, pattern=CODE_PATTERN),
-                 condition=condition, reveal=reveal, show=frozenset(show),
-                 episodes=tuple(_episode(e, f"{where}.episodes[{i}]") for i, e in enumerate(episodes)))
+    return frozenset(show)
+
+
+def _episode_block(data: dict, where: str, limits: ProtocolLimits, base_dir: Path | None) -> Block:
+    """A human baseline block: whole episodes driven by the person, the model not asked."""
+    from vlmnav_app.defaults import MAX_STEPS
+
+    for key in ("condition", "reveal"):
+        if key in data:
+            raise UserError(f'{where}: {key} is for decision blocks; a kind = "episode" block never asks the model')
+    _only(data, {"name", "kind", "episodes", "show", "teleop", "max_steps", "episode_file", "episode_ids"}, where)
+    teleop = data.get("teleop", False)
+    if not isinstance(teleop, bool):
+        raise UserError(f"{where}: teleop must be true or false")
+    name = _text(data.get("name", ""), f"{where}: name", 40, pattern=CODE_PATTERN)
+    if "episode_file" in data or "episode_ids" in data:
+        if "episodes" in data:
+            raise UserError(f"{where}: give either episodes or episode_file + episode_ids, not both")
+        episodes, task, source = _file_episodes(data, where, limits, base_dir)
+    else:
+        tables = _list(data, "episodes", where)
+        if not 1 <= len(tables) <= limits.max_episodes:
+            raise UserError(f"{where}: a block needs 1 to {limits.max_episodes} episodes")
+        episodes = tuple(_episode(e, f"{where}.episodes[{i}]") for i, e in enumerate(tables))
+        task, source = "objectnav", None
+    max_steps = data.get("max_steps", MAX_STEPS[task])
+    max_steps = _int(max_steps, f"{where}: max_steps", 1, 500)
+    return Block(name=name, condition="human", reveal=False, episodes=episodes, show=_show(data, where),
+                 kind="episode", teleop=teleop, max_steps=max_steps, episode_file=source)
+
+
+def _file_episodes(data: dict, where: str, limits: ProtocolLimits, base_dir: Path | None):
+    """The named episodes of an eval episode file, read by the evaluation's reader."""
+    from vlmnav_app.evaluation.episode_io import load_episode_set
+    from vlmnav_app.evaluation.resources import episode_seed
+    from vlmnav_app.scenes.catalog import is_scene_file
+
+    name = data.get("episode_file")
+    if not isinstance(name, str) or not name.strip():
+        raise UserError(f"{where}: episode_file must name an eval episode file (episode_ids needs one)")
+    ids = data.get("episode_ids")
+    if not (isinstance(ids, list) and ids and all(isinstance(i, str) and i for i in ids)):
+        raise UserError(f"{where}: episode_ids must be a list of episode ids from {name}")
+    if len(ids) > limits.max_episodes:
+        raise UserError(f"{where}: a block needs 1 to {limits.max_episodes} episodes")
+    if len(set(ids)) != len(ids):
+        raise UserError(f"{where}: episode_ids names an episode twice")
+    path = find_episode_file(name, base_dir)
+    try:
+        episode_set = load_episode_set(path)
+    except UserError as error:
+        raise UserError(f"{where}: episode_file: {error}") from None
+    if episode_set.task != "objectnav":
+        raise UserError(f"{where}: episode_file {name} holds {episode_set.task} episodes; an episode block runs "
+                        "ObjectNav episodes (one goal each)")
+    by_id = {e.id: e for e in episode_set.episodes}
+    unknown = [i for i in ids if i not in by_id]
+    if unknown:
+        raise UserError(f"{where}: episode_ids: {unknown[0]!r} is not an episode of {name} "
+                        f"({len(by_id)} episodes, e.g. {next(iter(by_id), '?')!r})")
+    specs = []
+    for episode_id in ids:
+        episode = by_id[episode_id]
+        # a scene file is relative to the episode file's folder, as eval reads it
+        scene = str((path.parent / episode.scene).resolve()) if is_scene_file(episode.scene) \
+            and not Path(episode.scene).is_absolute() else episode.scene
+        goal = episode.goals[0]
+        start = (episode.start.x, episode.start.y, math.degrees(episode.start.yaw))
+        # eval's seed for this episode (EvalSettings.seed 0): the same reset as an eval run
+        specs.append(EpisodeSpec(scene=scene, goal=goal.text or goal.category, seed=episode_seed(0, episode_id),
+                                 start=start, episode_id=episode_id, source=episode))
+    return tuple(specs), episode_set.task, name
+
+
+def find_episode_file(name: str, base_dir: Path | None) -> Path:
+    """`name` as given (from the working directory, as `eval --episode-file`), else next to the
+    study file, else the bundled episode sets (`episodes/objectnav_v1.json`)."""
+    from vlmnav_app.evaluation.runner import bundled_episodes_dir
+
+    given = Path(name)
+    candidates = [given]
+    if base_dir is not None and not given.is_absolute():
+        candidates.append(Path(base_dir) / given)
+    if not given.is_absolute():
+        candidates += [bundled_episodes_dir().parent / given, bundled_episodes_dir() / given.name]
+    return next((c for c in candidates if c.is_file()), given)
 
 
 def _episode(data: Any, where: str) -> EpisodeSpec:

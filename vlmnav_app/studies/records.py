@@ -11,18 +11,20 @@
 - `decisions.jsonl` goes through jsonl.py (torn, garbled, over-long lines skipped and counted),
   and a line whose fields do not have their types (`participant` a list, int or null;
   `human_choice` or `probe` a list; an angle a string; ...) is skipped and counted too;
-- at most `StudyFileLimits.max_participants` participant folders are read (the rest counted).
+- at most `StudyFileLimits.max_participants` participant folders are read (the rest counted);
+- an episode block's results are the `episodes.jsonl` lines with `kind = "episode"`
+  (baseline.py); one whose fields lack their types is skipped and counted.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
+from vlmnav_app.console.recording import DECISIONS_FILE, EPISODES_FILE, read_jsonl
 from vlmnav_app.console.report import decision_is_well_formed
 from vlmnav_app.errors import UserError
 from vlmnav_app.jsonl import JsonlLimits, check_readable, parse_object
@@ -50,6 +52,7 @@ class StudyData:
     participants: list[dict]
     bad_lines: int = 0  # damaged decision lines and participant files, skipped
     skipped_folders: int = 0  # participant folders past max_participants
+    episodes: list[dict] = field(default_factory=list)  # episode blocks' result lines (baseline.py)
 
 
 def is_study(directory: Path) -> bool:
@@ -92,6 +95,15 @@ def _load_participant(folder: Path, data: StudyData, limits: StudyFileLimits) ->
         study_rows = [r for r in rows if "participant" in r]
         well_formed = [r for r in study_rows if study_decision_is_well_formed(r)]
         data.decisions.extend(well_formed)
+        data.bad_lines += damaged + len(study_rows) - len(well_formed)
+    if os.path.lexists(folder / EPISODES_FILE):
+        try:
+            rows, damaged = read_jsonl(folder / EPISODES_FILE)
+        except UserError:
+            rows, damaged = [], 1
+        study_rows = [r for r in rows if r.get("kind") == "episode"]  # a decision block's lines: not results
+        well_formed = [r for r in study_rows if episode_line_is_well_formed(r)]
+        data.episodes.extend(well_formed)
         data.bad_lines += damaged + len(study_rows) - len(well_formed)
 
 
@@ -137,4 +149,22 @@ def study_decision_is_well_formed(row: Mapping[str, Any]) -> bool:
         and all(_text_or_none(row.get(key)) for key in ("block", "condition", "scene", "session"))
         and _time(row.get("time"))
         and isinstance(row.get("vlm_visible_before_choice", False), (bool, type(None)))
+    )
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def episode_line_is_well_formed(row: Mapping[str, Any]) -> bool:
+    """An episode block's result line (baseline.py): the fields the report reads, typed."""
+    return (
+        isinstance(row.get("participant"), str) and bool(row["participant"])
+        and isinstance(row.get("block"), str) and isinstance(row.get("outcome"), str)
+        and isinstance(row.get("item"), int) and not isinstance(row.get("item"), bool)
+        and _int_or_none(row.get("participant_number"))
+        and _text_or_none(row.get("episode_id")) and _text_or_none(row.get("scene"))
+        and isinstance(row.get("success"), (bool, type(None)))
+        and all(_number(row.get(key)) for key in ("spl", "path_length_m"))
+        and isinstance(row.get("steps"), int) and not isinstance(row.get("steps"), bool)
     )

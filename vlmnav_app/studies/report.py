@@ -131,12 +131,15 @@ def summary_table(rows: list[dict], probes: ProbeFigures) -> list[dict]:
     return out
 
 
-def format_report(data: StudyData, rows: list[dict], probes: ProbeFigures) -> str:
+def format_report(data: StudyData, rows: list[dict], probes: ProbeFigures, extra_lines: list[str] = (),
+                  extra_notes: list[str] = ()) -> str:
     """The printed report. Outside text (the title, participant codes) is escaped for the
     terminal; a figure whose interval has a caveat is marked "!" and the caveat follows."""
     title = for_terminal(data.study.get("title", "?"))[:200]
     damaged = f", {data.bad_lines} damaged line(s) or file(s) skipped" if data.bad_lines else ""
-    lines = [f"study {title!r}: {len(data.participants)} participant(s), {len(data.decisions)} decision(s){damaged}"]
+    episodes = f", {len(data.episodes)} episode line(s)" if data.episodes else ""
+    lines = [f"study {title!r}: {len(data.participants)} participant(s), {len(data.decisions)} decision(s)"
+             f"{episodes}{damaged}"]
     if data.skipped_folders:
         lines.append(f"({data.skipped_folders} participant folder(s) past the limit not read)")
     header = (f"{'scope':<16} {'condition':<8} {'n':>4}  {'agreement [95% CI]':<24} {'kappa [95% CI]':<26} "
@@ -158,6 +161,8 @@ def format_report(data: StudyData, rows: list[dict], probes: ProbeFigures) -> st
         kappa = _estimate(probes.intra_kappa, notes, "probes-repeated intra_kappa")
         lines += [f"probes answered twice ({probes.repeats} pair(s), {probes.intra_agreement.n} participant(s)), "
                   "intra-rater:", f"  same answer: {same}", f"  Cohen's kappa, first vs second: {kappa}"]
+    lines += list(extra_lines)  # the episode blocks' human baseline (baseline_report.py)
+    notes += list(extra_notes)
     if notes:
         lines += ["", "! caveats (95% percentile bootstrap intervals):", *notes]
     return "\n".join(lines)
