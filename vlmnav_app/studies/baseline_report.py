@@ -146,7 +146,7 @@ def format_baseline(rows: list[dict], paired: Paired | None, notes: list[str]) -
         return []
     lines = ["", "human baseline (episode blocks; 95% bootstrap over participants):",
              f"{'scope':<16} {'episodes':>8} {'people':>6}  {'SR [95% CI]':<22} {'SPL [95% CI]':<25} "
-             f"{'steps [95% CI]':<22}"]
+             "steps [95% CI]"]
     for r in rows:
         scope = for_terminal(r["scope"])[:16]
         cells = []
@@ -162,7 +162,7 @@ def format_baseline(rows: list[dict], paired: Paired | None, notes: list[str]) -
                 f"not played, {paired.inline} inline result(s) without an episode id")
         lines += ["", f"against {for_terminal(paired.source)[:200]}: paired on {len(paired.paired)} episode id(s); "
                   f"{left}; 95% paired bootstrap over episode ids:",
-                  f"{'figure':<8} {'human [95% CI]':<25} {'model [95% CI]':<25} {'human - model [95% CI]':<26}"]
+                  f"{'figure':<8} {'human [95% CI]':<25} {'model [95% CI]':<25} human - model [95% CI]"]
         for name, label, digits in FIGURES:
             cells = []
             for side in ("human", "model", "difference"):
