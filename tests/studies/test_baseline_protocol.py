@@ -140,3 +140,49 @@ def test_stop_here_and_teleop_are_refused_outside_an_episode_block_that_allows_t
     participant.position = 1  # an episode block without teleop
     with pytest.raises(UserError, match="teleop moves are not allowed"):
         participant.teleop("left")
+
+
+def test_pressing_the_recorded_inputs_again_teleop_included_rebuilds_the_episode(tmp_path):
+    """Resume's replay (baseline.replay_inputs) on the console's own session: numbers, teleop
+    moves and Stop here, recorded by the study recorder, pressed again in a fresh session."""
+    from dataclasses import replace
+
+    from tests.console.conftest import console_settings
+    from vlmnav_app.console.recording import STEPS_FILE, read_jsonl
+    from vlmnav_app.console.session import EpisodeSession
+    from vlmnav_app.studies.baseline import StudyRecorder, press, replay_inputs
+    from vlmnav_app.types import Goal
+
+    settings = replace(console_settings(mode="manual"), record_dir=None)
+    episode = load_episode_set(FILE).episodes[0]
+
+    def fresh():
+        session = EpisodeSession(settings)
+        session.load(scene=episode.scene)
+        session.mode, session.ask_vlm_in_manual = "manual", False
+        return session
+
+    def begin(session):
+        return lambda: session.start_episode(Goal.of_category("sofa"), seed=1, start=episode.start, max_steps=6)
+
+    first = fresh()
+    recorder = StudyRecorder(tmp_path)
+    first.set_recorder(recorder)
+    begin(first)()
+    for human_input in ("teleop:left", None, "teleop:forward", None, "stop"):
+        if human_input is None:
+            human_input = first.pending.candidates[-1].number
+        recorder.step_extra = {"kind": "episode", "item": 0, "human_input": human_input}
+        press(first, human_input)
+    lines = read_jsonl(tmp_path / STEPS_FILE)[0]
+    assert [line["human_input"] for line in lines][:2] == ["teleop:left", lines[1]["human_input"]]
+    assert first.stepper.done and first.stepper.teleop_moves == 2
+
+    second = fresh()
+    assert replay_inputs(second, lines[:3], begin(second))  # cut off after three inputs
+    assert second.stepper.steps == 1 and second.stepper.teleop_moves == 2 and not second.stepper.done
+    third = fresh()
+    assert replay_inputs(third, lines, begin(third))
+    assert third.stepper.done and third.stepper.values()["spl"] == first.stepper.values()["spl"]
+    assert third.stepper.values()["path_length_m"] == first.stepper.values()["path_length_m"]
+    first.close(), second.close(), third.close()
