@@ -21,6 +21,7 @@ class QuizTab:
         self.lab, self.width = lab, width
         self.seat = seat or QuizSeat(QuizClass(), SHARED, per_person=False)
         self.book = self.seat.klass.book(self.seat.participant)
+        self._round_view = None
         self.header = add_markdown(gui, markdown(
             "**Be the VLM.** You see only what the model sees. Pick the number you would send; "
             "then see what the model chose and what each move would really do."))
@@ -37,7 +38,9 @@ class QuizTab:
         self.choices.on_click(lambda e: lab.run(lambda: self.pick(e.target.value), e.client))
 
     def start_round(self) -> None:
-        round_ = self.book.new_round(self.lab.context())
+        context = self.lab.context()
+        round_ = self.book.new_round(context)
+        self._round_view = context.observation  # the view the open round is about
         self.goal.content = markdown("Round **{n}** · step {step} · method {method} · goal: **{goal}**",
                                      n=round_.number, step=round_.step, method=round_.method, goal=round_.goal)
         self.image.image = fit_width(round_.image, self.width)
@@ -45,6 +48,7 @@ class QuizTab:
         self.result.content = EMPTY
         self.prompt.content = code_block(wrap_lines(round_.prompt))
         self._score()
+        self._hide_model(True)
 
     def pick(self, label: str) -> None:
         if not label.isdigit():
@@ -61,6 +65,15 @@ class QuizTab:
         self.result.content = join(lines, "  \n")
         self.image.image = fit_width(draw_outcomes(round_.image, round_.proposal, list(round_.outcomes)), self.width)
         self._score()
+        self._hide_model(False)
+
+    def _hide_model(self, hidden: bool) -> None:
+        """While the round is open the console shows nothing of the model's answer for this view
+        (suggest mode's "the VLM suggests N", its marked button and green arrow)."""
+        session = self.lab.app.session
+        if session.quiz_open != hidden:
+            session.quiz_open = hidden
+            self.lab.app.publish()
 
     def _score(self) -> None:
         rows = [markdown("| {who} | {answered} | {best} |", who=s.participant, answered=s.answered, best=s.best)
@@ -77,4 +90,7 @@ class QuizTab:
             *rows], "\n")
 
     def episode_moved(self, step: int, observation=None) -> None:
-        pass
+        """Once the episode has moved on, the open round is about an earlier view: the model's
+        answer for the new one spoils nothing, so the console shows it again."""
+        if observation is not self._round_view:
+            self.lab.app.session.quiz_open = False

@@ -130,6 +130,9 @@ class EpisodeSession:
         self.precompute_vlm = False
         self.reveal_vlm = True
         self.record_extra: dict = {}
+        # The lab's Be-the-VLM round on the current view is unanswered: the VLM's answer for this
+        # view is not shown (suggest mode would give the quiz away) and cannot be accepted.
+        self.quiz_open = False
 
     # the parts, as the app and tests read them
     env = property(lambda self: self.parts.env if self.parts else None)
@@ -337,6 +340,8 @@ class EpisodeSession:
             pending = self._require_pending()
             if pending.decision is None:
                 raise UserError("there is no VLM suggestion to accept: press Step for one, or pick a number")
+            if self.quiz_open:
+                raise UserError("answer the Be the VLM round first: accepting would show the VLM's choice")
             # After a first yes the VLM's number is one of the confirmation moves: recorded as such.
             self._execute(pending, None, "human", on_redraw=getattr(pending.decision, "redraw", None) is not None)
 
@@ -443,6 +448,14 @@ class EpisodeSession:
             self.recording_problem = ""
             self.message = f"recording resumed ({self.unrecorded} decision(s) were not recorded)"
 
+    def _message_for_view(self, pending: Pending) -> str:
+        """The status line; while a quiz round is open, without the suggestion it would spoil."""
+        if not self.quiz_open or pending.decision is None:
+            return self.message
+        stale = suggestion_text(pending, self.privileged and not self.stepper.located)
+        kept = [m for m in self.message.split(" · ") if m and m != stale]
+        return " · ".join([*kept, "the VLM's answer is hidden until the Be the VLM round is answered"])
+
     def _with_problem(self, message: str) -> str:
         if not self.recording or not self.recording_problem or self.recording_problem in message:
             return message
@@ -483,7 +496,7 @@ class EpisodeSession:
             counters = self.counters
             observation = pending.observation
             intrinsics = observation.intrinsics
-            show_vlm = self.mode != "manual"  # manual mode: the VLM's choice is not shown first
+            show_vlm = self.mode != "manual" and not self.quiz_open  # manual: the human chooses first
             decision = pending.decision
             # An answer that exists but must not be seen yet (blind: asked beforehand), or at all.
             hide_answer = (not show_vlm and decision is not None) or not self.reveal_vlm
@@ -492,7 +505,7 @@ class EpisodeSession:
                                          awaiting_human=self.mode != "auto" and not counters.done)
             return ViewState(
                 status=self.status,
-                message=self._with_problem(self.message),
+                message=self._with_problem(self._message_for_view(pending)),
                 episode=counters.episode,
                 step=counters.steps,
                 max_steps=self.stepper.max_steps,

@@ -117,7 +117,9 @@ class QuizBook:
 
     def model_score(self) -> Score:
         """The model on the same rounds (did its choice gain the most?)."""
-        scored = [r for r in self.rounds if r.outcomes]
+        # Only rounds someone answered: an open round must not credit the model before anyone has.
+        answered = {number for mine in self.answers.values() for number in mine}
+        scored = [r for r in self.rounds if r.outcomes and r.number in answered]
         return Score("the model", len(scored), sum(r.model_choice in r.best for r in scored), len(scored))
 
     def class_summary(self) -> list[Score]:
@@ -159,7 +161,9 @@ class QuizClass:
             books = dict(self._books)
         people = sorted((book.score(who) for who, book in books.items()),
                         key=lambda s: (-s.best, -s.answered, s.participant))
-        scored = [r for book in books.values() for r in book.rounds if r.outcomes]
+        # Only rounds their person answered: an open round must not credit the model first.
+        scored = [r for who, book in books.items() for r in book.rounds
+                  if r.outcomes and book.answered(who, r.number) is not None]
         model = Score("the model", len(scored), sum(r.model_choice in r.best for r in scored), len(scored))
         return [*people, model]
 
