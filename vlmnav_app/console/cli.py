@@ -117,6 +117,10 @@ def _register_sessions_perf(subparsers) -> None:
     parser.add_argument("--period", type=float, default=3.0, help="seconds between a participant's steps (default %(default)s)")
     parser.add_argument("--duration", type=float, default=30.0, help="seconds measured per count (default %(default)s)")
     parser.add_argument("--json", type=Path, metavar="FILE", help="also write the figures as JSON")
+    parser.add_argument("--study", type=Path, metavar="FILE.toml",
+                        help="measure study pages instead: `serve --study FILE` (temporary records); each participant "
+                        "enters a code, presses Start, then one of the offered choices every PERIOD seconds "
+                        "(studies/capacity.toml; the capacity's target is then p90 under 400 ms)")
     parser.set_defaults(handler=_sessions_perf)
 
 
@@ -129,7 +133,9 @@ def _sessions_perf(args: argparse.Namespace) -> int:
         raise UserError("--participants: a comma-separated list of whole numbers, such as 1,5,10") from None
     if not all(1 <= n <= 200 for n in counts) or not 0.2 <= args.period <= 60 or not 1 <= args.duration <= 3600:
         raise UserError("--participants 1..200 each, --period 0.2..60 s, --duration 1..3600 s")
-    return perf_main(counts, period_s=args.period, duration_s=args.duration, json_path=args.json)
+    if args.study is not None and not args.study.is_file():
+        raise UserError(f"--study: {args.study} is not a file")
+    return perf_main(counts, period_s=args.period, duration_s=args.duration, json_path=args.json, study=args.study)
 
 
 def _register_perf(subparsers) -> None:
