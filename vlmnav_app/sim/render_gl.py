@@ -18,6 +18,10 @@ Same image as TinyRenderer, by construction:
 - depth is 1 / gl_FragCoord.w, the camera-frame z of the surface (exact, no buffer
   linearisation), inf where nothing is drawn; mask holds pybullet body ids, -1 background.
 
+A mesh home (every part a mesh) is drawn from an index buffer over welded vertices, each
+triangle's normal read by gl_PrimitiveID (`gl_indexed.py`: the same numbers, the same pixels),
+in 0.5 m cubes culled by the frustum, and kept in the disk cache; other scenes from the flat list.
+
 One EGL context serves every renderer of a process (contexts are costly: threads and memory
 in llvmpipe); each render makes it current under a lock, so renders from several threads
 (the console's) are serialised and safe.
@@ -35,6 +39,8 @@ import numpy as np
 from vlmnav_app.scenes.parts import Part
 
 from .camera import CameraConfig
+from .gl_indexed import (FACE_TEXTURE_WIDTH, IndexedMesh, entry_name, face_arrays, face_texture, read_entry_mesh,
+                         save_entry, weld)
 from .gl_meshes import SceneMesh, scene_mesh
 from .textures import part_texture_key, texture_pixels
 
@@ -112,6 +118,24 @@ void main() {
     out_body = v_body + 1;  // 0 = background: integer attachments clear to 0
 }
 """
+
+
+def _indexed_shaders() -> tuple[str, str]:
+    """The same shaders for `gl_indexed.py`'s meshes: the normal is the triangle's, read by
+    gl_PrimitiveID (first_face: the draw call's first triangle), not a vertex attribute."""
+    vertex = _VERTEX_SHADER
+    for line in ("in vec3 in_normal;\n", "out vec3 v_normal;\n", "    v_normal = in_normal;\n"):
+        assert line in vertex
+        vertex = vertex.replace(line, "")
+    fragment = _FRAGMENT_SHADER
+    for old, new in (("in vec3 v_normal;\n", "uniform sampler2D face_normals;\nuniform int first_face;\n"),
+                     ("vec3 n = normalize(v_normal);",
+                      "int face = first_face + gl_PrimitiveID;\n"
+                      f"    vec3 n = normalize(texelFetch(face_normals, ivec2(face % {FACE_TEXTURE_WIDTH}, "
+                      f"face / {FACE_TEXTURE_WIDTH}), 0).rgb);")):
+        assert old in fragment
+        fragment = fragment.replace(old, new)
+    return vertex, fragment
 
 
 class GLUnavailable(RuntimeError):
@@ -216,7 +240,10 @@ def shared_context():
 class GLRenderer:
     """The scene's parts on the GPU (or llvmpipe); `render` returns (rgb, depth, mask)."""
 
-    def __init__(self, parts: Sequence[Part], body_of_owner: dict[str, int], lighting, textures: bool = True):
+    def __init__(self, parts: Sequence[Part], body_of_owner: dict[str, int], lighting, textures: bool = True,
+                 indexed: bool = True):
+        """`indexed`: draw a mesh home (every part a mesh) from an index buffer (the same pixels;
+        False: the flat triangle list, for comparison)."""
         self.ctx = _SharedContext.get()
         self._targets: dict[tuple[int, int], _Target] = {}
         # Scans and artists' meshes are not reliably wound: draw both sides of a mesh home.
@@ -224,13 +251,21 @@ class GLRenderer:
         with context_lock(), self.ctx:
             layers = _texture_layers(parts) if textures else {}
             images = _mesh_images(parts, first=len(layers)) if textures else {}
-            mesh = scene_mesh(parts, body_of_owner, lambda part: layers.get(part_texture_key(part), -1), tie_rank,
-                              image_layer=lambda image: images.get(id(image), (None, -1))[1])
-            mesh, self._chunks = (chunked(mesh) if not self.cull else (mesh, None))
+            image_layer = lambda image: images.get(id(image), (None, -1))[1]  # noqa: E731
+            # a mesh home's own triangles: indexed over welded vertices (gl_indexed.py)
+            self.indexed = indexed and bool(parts) and all(part.shape == "mesh" for part in parts)
+            self._face_normals = None
+            if self.indexed:
+                mesh, self._chunks = _indexed_mesh(parts, body_of_owner, image_layer)
+                self._program = self.ctx.program(*_indexed_shaders())
+            else:
+                mesh = scene_mesh(parts, body_of_owner, lambda part: layers.get(part_texture_key(part), -1), tie_rank,
+                                  image_layer=image_layer)
+                mesh, self._chunks = (chunked(mesh) if not self.cull else (mesh, None))
+                self._program = self.ctx.program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
             self.triangles = mesh.triangles
-            self._program = self.ctx.program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
             self._textures = self._upload_textures(layers, [image for image, _ in images.values()])
-            self._buffers, self._vao = self._upload_mesh(mesh)
+            self._buffers, self._vao = self._upload_indexed(mesh) if self.indexed else self._upload_mesh(mesh)
             self._set_lighting(lighting)
 
     # ------------------------------------------------------------------ setup
@@ -264,6 +299,23 @@ class GLRenderer:
             ],
         )
         return (floats, ints), vao
+
+    def _upload_indexed(self, mesh: IndexedMesh):
+        floats = self.ctx.buffer(mesh.floats.tobytes())
+        ints = self.ctx.buffer(mesh.ints.tobytes())
+        indices = self.ctx.buffer(mesh.indices.tobytes())
+        vao = self.ctx.vertex_array(
+            self._program,
+            [(floats, "3f 2f 3f", "in_position", "in_uv", "in_colour"), (ints, "3i", "in_ids")],
+            index_buffer=indices, index_element_size=4,
+        )
+        size, texels = face_texture(mesh.face_normals)
+        self._face_normals = self.ctx.texture(size, 3, texels.tobytes(), dtype="f4")
+        import moderngl
+
+        self._face_normals.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self._program["face_normals"].value = 1
+        return (floats, ints, indices), vao
 
     def _set_lighting(self, lighting) -> None:
         direction = np.asarray(lighting.direction, float)
@@ -312,7 +364,13 @@ class GLRenderer:
             self._program["world_to_clip"].write(matrix.T.astype(np.float32).tobytes())
             self._program["depth_step"].value = DEPTH_STEP_NDC
             self._textures.use(location=0)
-            if self._chunks is None:
+            if self._face_normals is not None:
+                self._face_normals.use(location=1)
+                first_face = self._program["first_face"]
+                for first, count in self._chunks.visible(matrix):
+                    first_face.value = first // 3
+                    self._vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+            elif self._chunks is None:
                 self._vao.render(moderngl.TRIANGLES)
             else:  # a mesh home: only the pieces the camera's frustum can see
                 for first, count in self._chunks.visible(matrix):
@@ -334,9 +392,43 @@ class GLRenderer:
             for buffer in self._buffers:
                 buffer.release()
             self._textures.release()
+            if self._face_normals is not None:
+                self._face_normals.release()
             self._program.release()
         self._targets.clear()
         self.ctx = None
+
+
+def _indexed_mesh(parts: Sequence[Part], body_of_owner: dict[str, int], image_layer) -> tuple[IndexedMesh, "Chunks"]:
+    """A mesh home's triangles welded and chunked (gl_indexed.py), from the disk cache when it
+    holds them."""
+    name = indexed_entry_name(parts, body_of_owner, image_layer)
+    stored = read_entry_mesh(name) if name is not None else None
+    if stored is not None:
+        mesh, (first, count, corners) = stored
+        return mesh, Chunks(first, count, corners)
+    faces = face_arrays(parts, body_of_owner, tie_rank, image_layer)
+    order, chunks = chunk_order(faces.positions, cube_side(faces.positions), vertical=True)
+    mesh = weld(faces, order)
+    if name is not None:
+        save_entry(name, mesh, (chunks.first, chunks.count, chunks.corners))
+    return mesh, chunks
+
+
+def indexed_entry_name(parts: Sequence[Part], body_of_owner: dict[str, int], image_layer) -> str | None:
+    return entry_name(parts, body_of_owner, tie_rank, image_layer, ("cube", INDEXED_CHUNK_M, MAX_CHUNK_CELLS))
+
+
+def cube_side(corners: np.ndarray) -> float:
+    """INDEXED_CHUNK_M, doubled while the triangles' box would hold over MAX_CHUNK_CELLS cubes."""
+    side = INDEXED_CHUNK_M
+    if not len(corners):
+        return side
+    points = corners.reshape(-1, 3)
+    extent = np.array([float(points[:, k].max() - points[:, k].min()) for k in range(3)])
+    while np.prod(np.floor(extent / side) + 1) > MAX_CHUNK_CELLS:
+        side *= 2
+    return side
 
 
 def tie_rank(body: int, link: int) -> int:
@@ -354,6 +446,8 @@ def _texture_layers(parts: Sequence[Part]) -> dict:
 
 
 CHUNK_M = 2.0  # a mesh home's triangles are drawn in pieces of this square, culled by frustum
+INDEXED_CHUNK_M = 0.5  # the indexed path's pieces: cubes of this side (the frustum leaves out more)
+MAX_CHUNK_CELLS = 4096  # doubled until the home's box holds at most this many (draw calls stay few)
 
 
 @dataclass(frozen=True)
@@ -370,35 +464,48 @@ class Chunks:
         x, y, z, w = clip[..., 0], clip[..., 1], clip[..., 2], clip[..., 3]
         outside = ((x < -w).all(1) | (x > w).all(1) | (y < -w).all(1) | (y > w).all(1)
                    | (z < -w).all(1) | (z > w).all(1))
-        runs: list[list[int]] = []
-        for first, count in zip(self.first[~outside].tolist(), self.count[~outside].tolist()):
-            if runs and runs[-1][0] + runs[-1][1] == first:
-                runs[-1][1] += count
-            else:
-                runs.append([first, count])
-        return [(a, b) for a, b in runs]
+        first, count = self.first[~outside], self.count[~outside]
+        if not len(first):
+            return []
+        # a chunk that starts where the one before it ends joins its run
+        starts = np.flatnonzero(np.concatenate([[True], first[1:] != first[:-1] + count[:-1]]))
+        return list(zip(first[starts].tolist(), np.add.reduceat(count, starts).tolist()))
 
 
 def chunked(mesh: SceneMesh) -> tuple[SceneMesh, Chunks]:
     """The mesh's triangles reordered by CHUNK_M floor square (llvmpipe's vertex stage runs in
     one thread, so a scan's hundreds of thousands of triangles behind the camera cost as much
     as those in view), and the chunks."""
-    corners = mesh.floats[:, 0:3].reshape(-1, 3, 3)
-    centre = corners.mean(axis=1)
-    cell = np.floor(centre[:, :2] / CHUNK_M).astype(np.int64)
-    key = (cell[:, 0] - cell[:, 0].min()) * (int(cell[:, 1].max() - cell[:, 1].min()) + 1) + (cell[:, 1] - cell[:, 1].min())
-    order = np.argsort(key, kind="stable")
+    order, chunks = chunk_order(mesh.floats[:, 0:3].reshape(-1, 3, 3))
     vertex_order = (order[:, None] * 3 + np.arange(3)).ravel()
-    floats, ints, key = mesh.floats[vertex_order], mesh.ints[vertex_order], key[order]
-    starts = np.concatenate([[0], np.nonzero(np.diff(key))[0] + 1])
-    ends = np.concatenate([starts[1:], [len(key)]])
-    boxes = []
-    tri = floats[:, 0:3].reshape(-1, 3, 3)
-    for a, b in zip(starts, ends):
-        lo, hi = tri[a:b].reshape(-1, 3).min(axis=0), tri[a:b].reshape(-1, 3).max(axis=0)
-        boxes.append([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-    chunks = Chunks(starts * 3, (ends - starts) * 3, np.asarray(boxes, float).reshape(-1, 8, 4))
-    return SceneMesh(floats, ints), chunks
+    return SceneMesh(mesh.floats[vertex_order], mesh.ints[vertex_order]), chunks
+
+
+def chunk_order(corners: np.ndarray, cell_m: float = CHUNK_M, vertical: bool = False) -> tuple[np.ndarray, Chunks]:
+    """The triangles' order by the cell_m floor square of their centres (stable; `vertical`:
+    by cube, so what lies above or below the view is left out too), and the chunks (vertex
+    ranges of the reordered list, 3 a triangle) with their bounding boxes. `corners`: (T, 3, 3)."""
+    centre = corners.mean(axis=1)
+    cell = np.floor(centre[:, : 3 if vertical else 2] / cell_m).astype(np.int64)
+    if not vertical:
+        key = (cell[:, 0] - cell[:, 0].min()) * (int(cell[:, 1].max() - cell[:, 1].min()) + 1) + (cell[:, 1] - cell[:, 1].min())
+    else:
+        key = np.zeros(len(cell), np.int64)
+        cell -= cell.min(axis=0) if len(cell) else 0
+        for d in range(cell.shape[1]):
+            key = key * (int(cell[:, d].max(initial=0)) + 1) + cell[:, d]
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    starts = np.concatenate([[0], np.nonzero(np.diff(key))[0] + 1]).astype(np.int64)
+    ends = np.concatenate([starts[1:], [len(key)]]).astype(np.int64)
+    tri = corners[order]
+    low = np.minimum(np.minimum(tri[:, 0], tri[:, 1]), tri[:, 2])  # exact, faster than min(axis=1)
+    high = np.maximum(np.maximum(tri[:, 0], tri[:, 1]), tri[:, 2])
+    lo = np.minimum.reduceat(low, starts, axis=0) if len(order) else np.zeros((0, 3))
+    hi = np.maximum.reduceat(high, starts, axis=0) if len(order) else np.zeros((0, 3))
+    boxes = [[[x, y, z, 1.0] for x in (a[0], b[0]) for y in (a[1], b[1]) for z in (a[2], b[2])]
+             for a, b in zip(lo.tolist(), hi.tolist())]
+    return order, Chunks(starts * 3, (ends - starts) * 3, np.asarray(boxes, float).reshape(-1, 8, 4))
 
 
 MESH_TEXTURE_BYTES = 512 * 2**20  # all texture layers together, when a mesh home brings its own
