@@ -184,9 +184,11 @@ def compact_envs(exports):
 
 def test_geodesics_on_an_export_match_the_apartments(exports, compact_envs):
     """Geodesic distances to each ObjectNav category's success region, at 80 seeded points
-    navigable in both: the same reachability, and within one cell at the median. Measured
-    2026-12-22 on compact_flat: median 0.01-0.02 m, max 0.12 m (2.4 cells; the mesh raster's
-    grid starts 1.5 cells off the apartment's and its obstacles are up to a raster cell larger)."""
+    navigable in both: the same reachability, within one cell at the median and at the 90th
+    percentile, and at most 1.5 cells anywhere. Measured 2026-12-22 on compact_flat with the
+    raster's exact obstacle distance (360ace3): reachability equal at every point, medians
+    0.005-0.033 m, 90th percentiles 0.023-0.050 m, max 0.026-0.060 m (1.2 cells: the mesh
+    raster's grid starts 1.5 cells off the apartment's); before it, max 0.12 m (2.4 cells)."""
     original, imported = compact_envs
     scene = exports["compact_flat"][1]
     rng = np.random.default_rng(0)
@@ -204,9 +206,10 @@ def test_geodesics_on_an_export_match_the_apartments(exports, compact_envs):
         a = np.array([ours.distance(*p) for p in points])
         b = np.array([theirs.distance(*p) for p in points])
         both = np.isfinite(a) & np.isfinite(b)
-        assert np.mean(np.isfinite(a) == np.isfinite(b)) >= 0.95, category
+        assert np.array_equal(np.isfinite(a), np.isfinite(b)), category
         assert np.median(np.abs(a[both] - b[both])) <= CELL_M, category
-        assert np.max(np.abs(a[both] - b[both])) <= 3 * CELL_M, category
+        assert np.percentile(np.abs(a[both] - b[both]), 90) <= CELL_M, category
+        assert np.max(np.abs(a[both] - b[both])) <= 1.5 * CELL_M, category
 
 
 def _episodes_file(folder: Path, scene: str, ids: list[str], tag: str) -> Path:
