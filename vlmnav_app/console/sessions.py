@@ -81,19 +81,17 @@ class ClientSession:
 
 
 class SessionHost:
-    """The per-client console. `on_new(cs)` / `on_show(cs, app)` let a study shape a session
-    (assign its blocks, replace the controls); without them each session is a full console."""
+    """The per-client console: each session a full console. A study host builds its sessions
+    (`build_session`) and draws its own page instead (`_front_end`)."""
 
     def __init__(self, settings: ConsoleSettings, server: viser.ViserServer | None = None,
-                 build_session: Callable[[int], EpisodeSession] | None = None,
-                 on_show: Callable[[ClientSession, object], None] | None = None, with_lab: bool = True):
+                 build_session: Callable[[int], EpisodeSession] | None = None, with_lab: bool = True):
         self.settings = settings
         self.limits = settings.sessions
         self.with_lab = with_lab
         self.quiz_class = QuizClass()  # the lab's Be-the-VLM scores of every session, for the class summary
         self.upload_limits = UploadLimits()
         self._build_session = build_session or self._default_session
-        self.on_show = on_show
         self.server = server or quiet_server(settings.host, settings.port)
         self.cookie = SessionCookie(self.server.get_port())
         # Each session may have a tab open and reload it: the connection limit leaves room.
@@ -200,23 +198,26 @@ class SessionHost:
         if old is not None and previous != client.client_id:
             self._tell_taken(old)
         cs.guard = GuiGuard(self.server, self.upload_limits, GuardLimits(), client=client).install()
-        # One batch: the browser never shows the full console before a study has shaped it.
+        # One batch: the browser never shows a page half built.
         with client.atomic():
-            app = ConsoleApp(replace(self.settings, mode=cs.session.mode), session=cs.session,
-                             scope=ClientScope(client, self.server),
-                             quiz_seat=QuizSeat(self.quiz_class, f"session {cs.number}", per_person=True),
-                             with_lab=self.with_lab)
-            app.on_activity = cs.use
-            if self.on_show is not None:
-                self.on_show(cs, app)
+            front = self._front_end(cs, client)
         with self.lock:
             taken = cs.client_id != client.client_id  # another tab took it meanwhile
             if not taken:
-                cs.app = app
+                cs.app = front
         if taken:
-            app.pause()
-            app.worker.shutdown()
+            front.pause()
+            front.worker.shutdown()
             self._tell_taken(client)
+
+    def _front_end(self, cs: ClientSession, client: viser.ClientHandle):
+        """What a session is drawn as on `client`: the console (a study host draws its page)."""
+        app = ConsoleApp(replace(self.settings, mode=cs.session.mode), session=cs.session,
+                         scope=ClientScope(client, self.server),
+                         quiz_seat=QuizSeat(self.quiz_class, f"session {cs.number}", per_person=True),
+                         with_lab=self.with_lab)
+        app.on_activity = cs.use
+        return app
 
     def _tell_taken(self, client: viser.ClientHandle) -> None:
         client.gui.reset()

@@ -17,10 +17,8 @@ from pathlib import Path
 import viser
 
 from vlmnav_app.console.client_scope import ClientScope
-from vlmnav_app.console.gui_guard import GuiGuard
 from vlmnav_app.console.session import EpisodeSession
 from vlmnav_app.console.sessions import ClientSession, SessionHost
-from vlmnav_app.console.settings import GuardLimits
 from vlmnav_app.console.settings import ConsoleSettings
 from vlmnav_app.core.build import resolve_scene
 from vlmnav_app.errors import UserError
@@ -87,32 +85,17 @@ class StudyHost(SessionHost):
         session.load(scene=first.scene)
         return session
 
-    def _show(self, cs: ClientSession, client: viser.ClientHandle) -> None:
-        """SessionHost._show with a StudyPage instead of a ConsoleApp: the console's panels and
-        3D view are never built for a participant, so nothing of them is sent."""
-        with self.lock:
-            previous = self._detach(cs)
-            cs.client_id = client.client_id
-            cs.touch()
-        old = self.server.get_clients().get(previous) if previous is not None else None
-        if old is not None and previous != client.client_id:
-            self._tell_taken(old)
-        cs.guard = GuiGuard(self.server, self.upload_limits, GuardLimits(), client=client).install()
+    def _front_end(self, cs: ClientSession, client: viser.ClientHandle) -> StudyPage:
+        """A StudyPage instead of a ConsoleApp: the console's panels and 3D view are never built
+        for a participant, so nothing of them is sent."""
         participant = cs.extra.get("participant")
         if participant is None:
             participant = cs.extra["participant"] = Participant(self.protocol, self.roster,
                                                                 browser=browser_digest(cs.sid))
-        with client.atomic():
-            page = StudyPage(self.settings, cs.session, ClientScope(client, self.server))
-            page.on_activity = getattr(cs, "use", cs.touch)
-            participant.show(page)
-        with self.lock:
-            taken = cs.client_id != client.client_id  # another tab took it meanwhile
-            if not taken:
-                cs.app = page
-        if taken:
-            page.worker.shutdown()
-            self._tell_taken(client)
+        page = StudyPage(self.settings, cs.session, ClientScope(client, self.server))
+        page.on_activity = cs.use
+        participant.show(page)
+        return page
 
     def participants(self) -> list[Participant]:
         with self.lock:
