@@ -268,6 +268,18 @@ def test_bad_scene_instances_are_one_line_each(tmp_path):
         assert line.startswith(f"error: {named}: ") and expected in line, line
 
 
+def test_a_5000_digit_number_is_not_json_as_in_the_scene_loader(tmp_path):
+    """Python's JSON decoder refuses a 5,000-digit integer with a ValueError, not a
+    JSONDecodeError: the same one line as a broken file (scenes/loader.py words it alike)."""
+    root = tmp_path / "ds"
+    write_dataset(root)
+    path = root / "scenes" / "digits.scene_instance.json"
+    path.write_text('{"stage_instance": {"template_name": "stages/flat"}, "x": ' + "9" * 5000 + "}")
+    with pytest.raises(SceneError) as error:
+        load_mesh_home(path)
+    assert str(error.value) == f"{path}: file: not JSON (Exceeds the limit (4300 digits) for integer string conversion)"
+
+
 def test_validate_generate_and_eval_oracle_on_a_scene_instance(tmp_path):
     path = write_dataset(tmp_path / "ds")
     result = run_cli("scenes", "validate", str(path), timeout=300)

@@ -230,12 +230,15 @@ class _Reading:
 
 
 def _parse(text: str, source: str) -> Any:
+    """The JSON decode of scenes/loader.py's `_decode_json`, in this reader's words."""
     try:
         return json.loads(text)
     except json.JSONDecodeError as error:
         raise SceneError(source, "file", f"not JSON ({error})") from None
     except RecursionError:
         raise SceneError(source, "file", "not JSON (nested too deeply)") from None
+    except ValueError as error:  # an integer literal with thousands of digits, as loader.py says
+        raise SceneError(source, "file", f"not JSON ({str(error).split(':')[0]})") from None
 
 
 def _expand(root: Path, entry: str) -> list[Path]:
