@@ -8,6 +8,8 @@ from dataclasses import replace
 
 import pytest
 
+from vlmnav_app.console.browser import new_page, wait_connected
+
 from tests.conftest import wait_until
 from tests.console.conftest import console_settings
 from tests.console.test_browser import text_input
@@ -79,3 +81,16 @@ def enter_code_and_start(page, participant, code: str) -> None:
 
 def study_url(host) -> str:
     return f"http://127.0.0.1:{host.server.get_port()}"
+
+
+def start_recorded_participant(browser, host, code: str):
+    """A fresh page whose every websocket frame is recorded from before it loads, through the
+    welcome page to the study's first episode under `code`: (page, frames, participant)."""
+    page = new_page(browser)
+    frames = record_frames(page)
+    page.goto(study_url(host))
+    wait_connected(page)
+    page.get_by_role("button", name="Start the study").wait_for(timeout=60_000)
+    participant = host.participants()[0]
+    enter_code_and_start(page, participant, code)
+    return page, frames, participant

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from vlmnav_app.console.browser import chromium_path, headless_browser, new_page, wait_connected
+from vlmnav_app.console.browser import chromium_path, headless_browser
 from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
 
 from tests.conftest import wait_until
-from tests.studies.conftest import enter_code_and_start, record_frames, study_url
+from tests.studies.conftest import start_recorded_participant
 
 pytestmark = [
     pytest.mark.browser,
@@ -55,13 +55,7 @@ def closer_to(image: np.ndarray, a: np.ndarray, b: np.ndarray) -> str:
 def test_the_vlm_choice_never_reaches_the_browser_before_the_human_chooses(make_study):
     host = make_study(PROTOCOL)
     with headless_browser() as browser:
-        page = new_page(browser)
-        frames = record_frames(page)
-        page.goto(study_url(host))
-        wait_connected(page)
-        page.get_by_role("button", name="Start the study").wait_for(timeout=60_000)
-        participant = host.participants()[0]
-        enter_code_and_start(page, participant, "P-blind-1")
+        page, frames, participant = start_recorded_participant(browser, host, "P-blind-1")
         session = participant.app.session
         wait_until(lambda: session.pending is not None and session.pending.decision is not None
                    and session.mode == "manual" and not participant.app.worker.busy, "the VLM's answer, beforehand")

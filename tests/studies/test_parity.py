@@ -11,12 +11,12 @@ import re
 
 import pytest
 
-from vlmnav_app.console.browser import chromium_path, headless_browser, new_page, wait_connected
+from vlmnav_app.console.browser import chromium_path, headless_browser
 from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
 from vlmnav_app.studies.page import HISTORY_LABEL, IMAGE_LABEL
 
 from tests.conftest import wait_until
-from tests.studies.conftest import enter_code_and_start, record_frames, study_url
+from tests.studies.conftest import start_recorded_participant
 
 pytestmark = [
     pytest.mark.browser,
@@ -66,13 +66,7 @@ def decide(page, participant) -> None:
 def test_a_participant_page_is_sent_only_what_the_model_receives_unless_the_block_opts_in(make_study):
     host = make_study(PROTOCOL)
     with headless_browser() as browser:
-        page = new_page(browser)
-        frames = record_frames(page)
-        page.goto(study_url(host))
-        wait_connected(page)
-        page.get_by_role("button", name="Start the study").wait_for(timeout=60_000)
-        participant = host.participants()[0]
-        enter_code_and_start(page, participant, "P-parity")
+        page, frames, participant = start_recorded_participant(browser, host, "P-parity")
         assert [it.block for it in participant.items] == ["plain", "more"]
         wait_until(lambda: participant.widgets["choices"].visible and not participant.app.worker.busy,
                    "the first decision", timeout_s=120)

@@ -7,11 +7,11 @@ from __future__ import annotations
 
 import pytest
 
-from vlmnav_app.console.browser import chromium_path, headless_browser, new_page, wait_connected
+from vlmnav_app.console.browser import chromium_path, headless_browser
 from vlmnav_app.studies.page import IMAGE_LABEL
 
 from tests.conftest import wait_until
-from tests.studies.conftest import enter_code_and_start, record_frames, study_url
+from tests.studies.conftest import start_recorded_participant
 from tests.studies.test_parity import PARITY_IMAGES, sent
 
 pytestmark = [
@@ -29,13 +29,7 @@ PROTOCOL = {
 def test_an_episode_block_is_sent_only_what_the_model_would_receive(make_study):
     host = make_study(PROTOCOL)
     with headless_browser() as browser:
-        page = new_page(browser)
-        frames = record_frames(page)
-        page.goto(study_url(host))
-        wait_connected(page)
-        page.get_by_role("button", name="Start the study").wait_for(timeout=60_000)
-        participant = host.participants()[0]
-        enter_code_and_start(page, participant, "P-drive")
+        page, frames, participant = start_recorded_participant(browser, host, "P-drive")
         session = participant.app.session
         wait_until(lambda: participant.widgets["choices"].visible and not participant.app.worker.busy,
                    "the first view", timeout_s=120)
