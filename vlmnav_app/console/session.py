@@ -452,9 +452,13 @@ class EpisodeSession:
         """The status line; while a quiz round is open, without the suggestion it would spoil."""
         if not self.quiz_open or pending.decision is None:
             return self.message
-        stale = suggestion_text(pending, self.privileged and not self.stepper.located)
-        kept = [m for m in self.message.split(" · ") if m and m != stale]
-        return " · ".join([*kept, "the VLM's answer is hidden until the Be the VLM round is answered"])
+        return " · ".join(m for m in (self._message_without_suggestion(pending),
+                                      "the VLM's answer is hidden until the Be the VLM round is answered") if m)
+
+    def _message_without_suggestion(self, pending: Pending) -> str:
+        """The status line without suggest mode's line about `pending`'s decision."""
+        suggestion = suggestion_text(pending, self.privileged and not self.stepper.located)
+        return " · ".join(m for m in self.message.split(" · ") if m and m != suggestion)
 
     def _with_problem(self, message: str) -> str:
         if not self.recording or not self.recording_problem or self.recording_problem in message:
@@ -478,8 +482,7 @@ class EpisodeSession:
             pending = self.pending
             if mode != "suggest" and pending is not None and pending.decision is not None:
                 # The suggestion's "Enter / Y accepts" is suggest mode's; it must not outlive it.
-                stale = suggestion_text(pending, self.privileged and not self.stepper.located)
-                self.message = " · ".join(m for m in self.message.split(" · ") if m and m != stale)
+                self.message = self._message_without_suggestion(pending)
             if self.status in ("idle", "awaiting_human"):
                 self.status = "idle" if mode == "auto" else "awaiting_human"
 
