@@ -8,6 +8,7 @@ world, the oracle)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from vlmnav_app.console.images import fit_width
 from vlmnav_app.errors import UserError
@@ -39,13 +40,8 @@ def test_an_open_quiz_round_hides_the_models_answer_until_answered(make_app):
     assert view.answer == ""
     summary = [s for s in app.lab.quiz.seat.klass.class_summary() if s.participant == "the model"][0]
     assert summary.answered == 0  # the model is not credited before anyone answered
-    try:
+    with pytest.raises(UserError, match="Be the VLM"):  # accepting would show the model's move
         app.session.accept()
-        accepted = True
-    except UserError as error:
-        accepted = False
-        assert "Be the VLM" in str(error)
-    assert not accepted  # accepting would show the model's move
 
     pick = int(quiz.choices.options[0])
     assert app.lab.run(lambda: quiz.pick(str(pick))).result()
