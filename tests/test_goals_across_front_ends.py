@@ -83,8 +83,7 @@ def episode_goal(tmp_path, capsys, name: str, text: str):
         assert len(err.strip().splitlines()) == 1 and err.startswith("error:"), err
         return None
     assert code == 0, err
-    summary = [json.loads(line) for line in (out / "steps.jsonl").read_text().splitlines()][-1]
-    goal = summary["metadata"]["goal"]
+    goal = json.loads((out / "run.json").read_text())["goal"]
     return (goal["kind"], goal["category"], goal["instance_id"])
 
 

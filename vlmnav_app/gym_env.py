@@ -184,7 +184,6 @@ class NavigationEnv(gym.Env):
             pose_seen=before, proposal=None, decision=None,
             executed=ExecutedAction(polar.theta, polar.r, polar.stop, None, CHOOSER),
             outcome=Outcome(pose_before=before, pose=self._pose, collided=collided, distance_travelled_m=travelled,
-                            path_length_m=0.0,  # the PathLength measure's to say (no measure reads it here)
                             in_region=bool(self._field.in_region(self._pose.x, self._pose.y)),
                             distance_to_goal_m=distance),
             usage=Usage(), wall_time_s=0.0,

@@ -15,7 +15,7 @@ def step(index, pose, stopped, in_region, distance_travelled=0.0, collided=False
         subtask=0, index=index, goal_kind="object", pose_seen=pose, proposal=None, decision=None,
         executed=ExecutedAction(0.0, 0.0 if stopped else distance_travelled, stopped, None, "vlm"),
         outcome=Outcome(pose_before=pose, pose=pose, collided=collided, distance_travelled_m=distance_travelled,
-                        path_length_m=0.0, in_region=in_region, distance_to_goal_m=None),
+                        in_region=in_region, distance_to_goal_m=None),
         usage=Usage(vlm_calls=vlm_calls), wall_time_s=0.0,
     )
 

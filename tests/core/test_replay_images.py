@@ -17,9 +17,9 @@ def test_a_stop_step_highlights_no_arrow_a_move_step_its_own():
         stepper.reset(Goal.of_category("sofa"), seed=0)
         moves, stops = 0, 0
         while not stepper.done:
-            event = stepper.step()
-            proposal, decision = stepper.last_proposal, stepper.last_decision
-            images = step_images(stepper, event)
+            result = stepper.step()
+            event, proposal, decision = result.event, result.proposal, result.decision
+            images = step_images(result)
             if event.executed.stop:
                 stops += 1
                 assert decision.action is not None  # the action question's number exists...

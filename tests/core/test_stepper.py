@@ -45,7 +45,7 @@ def runner_trajectory(method: str, vlm: str, category: str, seed: int, start):
                                 seed=seed, start=start, on_step=lines.append)
     finally:
         parts.close()
-    return [tuple(line["pose"][:2]) for line in lines], result.success
+    return [tuple(line["event"]["outcome"]["pose"][:2]) for line in lines], result.success
 
 
 def eval_trajectory(method: str, vlm: str, category: str, seed: int, start, monkeypatch):
@@ -60,7 +60,7 @@ def eval_trajectory(method: str, vlm: str, category: str, seed: int, start, monk
     finally:
         resources.close()
     assert record["status"] == "ok", record.get("error")
-    return [tuple(line["pose"][:2]) for line in lines], bool(record["success"])
+    return [tuple(line["event"]["outcome"]["pose"][:2]) for line in lines], bool(record["success"])
 
 
 @pytest.mark.parametrize("method, vlm, category, seed", [("vlmnav", "oracle", "bed", 3), ("vlmnav", "random", "sofa", 7)])
@@ -96,7 +96,7 @@ def test_goat_subtasks_start_where_the_last_ended_and_measure_afresh(parts):
     assert stepper.pose == ended and stepper.subtask == 1 and stepper.steps == 0 and not stepper.done
     assert stepper.values()["shortest_path_m"] == pytest.approx(stepper.distance_to_goal())
     assert parts.agent.map.tile_count == tiles  # keep_map: the explored map survives
-    event = stepper.step()
+    event = stepper.step().event
     assert event.subtask == 1 and event.index == 0 and event.outcome.pose_before == ended
 
 
@@ -105,7 +105,9 @@ def test_a_human_choice_overrides_the_vlm_and_the_event_says_both(parts):
     stepper.reset(Goal(kind="object", text="bed", category="bed"), seed=0)
     decision = stepper.decide()
     other = next(c.number for c in stepper.propose().candidates if c.number != decision.action)
-    event = stepper.commit(chosen=other, chooser="human")
+    result = stepper.commit(chosen=other, chooser="human")
+    event = result.event
+    assert result.proposal is not None and result.decision is decision  # what the step was made from
     assert event.executed.number == other and event.executed.chooser == "human"
     assert event.vlm_choice == (-1 if decision.stop else decision.action)
     assert event.usage.vlm_calls == 2  # the VLM was asked (action + stop questions)
@@ -116,7 +118,9 @@ def test_a_human_choice_overrides_the_vlm_and_the_event_says_both(parts):
 def test_teleop_is_not_a_step_of_the_budget_and_is_not_committed_to_the_agent(parts):
     stepper = parts.stepper
     stepper.reset(Goal(kind="object", text="bed", category="bed"), seed=0)
-    event = stepper.teleop(PolarAction.turn(0.3))
+    result = stepper.teleop(PolarAction.turn(0.3))
+    event = result.event
+    assert result.proposal is None and result.map_image is None
     assert stepper.steps == 0 and stepper.teleop_moves == 1
     assert event.executed.chooser == "teleop" and event.record is None
     assert parts.agent.step_index == 0  # the agent saw no chosen action

@@ -74,5 +74,5 @@ def test_a_goat_episode_runs_its_subtasks_in_a_row(tmp_path):
     assert all(summary[f"sr_{k}"] is not None for k in counts)
     steps = read_lines(tmp_path / "steps.jsonl")
     for k in range(1, len(episode.goals)):
-        first_step = next(s for s in steps if s["subtask"] == k)
+        first_step = next(s for s in steps if s["event"]["subtask"] == k)
         assert first_step["record"]["pose"] == pytest.approx(record["subtasks"][k - 1]["final_pose"], abs=1e-3)

@@ -68,7 +68,7 @@ def _run(episode_file, out, concurrency):
                             episode_file=str(episode_file))
     summary = evaluate(settings, out, concurrency=concurrency, progress=False, print_table=False).summary
     episodes = {r["episode_id"]: without_timing(r) for r in read_lines(out / "episodes.jsonl")}
-    steps = sorted((s["episode_id"], s["subtask"], s["step"], str(without_timing(s)))
+    steps = sorted((s["episode_id"], s["event"]["subtask"], s["event"]["index"], str(without_timing(s)))
                    for s in read_lines(out / "steps.jsonl"))
     return summary, episodes, steps
 

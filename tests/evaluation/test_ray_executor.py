@@ -74,7 +74,7 @@ def _settings(episode_file) -> EvalSettings:
 
 def _read(out: Path):
     episodes = {r["episode_id"]: without_timing(r) for r in read_lines(out / "episodes.jsonl")}
-    steps = sorted((s["episode_id"], s["subtask"], s["step"], str(without_timing(s)))
+    steps = sorted((s["episode_id"], s["event"]["subtask"], s["event"]["index"], str(without_timing(s)))
                    for s in read_lines(out / "steps.jsonl"))
     return episodes, steps
 

@@ -83,11 +83,11 @@ def test_a_killed_run_resumes_to_the_same_results(episode_file, reference, tmp_p
         return {r["episode_id"]: without_timing(r) for r in lines}
 
     assert by_id(read_lines(out / "episodes.jsonl")) == by_id(read_lines(reference / "episodes.jsonl"))
-    steps = sorted((s["episode_id"], s["subtask"], s["step"]) for s in read_lines(out / "steps.jsonl"))
+    steps = sorted((s["episode_id"], s["event"]["subtask"], s["event"]["index"]) for s in read_lines(out / "steps.jsonl"))
     assert len(steps) == len(set(steps)), "a resumed episode left duplicate steps"
 
     def step_map(path):
-        return {(s["episode_id"], s["step"]): without_timing(s) for s in read_lines(path)}
+        return {(s["episode_id"], s["event"]["subtask"], s["event"]["index"]): without_timing(s) for s in read_lines(path)}
 
     assert step_map(out / "steps.jsonl") == step_map(reference / "steps.jsonl")
 
@@ -160,7 +160,7 @@ def test_a_worker_killed_mid_episode_is_retried_to_the_same_results(episode_file
     assert without_timing(actual) == without_timing(expected)
     records = read_lines(out / "episodes.jsonl")
     assert sorted(r["episode_id"] for r in records) == sorted(r["episode_id"] for r in read_lines(reference / "episodes.jsonl"))
-    steps = sorted((s["episode_id"], s["subtask"], s["step"]) for s in read_lines(out / "steps.jsonl"))
+    steps = sorted((s["episode_id"], s["event"]["subtask"], s["event"]["index"]) for s in read_lines(out / "steps.jsonl"))
     assert len(steps) == len(set(steps)), "a retried episode left duplicate steps"
 
 
@@ -172,7 +172,7 @@ def assert_summary_matches_disk(out: Path) -> dict:
     ids = [r["episode_id"] for r in records]
     assert len(ids) == len(set(ids)), "an episode was recorded twice"
     assert summary["episodes_run"] == len(records)
-    steps = [(s["episode_id"], s["subtask"], s["step"]) for s in read_lines(out / "steps.jsonl")]
+    steps = [(s["episode_id"], s["event"]["subtask"], s["event"]["index"]) for s in read_lines(out / "steps.jsonl")]
     assert len(steps) == len(set(steps)), "duplicate steps"
     assert {s[0] for s in steps} <= set(ids), "steps of an episode that is not recorded"
     assert summary["steps"] == len(steps) == sum(r["steps"] for r in records)

@@ -100,7 +100,7 @@ def _run(episode_file, out, **how):
                             episode_file=str(episode_file))
     result = evaluate(settings, out, progress=False, print_table=False, **how)
     episodes = {r["episode_id"]: without_timing(r) for r in read_lines(out / "episodes.jsonl")}
-    steps = sorted((s["episode_id"], s["subtask"], s["step"], str(without_timing(s)))
+    steps = sorted((s["episode_id"], s["event"]["subtask"], s["event"]["index"], str(without_timing(s)))
                    for s in read_lines(out / "steps.jsonl"))
     return result, episodes, steps
 

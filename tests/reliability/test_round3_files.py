@@ -172,7 +172,9 @@ def hostile_recording(tmp_path_factory):
         session.close()
     steps = out / STEPS_FILE
     lines = [json.loads(line) for line in steps.read_text().splitlines()]
-    steps.write_text("".join(json.dumps({**line, "session": HOSTILE_ID, "scene_name": "flat\x1b[31m\tfake\ncolumn"})
+    hostile_scene = "flat\x1b[31m\tfake\ncolumn"
+    steps.write_text("".join(json.dumps({**line, "episode_id": f"{HOSTILE_ID} #1", "scene": hostile_scene,
+                                         "extras": {**line["extras"], "session": HOSTILE_ID, "scene_name": hostile_scene}})
                              + "\n"
                              for line in lines))
     return out

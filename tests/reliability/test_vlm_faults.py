@@ -136,7 +136,7 @@ def test_every_fault_is_recorded_as_what_it_was_and_the_episode_goes_on(protocol
     assert result.error is None and result.end_reason == "max_steps" and result.steps == len(table)
     assert vlm.unused == 0  # every scripted reply was asked for: the retries happened as counted
     lines = read_steps(tmp_path / "steps.jsonl")
-    assert [line["type"] for line in lines] == ["step"] * len(table) + ["episode"]
+    assert [line["schema"] for line in lines] == ["vlmnav-step/1"] * len(table)
     for fault, line in zip(table, lines):
         record = line["record"]
         action, stop = record["calls"]
@@ -239,7 +239,7 @@ def test_the_evaluation_counts_faults_in_summary_json(fake_server, tmp_path, mon
     steps = read_lines(tmp_path / "run" / "steps.jsonl")
     assert [s["record"]["calls"][0]["error_kind"] for s in steps] == [f.error_kind for f in EVAL_FAULTS]
     assert [s["record"]["calls"][0]["parsed"].get("kind") for s in steps] == [f.parse_kind for f in EVAL_FAULTS]
-    assert [s["vlm_errors"] for s in steps] == [int(f.error_kind is not None) for f in EVAL_FAULTS]
+    assert [s["event"]["usage"]["vlm_errors"] for s in steps] == [int(f.error_kind is not None) for f in EVAL_FAULTS]
     for file in (tmp_path / "run").rglob("*"):  # the replay images too (a JPEG cannot hold it, but look)
         if file.is_file():
             assert CANARY_TAIL.encode() not in file.read_bytes(), file

@@ -5,11 +5,11 @@ from __future__ import annotations
 import json
 import shutil
 
-import numpy as np
 import pytest
 
 from vlmnav_app.console.recording import DECISIONS_FILE, STEPS_FILE
-from vlmnav_app.core.replay_log import IMAGE_KINDS, REPLAY_SCHEMA
+from vlmnav_app.core.replay_log import IMAGE_KINDS
+from vlmnav_app.core.run_format import STEP_SCHEMA
 from vlmnav_app.errors import UserError
 from vlmnav_app.evaluation.settings import EvalSettings
 from vlmnav_app.jsonl import read_jsonl_objects
@@ -29,7 +29,7 @@ def test_every_step_line_has_the_event_and_its_images(fixture, request):
     lines = step_lines(path)
     assert lines, "no replay data written"
     for line in lines:
-        assert line["replay"] == REPLAY_SCHEMA and line["scene_digest"]
+        assert line["schema"] == STEP_SCHEMA and line["scene_digest"]
         event = line["event"]
         assert {"pose_seen", "executed", "outcome", "usage"} <= set(event) and "record" not in event
         kinds = set(line["images"])
@@ -113,12 +113,7 @@ def test_a_failed_step_line_gives_its_images_back(tmp_path, monkeypatch):
     recorder = Recorder(tmp_path / "rec", session_id="S1")
     written = {}
 
-    class Stepper:  # the two things a teleop step's images read
-        observation = type("O", (), {"rgb": np.full((24, 32, 3), 90, np.uint8)})()
-        last_proposal = None
-        env = None
-
-    from tests.replay.events import teleop_event
+    from tests.replay.events import teleop_result
 
     def full(*args, **kwargs):
         written["seen"] = bool(list((tmp_path / "rec" / "images").iterdir()))
@@ -126,7 +121,7 @@ def test_a_failed_step_line_gives_its_images_back(tmp_path, monkeypatch):
 
     monkeypatch.setattr(recording, "_append_whole", full)
     with pytest.raises(RecordingError, match="No space left"):
-        recorder.record_step(Stepper(), teleop_event(), 1, {})
+        recorder.record_step(None, teleop_result(), 1, {})
     assert written == {"seen": True}  # the image was on disk before the line was tried
     assert not list((tmp_path / "rec" / "images").iterdir())
     assert not (tmp_path / "rec" / STEPS_FILE).exists() or not (tmp_path / "rec" / STEPS_FILE).read_bytes()

@@ -16,8 +16,8 @@ def test_episode_command_runs_and_records(tmp_path, capsys, monkeypatch):
     summary = json.loads(captured.out.strip().splitlines()[-1])
     assert summary["success"] is True and summary["backend"] == "oracle (privileged, not a VLM)"
     assert "VLM oracle (privileged, not a VLM)" in captured.err and "step   0:" in captured.err
-    lines = read_steps(out / "steps.jsonl")
-    assert lines[-1]["type"] == "episode" and lines[-1]["metadata"]["method"] == "vlmnav"
+    assert len(read_steps(out / "steps.jsonl")) == summary["steps"]
+    assert json.loads((out / "run.json").read_text())["method"] == "vlmnav"
     assert len(list(out.glob("images/*_annotated.jpg"))) == summary["steps"]
 
 
@@ -56,7 +56,6 @@ def test_gemini_through_a_base_url(tmp_path, capsys, monkeypatch, fake_vlm):
     assert {request.model for request in fake_vlm.requests} == {"gemini-3.8-flash"} and len(fake_vlm.requests) == 4
     summary = json.loads(captured.out.strip().splitlines()[-1])
     assert summary["vlm_calls"] == 4 and summary["image_bytes"] > 0 and summary["model"] == "fake-vlm-001"
-    lines = read_steps(out / "steps.jsonl")
-    assert lines[-1]["metadata"]["goal"] == {"kind": "description", "text": "the blue chair", "category": "chair", "instance_id": "chair_2"}
+    assert json.loads((out / "run.json").read_text())["goal"] == {"kind": "description", "text": "the blue chair", "category": "chair", "instance_id": "chair_2"}
     for text in (captured.out, captured.err, (out / "steps.jsonl").read_text()):
         assert "test-key-Zq8SECRET16180" not in text

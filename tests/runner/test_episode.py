@@ -37,25 +37,33 @@ def test_oracle_with_vlmnav_reaches_the_goal(envs, scene_name, category):
     assert result.backend == ORACLE_LABEL
 
 
-def test_records_one_line_per_step_then_the_summary(envs, tmp_path):
+def test_records_the_run_format_a_line_per_step_and_the_summary(envs, tmp_path):
     result = oracle_episode(envs("compact_flat"), "plant", out_dir=tmp_path / "run")
-    lines = read_steps(tmp_path / "run" / "steps.jsonl")
-    steps, summary = lines[:-1], lines[-1]
-    assert [line["type"] for line in steps] == ["step"] * result.steps and summary["type"] == "episode"
-    assert [line["step"] for line in steps] == list(range(result.steps))
+    steps = read_steps(tmp_path / "run" / "steps.jsonl")
+    [summary] = read_steps(tmp_path / "run" / "episodes.jsonl")
+    manifest = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert manifest["schema"] == "vlmnav-run/1" and manifest["front_end"] == "episode"
+    assert manifest["backend"] == "oracle" and manifest["backend_label"] == ORACLE_LABEL
+    assert manifest["goal"]["category"] == "plant" and manifest["allow_slide"] is True
+    assert {line["schema"] for line in steps} == {"vlmnav-step/1"} and summary["schema"] == "vlmnav-run-episode/1"
+    assert {line["episode_id"] for line in steps} == {summary["episode_id"]} == {"episode"}
+    assert [line["event"]["index"] for line in steps] == list(range(result.steps))
     assert summary["success"] is True and summary["backend"] == ORACLE_LABEL
     assert summary["steps"] == result.steps and summary["spl"] == pytest.approx(result.spl)
-    assert summary["metadata"]["goal"]["category"] == "plant" and summary["metadata"]["allow_slide"] is True
-    assert steps[-1]["action"]["stop"] is True and steps[-1]["in_success_region"] is True
+    assert summary["metadata"]["goal"]["category"] == "plant"
+    last = steps[-1]["event"]
+    assert last["executed"]["stop"] is True and last["outcome"]["in_region"] is True
+    assert steps[-1]["measures"]["path_length_m"] == pytest.approx(result.path_length_m)
     for line in steps:
-        assert (tmp_path / "run" / line["image"]).stat().st_size > 1000
+        assert (tmp_path / "run" / line["images"]["annotated"]).stat().st_size > 1000
         record = line["record"]
         assert record["calls"][0]["raw_text"].startswith("Oracle (privileged):")
         redraw = bool(record["details"].get("first_yes_redraw"))  # stop.first_yes_redraw
-        assert line["vlm_calls"] == 2 + redraw and line["image_bytes"] == 0  # the oracle sends nothing
+        usage = line["event"]["usage"]
+        assert usage["vlm_calls"] == 2 + redraw and usage["image_bytes"] == 0  # the oracle sends nothing
     # consecutive lines chain: each step starts where the previous one ended
     for before, after in zip(steps, steps[1:]):
-        assert after["pose_before"] == before["pose"]
+        assert after["event"]["outcome"]["pose_before"] == before["event"]["outcome"]["pose"]
 
 
 def test_the_step_limit_never_credits_success(envs):
@@ -83,14 +91,15 @@ def test_gemini_faults_become_invalid_steps_not_crashes(envs, fake_vlm, tmp_path
     result = run_episode(env, agent, backend, located_goal(env.scene, "bed"), max_steps=5, out_dir=tmp_path, seed=1)
 
     assert result.error is None and result.end_reason == "max_steps" and result.steps == 5
-    lines = read_steps(tmp_path / "steps.jsonl")[:-1]
+    lines = read_steps(tmp_path / "steps.jsonl")
     errors = [line["record"]["calls"][0]["error"] for line in lines]
     assert errors[0] is None and errors[4] is None
     assert errors[1].startswith("timeout") and errors[2].startswith("empty answer") and errors[3] == "blocked: finish reason SAFETY"
     assert [line["record"]["fallback"] != "fallback:none" for line in lines] == [False, True, True, True, False]
     assert result.invalid_steps == 3 and result.vlm_errors == 3
     # real JPEGs went over the wire, and the records say how many bytes
-    assert all(line["image_bytes"] > 5000 and line["images_sent"] == 2 for line in lines)
+    assert all(line["event"]["usage"]["image_bytes"] > 5000 and line["event"]["usage"]["images_sent"] == 2
+               for line in lines)
     assert result.model == "fake-vlm-001"
     assert SECRET not in (tmp_path / "steps.jsonl").read_text()
 
@@ -107,7 +116,7 @@ def test_a_crash_ends_the_episode_with_its_records(envs, tmp_path):
     env = envs("compact_flat")
     result = run_episode(env, agent, backend, located_goal(env.scene, "bed"), out_dir=tmp_path)
     assert result.end_reason == "error" and result.error == "RuntimeError: navigability exploded"
-    lines = read_steps(tmp_path / "steps.jsonl")
-    assert [line["type"] for line in lines] == ["step", "step", "episode"]
-    assert "navigability exploded" in lines[-1]["metadata"]["traceback"]
-    assert json.loads(json.dumps(lines[-1]))["success"] is False
+    assert len(read_steps(tmp_path / "steps.jsonl")) == 2
+    [summary] = read_steps(tmp_path / "episodes.jsonl")
+    assert "navigability exploded" in summary["metadata"]["traceback"]
+    assert summary["success"] is False and summary["end_reason"] == "error"

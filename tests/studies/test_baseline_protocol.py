@@ -87,9 +87,13 @@ def test_the_example_protocol_with_an_episode_block_loads_and_checks():
 # -- the report on hand-made lines -----------------------------------------------------------------
 
 
-def result(code, number, item, episode_id, success, spl, steps, outcome=None):
+def result(code, number, item, episode_id, success, spl, steps, outcome=None, legacy=False):
+    """A study's episode line; `legacy`: as the console wrote it before the run format (the eval
+    episode's id under "episode_id", the console's episode schema)."""
+    ids = {"schema": "vlmnav-console-episode/1", "episode_id": episode_id} if legacy else \
+        {"schema": "vlmnav-run-episode/1", "episode_id": f"s{code} #{item + 1}", "eval_episode_id": episode_id}
     return {"kind": "episode", "participant": code, "participant_number": number, "block": "H", "item": item,
-            "episode_id": episode_id, "scene": "compact_flat", "outcome": outcome or ("success" if success else "stopped"),
+            **ids, "scene": "compact_flat", "outcome": outcome or ("success" if success else "stopped"),
             "success": success, "spl": spl, "steps": steps, "path_length_m": 3.0, "shortest_path_m": 2.0}
 
 
@@ -101,7 +105,7 @@ def test_the_baseline_figures_skip_abandoned_lines_and_say_what_was_paired(tmp_p
     lines = {
         "p001-A": [result("A", 1, 0, "e1", False, 0.0, 2, "abandoned"), result("A", 1, 0, "e1", True, 0.5, 6),
                    result("A", 1, 1, "e2", False, 0.0, 3)],
-        "p002-B": [result("B", 2, 0, "e1", True, 0.8, 4), result("B", 2, 1, "e2", True, 0.6, 5),
+        "p002-B": [result("B", 2, 0, "e1", True, 0.8, 4, legacy=True), result("B", 2, 1, "e2", True, 0.6, 5),
                    result("B", 2, 2, None, True, 1.0, 2)],
     }
     for folder, rows in lines.items():
@@ -175,7 +179,8 @@ def test_pressing_the_recorded_inputs_again_teleop_included_rebuilds_the_episode
         recorder.step_extra = {"kind": "episode", "item": 0, "human_input": human_input}
         press(first, human_input)
     lines = read_jsonl(tmp_path / STEPS_FILE)[0]
-    assert [line["human_input"] for line in lines][:2] == ["teleop:left", lines[1]["human_input"]]
+    inputs = [line["extras"]["human_input"] for line in lines]
+    assert inputs[:2] == ["teleop:left", inputs[1]] and isinstance(inputs[1], int)
     assert first.stepper.done and first.stepper.teleop_moves == 2
 
     second = fresh()

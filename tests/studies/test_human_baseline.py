@@ -161,13 +161,13 @@ def test_three_people_drive_whole_episodes_one_resumes_after_a_restart_and_the_r
     assert sorted(folders) == ["P-A", "P-B", "P-C"]
     hand = {}  # (code, episode_id) -> (success, spl, steps)
     for code, folder in folders.items():
-        steps = [s for s in lines(folder / STEPS_FILE) if s.get("kind") == "episode"]
+        steps = [s for s in lines(folder / STEPS_FILE) if s["extras"].get("kind") == "episode"]
         assert not (folder / "decisions.jsonl").exists()  # no model, no human-vs-VLM decision rows
-        results = {r["episode_id"]: r for r in lines(folder / EPISODES_FILE) if r.get("outcome") != "abandoned"}
+        results = {r["eval_episode_id"]: r for r in lines(folder / EPISODES_FILE) if r.get("outcome") != "abandoned"}
         for item, episode_id in enumerate(IDS):
-            mine = [s for s in steps if s["item"] == item]
-            assert [s["step"] for s in mine] == list(range(len(mine)))  # nothing lost, nothing twice
-            assert all(s["episode_id"] == episode_id and s["block"] == "H" for s in mine)
+            mine = [s for s in steps if s["extras"]["item"] == item]
+            assert [s["event"]["index"] for s in mine] == list(range(len(mine)))  # nothing lost, nothing twice
+            assert all(s["extras"]["eval_episode_id"] == episode_id and s["extras"]["block"] == "H" for s in mine)
             last = mine[-1]["event"]
             success = bool(last["executed"]["stop"] and last["outcome"]["in_region"] and len(mine) <= MAX_STEPS)
             path = math.fsum(s["event"]["outcome"]["distance_travelled_m"] for s in mine)  # a stop moves 0
@@ -204,7 +204,7 @@ def test_three_people_drive_whole_episodes_one_resumes_after_a_restart_and_the_r
     for code, folder in folders.items():  # the same starts and goals as eval: the same shortest paths
         for r in lines(folder / EPISODES_FILE):
             if r.get("outcome") != "abandoned":
-                assert r["shortest_path_m"] == pytest.approx(model[r["episode_id"]]["subtasks"][0]["shortest_path_m"])
+                assert r["shortest_path_m"] == pytest.approx(model[r["eval_episode_id"]]["subtasks"][0]["shortest_path_m"])
 
     paired = paired_figures(data, model, str(run_dir))
     assert paired.paired == tuple(IDS) and paired.eval_only == 1 and paired.human_only == () and paired.inline == 0

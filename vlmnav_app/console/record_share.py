@@ -18,6 +18,8 @@ from pathlib import Path
 
 from vlmnav_app.errors import UserError
 
+from vlmnav_app.core.run_format import RUN_FILE
+
 from .recording import DECISIONS_FILE, EPISODES_FILE, IMAGES_DIR, STEPS_FILE
 
 
@@ -30,7 +32,7 @@ class ShareLimits:
 def recording_files(directory: Path) -> list[Path]:
     """The files the recorder wrote, as regular files inside `directory`."""
     directory = directory.resolve()
-    files = [directory / name for name in (STEPS_FILE, DECISIONS_FILE, EPISODES_FILE)]
+    files = [directory / name for name in (RUN_FILE, STEPS_FILE, DECISIONS_FILE, EPISODES_FILE)]
     images = directory / IMAGES_DIR
     if images.is_dir() and not images.is_symlink():
         files += sorted(images.glob("*.jpg"))

@@ -1,9 +1,13 @@
 """Recording of human-vs-VLM decisions: JSON lines plus JPEG images in one directory.
 
-Layout of a record directory (documented in docs/CONSOLE.md, "Recording format"):
+Layout of a record directory (documented in docs/CONSOLE.md, "Recording format"): the one run
+format (vlmnav_app/core/run_format.py) that `episode` and `eval` write too, plus decisions.jsonl:
 
+    run.json          the manifest (front end "console"; each episode names its own method and
+                      backend, in its lines' extras and its episodes.jsonl line)
     steps.jsonl       one line per step of every recorded episode (whoever chose it): the core's
-                      StepEvent and the replay's images (vlmnav_app/core/replay_log.py), what
+                      StepEvent in its envelope, episode id "<session> #<n>", the console's
+                      extras (session, episode, mode, goal, method, backend, ...), what
                       `vlmnav-app replay` plays back
     decisions.jsonl   one line per step where both a human and the VLM chose
     episodes.jsonl    one line per finished (or abandoned) episode
@@ -34,17 +38,13 @@ from typing import Any, Mapping
 import numpy as np
 
 from vlmnav_app.core.replay_log import ReplayImageWriter, StepReplayLog
+from vlmnav_app.core.run_format import EPISODES_FILE, IMAGES_DIR, STEPS_FILE, episode_line, manifest, write_manifest
 from vlmnav_app.errors import UserError
 from vlmnav_app.jsonl import read_jsonl_objects
 from vlmnav_app.jsonsafe import json_safe
 
-STEPS_FILE = "steps.jsonl"
 DECISIONS_FILE = "decisions.jsonl"
-EPISODES_FILE = "episodes.jsonl"
-IMAGES_DIR = "images"
 SCHEMA = "vlmnav-console-decision/1"
-EPISODE_SCHEMA = "vlmnav-console-episode/1"
-STEP_SCHEMA = "vlmnav-console-step/1"
 
 
 class RecordingError(UserError):
@@ -80,6 +80,7 @@ class Recorder:
         self.steps_written = 0
         self._replay = StepReplayLog(self.directory, jpeg_quality=jpeg_quality)  # the writer eval and episode use
         self._images: ReplayImageWriter = self._replay.images
+        write_manifest(self.directory, manifest("console", method="", backend="", backend_label=""))
         self._checked_tails: set[str] = set()  # files whose last byte was checked for a torn line
 
     # -- paths -----------------------------------------------------------------------------
@@ -103,24 +104,27 @@ class Recorder:
         except OSError as error:
             raise _write_failure("an image", error) from None  # its long generated name would not fit the status line
 
-    def record_step(self, stepper: Any, event: Any, episode: int, extra: Mapping[str, Any]) -> dict[str, str]:
+    def episode_id(self, episode: int) -> str:
+        """The run format's episode id of this session's episode number `episode`."""
+        return f"{self.session_id} #{int(episode)}"
+
+    def record_step(self, env: Any, result: Any, episode: int, extras: Mapping[str, Any]) -> dict[str, str]:
         """Write the step's replay images, then one steps.jsonl line (every step, whoever chose:
         what a replay plays back). Returns the images' names (a decision line reuses them)."""
         with self._lock:
             prefix = f"{self.session_id}_e{int(episode):04d}_n{self.steps_written:05d}"  # teleop repeats an index
+            extras = {"session": self.session_id, "episode": int(episode), **extras}
             try:
-                fields = self._replay.fields(stepper, event, prefix)
+                line = self._replay.step_line(env, result, self.episode_id(episode), prefix, extras)
             except OSError as error:
                 raise _write_failure("an image", error) from None
-            line = {"schema": STEP_SCHEMA, "session": self.session_id, "episode": episode,
-                    "subtask": event.subtask, "step": event.index, **extra, **fields, "record": event.record}
             try:
                 self._append(STEPS_FILE, line)
             except RecordingError:
-                self._images.remove(fields["images"])  # no line names them: give their space back
+                self._images.remove(line["images"])  # no line names them: give their space back
                 raise
             self.steps_written += 1
-            return fields["images"]
+            return line["images"]
 
     def record_decision(
         self,
@@ -152,8 +156,10 @@ class Recorder:
             return line
 
     def record_episode(self, summary: Mapping[str, Any]) -> None:
+        """`summary` holds the session's episode number as "episode"."""
         with self._lock:
-            self._append(EPISODES_FILE, {"schema": EPISODE_SCHEMA, "session": self.session_id, **summary})
+            line = episode_line(self.episode_id(summary["episode"]), {"session": self.session_id, **summary})
+            self._append(EPISODES_FILE, line)
 
     def _append(self, file_name: str, line: Mapping[str, Any]) -> None:
         """One write() of the whole line on an O_APPEND descriptor, then fsync. A file left

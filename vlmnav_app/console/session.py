@@ -26,6 +26,7 @@ import numpy as np
 
 from vlmnav_app.core.build import backend_label, build_episode, resolve_scene
 from vlmnav_app.core.events import StepEvent, finite_or_none
+from vlmnav_app.core.stepper import StepResult
 from vlmnav_app.core.settings import EpisodeSettings
 from vlmnav_app.errors import UserError
 from vlmnav_app.types import Goal, Observation, PolarAction, Pose2D
@@ -268,7 +269,8 @@ class EpisodeSession:
         counters = self.counters
         self.recorder.record_episode({
             "episode": counters.episode, "scene": self.scene_name, "method": self.method,
-            "backend": self.backend_name, "goal": goal_json(self.goal), "outcome": outcome,
+            "backend": self.backend_name, "backend_label": self.backend_label, "goal": goal_json(self.goal),
+            "outcome": outcome,
             "success": counters.success, "steps": counters.steps,
             "collisions": counters.collisions, "path_length": counters.path_length,
         })
@@ -352,9 +354,10 @@ class EpisodeSession:
     def _execute(self, pending: Pending, chosen: int | None, chooser: str, on_redraw: bool = False) -> None:
         """Commit `chosen` (None: the VLM's decision as it stands); the stepper moves and measures."""
         self._set_status("moving", "")
-        event = self.stepper.commit(chosen=chosen, chooser=chooser, on_redraw=on_redraw)
-        step_images = self._record_step(event)
-        self._after_move(event)
+        result = self.stepper.commit(chosen=chosen, chooser=chooser, on_redraw=on_redraw)
+        event = result.event
+        step_images = self._record_step(result)
+        self._after_move(result)
         if chooser == "human" and pending.decision is not None:
             human = pending.vlm_choice if chosen is None else chosen
             self._record(pending, human, event, step_images, on_redraw=on_redraw)
@@ -379,19 +382,19 @@ class EpisodeSession:
             raise UserError(f"unknown teleop move {kind!r}")
         with self.lock:
             self._require_pending()
-            event = self.stepper.teleop(actions[kind])
-            self._record_step(event)
-            self._after_move(event)
+            result = self.stepper.teleop(actions[kind])
+            self._record_step(result)
+            self._after_move(result)
             if not self.stepper.done:
                 self._set_status("idle" if self.mode == "auto" else "awaiting_human", f"teleop: {kind}")
 
-    def _after_move(self, event: StepEvent) -> None:
+    def _after_move(self, result: StepResult) -> None:
         """Show the new observation; when the step ended the episode, say how."""
-        stepper = self.stepper
+        stepper, event = self.stepper, result.event
         if not stepper.done:
             self._propose()
             return
-        self.pending = Pending(observation=stepper.observation, proposal=self.pending.proposal, candidates=(),
+        self.pending = Pending(observation=result.observation, proposal=self.pending.proposal, candidates=(),
                                distance_to_goal=finite_or_none(event.outcome.distance_to_goal_m),
                                in_region=event.outcome.in_region,
                                distance_to_object=stepper.distance_to_object())
@@ -403,15 +406,16 @@ class EpisodeSession:
 
     # -- recording -------------------------------------------------------------------------
 
-    def _record_step(self, event: StepEvent) -> dict[str, str] | None:
+    def _record_step(self, result: StepResult) -> dict[str, str] | None:
         """Every step goes to steps.jsonl when recording (what a replay plays back); returns
         its images' names, None when nothing was written."""
         if self.recorder is None or not self.recording:
             return None
-        extra = {"scene_name": self.scene_name, "method": self.method, "backend": self.backend_name,
-                 "mode": self.mode, "goal": goal_json(self.goal), "max_steps": self.stepper.max_steps}
+        extras = {"scene_name": self.scene_name, "method": self.method, "backend": self.backend_name,
+                  "backend_label": self.backend_label, "mode": self.mode, "goal": goal_json(self.goal),
+                  "max_steps": self.stepper.max_steps}
         try:
-            return self.recorder.record_step(self.stepper, event, self.episode_number, extra)
+            return self.recorder.record_step(self.env, result, self.episode_number, extras)
         except RecordingError as error:
             self._recording_failed(error)
             return None

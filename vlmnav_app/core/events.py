@@ -1,7 +1,7 @@
 """What one step leaves behind: a typed, JSON-serialisable `StepEvent`.
 
-A front end renders it (the console), writes it in its own line format (`episode`, `eval`), or
-stores and plays it back (a replay). It holds no images and no live objects; the method's full
+A front end renders it (the console); every front end writes it in the one run format
+(`core/run_format.py`: the event in a small envelope), which a replay plays back. It holds no images and no live objects; the method's full
 `StepRecord` is kept as its dict.
 
 Two kinds of "invalid", both counted here and nowhere else:
@@ -113,8 +113,7 @@ class Outcome:
     pose_before: Pose2D
     pose: Pose2D  # after the step (a stop does not move: where it was called)
     collided: bool
-    distance_travelled_m: float
-    path_length_m: float  # of this subtask so far (the PathLength measure)
+    distance_travelled_m: float  # this step's (the path so far is the PathLength measure's)
     in_region: bool | None  # None: the goal is not located in the scene
     distance_to_goal_m: float | None  # geodesic; None: not located (inf: unreachable)
 

@@ -1,15 +1,11 @@
-"""The one writer of replay data, shared by `episode`, `eval` and the console's recorder.
+"""The one writer of replay images and step lines, shared by `episode`, `eval` and the console's
+recorder (the line format is core/run_format.py's).
 
 A replay needs, per step, the core's `StepEvent` (poses, candidates, decision, usage, the
 method's StepRecord with the exact prompts and raw answers) plus the images a person saw: the
 annotated view (the executed arrow highlighted), the raw camera image and the explored map.
 Nothing is recomputed from the model when it plays back, so a Gemini run replays without a key.
-
-Each front end keeps its own line format and adds `replay_fields(...)` to it:
-
-    "replay": "vlmnav-replay/1", "event": StepEvent.to_json() without its record (the line
-    already holds it as "record"), "images": {"annotated": "images/..jpg", "raw": ..., "map": ...},
-    "scene": name, "scene_digest": the scene's content digest (a replay says when it changed)
+Everything comes from the step's `StepResult`: this module never reads the live stepper.
 
 Images are JPEG, written to a temporary name then renamed (and fsync'ed) before the line that
 names them, under names built here from counters only (never from outside text), always inside
@@ -28,10 +24,8 @@ import numpy as np
 
 from ..errors import UserError
 from ..vlm.images import jpeg_bytes  # the model's images' encoder: the same bytes for the same image
-from .events import StepEvent
+from .run_format import IMAGES_DIR, step_line
 
-REPLAY_SCHEMA = "vlmnav-replay/1"
-IMAGES_DIR = "images"
 IMAGE_KINDS = ("annotated", "raw", "map")
 DEFAULT_JPEG_QUALITY = 90
 _PREFIX = re.compile(r"^[A-Za-z0-9_]{1,80}$")
@@ -103,17 +97,15 @@ class ReplayImageWriter:
                 self.inside(name).unlink()
 
 
-def step_images(stepper: Any, event: StepEvent) -> dict[str, np.ndarray | None]:
-    """What a replay shows of the step the stepper just committed: the view as the model saw it
-    with the executed number highlighted (none for a STOP), the raw camera image where it was seen, and the
-    explored map with that step's candidates. A teleop move has no proposal: its raw image is
-    the view it arrived at."""
-    if event.executed.chooser == "teleop" or stepper.last_proposal is None:
-        return {"raw": stepper.observation.rgb}
-    proposal, decision = stepper.last_proposal, stepper.last_decision
-    chosen = event.executed.number
-    if chosen is None and decision is not None:
-        chosen = decision.action
+def step_images(result: Any) -> dict[str, np.ndarray | None]:
+    """What a replay shows of a step (`result`: the stepper's StepResult): the view as the model
+    saw it with the executed number highlighted (none for a STOP), the raw camera image where it
+    was seen, and the explored map with that step's candidates. A teleop move has no proposal:
+    its raw image is the view it arrived at."""
+    proposal, decision, event = result.proposal, result.decision, result.event
+    if event.executed.chooser == "teleop" or proposal is None:
+        return {"raw": result.observation.rgb}
+    chosen = result.chosen_number()
     if event.executed.stop:
         # A STOP moves along no arrow: the action question's number (asked before the stop
         # question) is not drawn, as the console does not draw it.
@@ -126,17 +118,11 @@ def step_images(stepper: Any, event: StepEvent) -> dict[str, np.ndarray | None]:
         annotated = proposal.annotated_with(chosen)
     else:
         annotated = getattr(proposal, "annotated", None)
-    render_map = getattr(stepper.agent, "render_map", None)
     return {
         "annotated": annotated,
         "raw": proposal.obs.rgb,
-        "map": render_map(proposal) if callable(render_map) else None,
+        "map": result.map_image() if result.map_image is not None else None,
     }
-
-
-def event_json(event: StepEvent) -> dict[str, Any]:
-    """The event without the method's record (the step line keeps it once, as "record")."""
-    return event.to_json(with_record=False)
 
 
 def scene_digest(env: Any) -> tuple[str, str]:
@@ -149,23 +135,19 @@ def scene_digest(env: Any) -> tuple[str, str]:
     return str(scene.name), scene_content_digest(scene)
 
 
-def replay_fields(event: StepEvent, images: Mapping[str, str], scene: tuple[str, str] = ("", "")) -> dict[str, Any]:
-    """The fields every step line gets so that a replay can show the step exactly."""
-    return {"replay": REPLAY_SCHEMA, "event": event_json(event), "images": dict(images),
-            "scene": scene[0], "scene_digest": scene[1]}
-
-
 class StepReplayLog:
-    """The three front ends' common use: one writer, the step's images and replay fields."""
+    """The three front ends' common use: one image writer, and the step's line in the run format."""
 
     def __init__(self, directory: Path | str, *, images: bool = True, jpeg_quality: int = DEFAULT_JPEG_QUALITY):
         self.images = ReplayImageWriter(directory, jpeg_quality) if images else None
         self._scenes: dict[int, tuple[Any, tuple[str, str]]] = {}  # id -> (scene kept alive, digest)
 
-    def fields(self, stepper: Any, event: StepEvent, prefix: str) -> dict[str, Any]:
-        """Write the step's images (unless switched off) and return the fields for its line."""
-        written = self.images.write(prefix, step_images(stepper, event)) if self.images is not None else {}
-        return replay_fields(event, written, self._scene(stepper.env))
+    def step_line(self, env: Any, result: Any, episode_id: str, prefix: str,
+                  extras: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """Write the step's images (unless switched off) and return its steps.jsonl line
+        (`env`: where the scene's name and digest come from)."""
+        written = self.images.write(prefix, step_images(result)) if self.images is not None else {}
+        return step_line(episode_id, result.event, result.measures, written, self._scene(env), extras)
 
     def _scene(self, env: Any) -> tuple[str, str]:
         scene = getattr(env, "scene", None)

@@ -2,15 +2,17 @@
 
     stepper = EpisodeStepper(env, agent, backend, max_steps=40)
     stepper.reset(goal, seed=seed, start=None)      # a new episode (env.reset, agent.reset)
-    event = stepper.step()                          # headless: propose -> decide -> commit -> move
+    result = stepper.step()                         # headless: propose -> decide -> commit -> move
     ...or in parts (the console):
     proposal = stepper.propose()                    # pure, cached until the next move
     decision = stepper.decide()                     # the VLM, once per observation
-    event = stepper.commit(chosen=n, chooser="human")   # a human's choice overrides the VLM's
+    result = stepper.commit(chosen=n, chooser="human")  # a human's choice overrides the VLM's
     stepper.next_subtask(goal)                      # GOAT: the next goal from where it stands
 
-Every step returns one `StepEvent`; the measures (`MeasureSet`, one per subtask) are updated here
-and nowhere else. A stop does not step the simulator (it does not move; no extra render). A
+Every step returns one `StepResult`: the `StepEvent` (built once, after the move), the proposal
+and decision it was made from, the observation it arrived at and the subtask's measures after it.
+A writer (the run format, `core/run_log.py`) needs nothing else: it never reads the live stepper.
+The measures (`MeasureSet`, one per subtask) are updated here and nowhere else. A stop does not step the simulator (it does not move; no extra render). A
 subtask is over at a stop or when its step budget is used up; `done` says so.
 
 The goal's geodesic field reaches a privileged backend (the oracle) through `_inform_backend`,
@@ -23,7 +25,8 @@ from __future__ import annotations
 
 import time
 from contextlib import nullcontext
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from functools import partial
 from typing import Any, Callable, ContextManager
 
 from ..errors import UserError
@@ -50,6 +53,28 @@ class _Pending:
     decision: Any = None
 
 
+@dataclass(frozen=True)
+class StepResult:
+    """What one step returns: the event and the live objects it was made from. The proposal,
+    decision and `map_image` belong to this step (the next step makes new ones)."""
+
+    event: StepEvent
+    proposal: Any  # vlmnav_app.method.Proposal; None for a teleop move
+    decision: Any  # vlmnav_app.method.Decision; None when nobody asked the VLM
+    observation: Observation  # where the step arrived (a stop: where it was called)
+    measures: dict[str, Any]  # the subtask's measures after this step (MeasureSet.values())
+    map_image: Callable[[], Any] | None = None  # the explored map with this step's candidates
+
+    def chosen_number(self) -> int | None:
+        """The candidate drawn as executed: the executed number, else the VLM's (a stop draws none)."""
+        if self.event.executed.stop:
+            return None
+        number = self.event.executed.number
+        if number is None and self.decision is not None:
+            number = self.decision.action
+        return number
+
+
 class EpisodeStepper:
     """One environment + agent + backend; see the module docstring."""
 
@@ -69,9 +94,7 @@ class EpisodeStepper:
         self.subtask = -1
         self.measures = MeasureSet()
         self.trajectory: list[Pose2D] = []
-        self.last_event: StepEvent | None = None
-        self.last_proposal: Any = None  # the committed step's proposal and decision (images)
-        self.last_decision: Any = None
+        self.last_event: StepEvent | None = None  # what the console's status line words
         self._pending: _Pending | None = None
         self._ended = False
 
@@ -141,12 +164,12 @@ class EpisodeStepper:
         """The decision on the pending proposal, None when the VLM was not asked yet."""
         return self._pending.decision if self._pending is not None else None
 
-    def step(self) -> StepEvent:
+    def step(self) -> StepResult:
         """Headless: the VLM decides and its action runs."""
         self.decide()
         return self.commit()
 
-    def commit(self, chosen: int | None = None, chooser: str = "vlm", on_redraw: bool = False) -> StepEvent:
+    def commit(self, chosen: int | None = None, chooser: str = "vlm", on_redraw: bool = False) -> StepResult:
         """Execute `chosen` (None: the VLM's decision as it stands; STOP_CHOICE: stop), move the
         simulator and update the measures. `on_redraw`: `chosen` numbers the first-yes redraw's
         confirmation moves (agent.commit)."""
@@ -158,12 +181,10 @@ class EpisodeStepper:
         number = decision.action if chosen is None and decision is not None else chosen
         executed = ExecutedAction(action.theta, action.r, action.stop, None if action.stop else number, chooser)
         vlm_choice = _vlm_choice(decision)
-        event = self._move(action, executed, proposal, decision, pending.started,
-                           vlm_choice if vlm_choice != _choice_of(executed, number) else None)
-        self.last_proposal, self.last_decision = proposal, decision
-        return event
+        return self._move(action, executed, proposal, decision, pending.started,
+                          vlm_choice if vlm_choice != _choice_of(executed, number) else None)
 
-    def teleop(self, action: PolarAction) -> StepEvent:
+    def teleop(self, action: PolarAction) -> StepResult:
         """A free move that is not a candidate: it moves the body (path length, collisions) but
         is not a step of the budget (`teleop_moves` counts it) and is not committed to the agent
         (its map and history see only chosen actions)."""
@@ -171,7 +192,7 @@ class EpisodeStepper:
         executed = ExecutedAction(action.theta, action.r, action.stop, None, "teleop")
         return self._move(action, executed, None, None, time.monotonic(), None)
 
-    def _move(self, action, executed, proposal, decision, started, vlm_choice) -> StepEvent:
+    def _move(self, action, executed, proposal, decision, started, vlm_choice) -> StepResult:
         pose_seen, pose_before = self.observation.pose, self.pose
         collided, travelled = False, 0.0
         if not action.stop:  # a stop does not move; the simulator is not stepped
@@ -180,13 +201,12 @@ class EpisodeStepper:
             collided, travelled = bool(info.get("collided")), float(info.get("distance_travelled", 0.0))
         self.trajectory.append(self.pose)  # one pose per step (a stop repeats the last)
         self._pending = None
-        index = self.steps
         # The method's record of the step (the same object as decision.record when the VLM was
         # asked; a manual choice has one too); a teleop move has none.
         record = None if executed.chooser == "teleop" else self.agent.last_record
         event = StepEvent(
             subtask=self.subtask,
-            index=index,
+            index=self.steps,
             goal_kind=self.goal.kind,
             pose_seen=pose_seen,
             proposal=_proposal_summary(proposal),
@@ -197,21 +217,20 @@ class EpisodeStepper:
                 pose=self.pose,
                 collided=collided,
                 distance_travelled_m=travelled,
-                path_length_m=0.0,  # set below, from the PathLength measure
                 in_region=self.in_region(),
                 distance_to_goal_m=self.distance_to_goal(),
             ),
             usage=step_usage(record),
-            wall_time_s=0.0,
+            wall_time_s=time.monotonic() - started,
             vlm_choice=vlm_choice,
             record=record.to_dict() if record is not None else None,
         )
         self.measures.update(event)
-        outcome = replace(event.outcome, path_length_m=self.measures.value("path_length_m"))
-        event = replace(event, outcome=outcome, wall_time_s=time.monotonic() - started)
         self._ended = action.stop or self.steps >= self.max_steps
         self.last_event = event
-        return event
+        render_map = getattr(self.agent, "render_map", None)
+        map_image = partial(render_map, proposal) if proposal is not None and callable(render_map) else None
+        return StepResult(event, proposal, decision, self.observation, self.values(), map_image)
 
     # -- state ----------------------------------------------------------------------------
 
@@ -339,4 +358,4 @@ def _decision_summary(decision: Any) -> DecisionSummary | None:
     )
 
 
-__all__ = ["EpisodeStepper", "finite_or_none"]
+__all__ = ["EpisodeStepper", "StepResult", "finite_or_none"]

@@ -5,7 +5,7 @@ field gives l (shortest path from where the subtask starts) and the success regi
 `reset(goal)` (its explored map starts empty, as when docs/RESULTS.md was measured); then at most
 `max_steps` agent steps. A stop ends the subtask (in GOAT the next subtask starts from there); the
 core's measures decide success from where the stop was called. This module writes each step in
-eval's line format and builds the episode record. An episode that raises is recorded as a
+the one run format (core/run_format.py) and builds the episode record. An episode that raises is recorded as a
 failure (every subtask scored 0) with its error - never dropped.
 """
 
@@ -18,9 +18,10 @@ from contextlib import nullcontext
 from typing import Any, Callable
 
 from ..core.build import build_agent, build_backend
-from ..core.events import StepEvent, pose_json
+from ..core.events import pose_json
 from ..core.replay_log import StepReplayLog
-from ..core.stepper import EpisodeStepper
+from ..core.run_format import step_line
+from ..core.stepper import EpisodeStepper, StepResult
 from ..errors import UserError
 from .cpu_turns import CpuTurns
 from .episode_set import Episode
@@ -59,10 +60,14 @@ def run_episode(
 
 
 def _with_replay(on_steps: StepSink, replay: StepReplayLog | None, index: int):
-    """The step sink the loop calls: (stepper, event, line) -> the line, with replay fields."""
-    def sink(stepper: EpisodeStepper, event: StepEvent, line: dict[str, Any]) -> None:
+    """The step sink the loop calls: (env, episode id, result) -> the step's line in the run
+    format, with its replay images written first (when `replay` is given)."""
+    def sink(env: Any, episode_id: str, result: StepResult) -> None:
+        event = result.event
         if replay is not None:
-            line.update(replay.fields(stepper, event, f"e{index:05d}_t{event.subtask:02d}_s{event.index:04d}"))
+            line = replay.step_line(env, result, episode_id, f"e{index:05d}_t{event.subtask:02d}_s{event.index:04d}")
+        else:
+            line = step_line(episode_id, event, result.measures, {})
         on_steps([line])
     return sink
 
@@ -86,9 +91,9 @@ def _run_on(env, episode, settings, seed, on_steps, progress, waiting) -> None:
         if not stepper.located:
             raise UserError(f"episode {episode.id}: subtask {subtask_index}'s goal is not in scene {episode.scene!r}")
         while not stepper.done:
-            event = stepper.step()
+            result = stepper.step()
             progress["steps"] += 1
-            on_steps(stepper, event, step_line(episode.id, event))
+            on_steps(env, episode.id, result)
         values = stepper.values()
         values.update(
             {
@@ -100,31 +105,6 @@ def _run_on(env, episode, settings, seed, on_steps, progress, waiting) -> None:
             }
         )
         progress["subtasks"].append(values)
-
-
-def step_line(episode_id: str, event: StepEvent) -> dict[str, Any]:
-    """eval's steps.jsonl line for one step (docs/EVALUATION.md)."""
-    usage, outcome = event.usage, event.outcome
-    return {
-        "episode_id": episode_id,
-        "subtask": event.subtask,
-        "step": event.index,
-        "goal_kind": event.goal_kind,
-        "pose": pose_json(outcome.pose),
-        "action": {"theta": event.executed.theta, "r": event.executed.r, "stop": event.executed.stop},
-        "collided": outcome.collided,
-        "distance_travelled_m": outcome.distance_travelled_m,
-        "in_region": outcome.in_region,
-        "distance_to_goal_m": outcome.distance_to_goal_m,
-        "wall_time_s": event.wall_time_s,
-        "vlm_calls": usage.vlm_calls,
-        "vlm_errors": usage.vlm_errors,
-        "invalid_answers": usage.invalid_answers,
-        "input_tokens": usage.input_tokens,
-        "output_tokens": usage.output_tokens,
-        "cost_usd": usage.cost_usd,
-        "record": event.record,
-    }
 
 
 def failed_subtasks(episode: Episode) -> list[dict[str, Any]]:

@@ -25,6 +25,7 @@ from typing import Any
 
 from .. import __version__
 from ..core.build import camera_config
+from ..core.run_format import manifest, write_manifest
 from ..errors import UserError
 from ..sim.scene_maps import save_all
 from .calling_threads import compute_in_calling_threads, workers_compute_in_caller
@@ -272,6 +273,9 @@ def _prepare(settings: EvalSettings, out_dir, retry_failed: bool):
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
     run = RunDirectory.open(out_dir, run_config(settings, path, digest))
+    write_manifest(run.path, manifest("eval", method=settings.method, backend=settings.vlm,
+                                      backend_label=settings.backend(), settings=settings.to_json(),
+                                      task=settings.task))  # kept as it is when the run resumes
     if retry_failed:
         failed = {i for i, r in run.finished().items() if r.get("status") != "ok"}
         if failed:

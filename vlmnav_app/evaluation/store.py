@@ -1,4 +1,5 @@
-"""The run directory: config.json, episodes.jsonl (the source of truth), steps.jsonl, summary.json.
+"""The run directory: the one run format (core/run_format.py: run.json, steps.jsonl, episodes.jsonl
+the source of truth, images/) plus config.json (the settings' fingerprint) and summary.json.
 
 Durability rules, so that an interrupt (Ctrl-C, kill -9, a crash) never loses or mixes results:
 - Every line is written with one `write` call on an O_APPEND descriptor, then flushed and fsynced.
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
+from ..core.run_format import episode_line
 from ..errors import UserError
 from ..jsonl import read_jsonl_objects
 from ..jsonsafe import json_safe
@@ -167,7 +169,7 @@ class RunDirectory:
             append_lines(self.steps_path, [dumps_line(s) for s in steps])
 
     def append_episode(self, record: dict[str, Any]) -> None:
-        append_lines(self.episodes_path, [dumps_line(record)])
+        append_lines(self.episodes_path, [dumps_line(episode_line(record["episode_id"], record))])
 
     def write_json(self, name: str, data: dict[str, Any]) -> Path:
         path = self.path / name

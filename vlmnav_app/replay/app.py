@@ -149,7 +149,7 @@ class ReplayApp:
                 return
             self.position = position
             step = episode.steps[position]
-            texts = step_texts(step, episode.backend)
+            texts = step_texts(step, episode.chooser)
             with self.server.atomic():
                 if self.panels.slider.value != position + 1:
                     self.panels.slider.value = position + 1

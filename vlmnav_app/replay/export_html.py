@@ -44,7 +44,7 @@ def episode_payload(run: ReplayRun, episode: ReplayEpisode, show_progress: bool 
     steps = []
     for position, step in progress(enumerate(episode.steps), len(episode.steps), f"html {episode.id}",
                                    show_progress, unit="step"):
-        texts = step_texts(step, episode.backend)
+        texts = step_texts(step, episode.chooser)
         steps.append({
             "title": step_title(episode, position), "chosen": texts.chosen, "outcome": texts.outcome,
             "usage": texts.usage, "parsed": texts.parsed, "prompt": texts.prompt, "answer": texts.answer,

@@ -69,7 +69,7 @@ def export_rrd(run: ReplayRun, episode: ReplayEpisode, out: Path, show_progress:
         recording.set_time(TIMELINE, sequence=position)
         _images(recording, step)
         _world(recording, step, path)
-        _texts(recording, step, episode.backend)
+        _texts(recording, step, episode.chooser)
         _scalars(recording, step)
     recording.flush()
     recording.disconnect()

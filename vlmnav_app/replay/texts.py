@@ -33,7 +33,7 @@ def step_texts(step: ReplayStep, backend: str) -> StepTexts:
         answer="\n\n".join(f"[{_title(c)}]\n{c.get('raw_text') or '(no answer: ' + str(c.get('error')) + ')'}"
                            for c in calls) or "(the VLM was not asked at this step)",
         parsed=_parsed(step.event.get("decision")),
-        chosen=chosen_text(step.event, str(step.line.get("backend") or backend)),
+        chosen=chosen_text(step.event, str(step.extras.get("backend") or backend)),
         usage=_usage(record, step.event.get("usage") or {}),
         outcome=_outcome(step.event.get("outcome") or {}),
     )
@@ -72,8 +72,9 @@ def _parsed(decision: Any) -> str:
 
 def model_words(backend: str) -> str:
     """"the oracle" for a privileged backend (plugins.PluginSpec.privileged: not a VLM), else
-    "the VLM". `backend` is a registry name (an eval run's "oracle") or a backend's label, which
-    begins with it (an `episode` run's "oracle (privileged, not a VLM)")."""
+    "the VLM". `backend` is a registry name (what the run format stores) or, for an `episode`
+    run of the legacy layout, which stored only the label, a label that begins with it
+    ("oracle (privileged, not a VLM)")."""
     name = backend if backend in BACKENDS else (backend.split(" (", 1)[0] if " (" in backend else "")
     return "the oracle" if name in BACKENDS and BACKENDS.spec(name).privileged else "the VLM"
 
@@ -131,5 +132,5 @@ def step_title(episode: ReplayEpisode, position: int) -> str:
 def caption(episode: ReplayEpisode, position: int) -> str:
     """A video frame's caption: goal, step, action chosen, by whom, outcome."""
     step = episode.steps[position]
-    texts = step_texts(step, episode.backend)
+    texts = step_texts(step, episode.chooser)
     return f"{step_title(episode, position)}\n{texts.chosen} · {texts.outcome}"

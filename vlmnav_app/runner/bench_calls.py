@@ -40,7 +40,7 @@ def measure(scenes, steps, width, height, max_side, methods=METHODS.names()):
                 agent = build_agent(EpisodeSettings(method=method), backend, seed=0)
                 out = Path(tmp) / f"{scene_name}-{method}-{width}-{max_side}"
                 run_episode(env, agent, backend, located_goal(env.scene, "bed"), max_steps=steps, out_dir=out, save_images=False)
-                rows[method] += [line for line in read_steps(out / "steps.jsonl") if line["type"] == "step"]
+                rows[method] += read_steps(out / "steps.jsonl")
             env.close()
     return rows
 
@@ -62,9 +62,10 @@ def main(argv=None) -> None:
                 continue  # no downscaling happens: the same bytes as the row above
             rows = measure(args.scenes.split(","), args.steps, width, height, max_side)
             for method, lines in rows.items():
-                calls = statistics.mean(line["vlm_calls"] for line in lines)
-                images = statistics.mean(line["images_sent"] for line in lines)
-                per_step = statistics.median(line["image_bytes"] for line in lines) / 1000
+                usage = [line["event"]["usage"] for line in lines]
+                calls = statistics.mean(u["vlm_calls"] for u in usage)
+                images = statistics.mean(u["images_sent"] for u in usage)
+                per_step = statistics.median(u["image_bytes"] for u in usage) / 1000
                 per_image = statistics.median(
                     image["nbytes"] for line in lines for call in line["record"]["calls"] for image in call["images"]
                 ) / 1000

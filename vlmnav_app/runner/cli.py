@@ -86,11 +86,14 @@ def run_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def _progress(record: dict) -> None:
-    action = record["action"]
+def _progress(line: dict) -> None:
+    event = line["event"]
+    action, outcome = event["executed"], event["outcome"]
     what = "stop" if action["stop"] else f"turn {action['theta']:+.2f} rad, move {action['r']:.2f} m"
+    distance = outcome["distance_to_goal_m"]
     print(
-        f"step {record['step']:3d}: {what}; {record['distance_to_goal_m']:.2f} m to go"
-        f"{' (collided)' if record['collided'] else ''}",
+        f"step {event['index']:3d}: {what}; "
+        f"{'?' if distance is None else f'{distance:.2f}'} m to go"
+        f"{' (collided)' if outcome['collided'] else ''}",
         file=sys.stderr,
     )

@@ -1,8 +1,8 @@
 """One headless episode: environment + agent + backend -> an `EpisodeResult` and its records.
 
 The steps are the core's (`vlmnav_app.core.stepper`): propose -> decide -> commit -> move ->
-measures; this module writes each `StepEvent` in `episode`'s line format, and the summary from
-the core's measures. A stop ends the episode without moving; it succeeds when the pose where stop
+measures; this module writes each step in the one run format (core/run_format.py, episode id
+"episode"), and the summary from the core's measures. A stop ends the episode without moving; it succeeds when the pose where stop
 was called lies in the goal's success region - the step limit never credits success. A crash in
 the agent or the simulator ends the episode with `end_reason == "error"` and the error in the
 summary line: what was recorded until then stays on disk.
@@ -16,12 +16,16 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Callable
 
 from ..core.build import backend_label
-from ..core.events import StepEvent, pose_json
+from ..core.events import pose_json
 from ..core.replay_log import StepReplayLog
-from ..core.stepper import EpisodeStepper
+from ..core.run_format import episode_line, manifest
+from ..core.run_format import step_line as run_step_line
+from ..core.stepper import EpisodeStepper, StepResult
 from ..defaults import MAX_STEPS_OBJECTNAV
 from ..types import Goal, Pose2D
-from .records import EPISODE_SCHEMA, STEP_SCHEMA, EpisodeWriter
+from .records import EpisodeWriter
+
+EPISODE_ID = "episode"  # the one episode of an `episode` run
 
 StepCallback = Callable[[dict[str, Any]], None]
 
@@ -86,17 +90,20 @@ def run_episode(
         if not stepper.located:
             env.goal_field(goal)  # raises the simulator's one-line reason
         metadata = _metadata(dict(metadata or {}), goal, seed, stepper, env)
+        if writer is not None:
+            writer.write_manifest(_manifest(metadata, agent, backend))
         error = None
         try:
             while not stepper.done:
-                event = stepper.step()
-                _emit(stepper, event, writer, replay, on_step)
+                _emit(env, stepper.step(), writer, replay, on_step)
         except Exception as exc:  # noqa: BLE001 - the episode ends, its records stay; the caller decides
             error = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}".strip()
             metadata["traceback"] = traceback.format_exc(limit=8)[-4000:]
         result = _result(stepper, backend, error, writer, metadata, time.monotonic() - started)
         if writer is not None:
-            writer.write_line({"schema": EPISODE_SCHEMA, "type": "episode", **result.to_json()})
+            summary = result.to_json()
+            summary["metadata"] = {k: v for k, v in metadata.items() if k != "settings"}  # run.json holds them
+            writer.write_episode(episode_line(EPISODE_ID, summary))
         return result
     finally:
         if writer is not None:
@@ -111,46 +118,28 @@ def _metadata(metadata: dict[str, Any], goal: Goal, seed: int, stepper: EpisodeS
     return metadata
 
 
-def _emit(stepper: EpisodeStepper, event: StepEvent, writer, replay: StepReplayLog | None, on_step) -> None:
-    record = step_line(event)
-    if replay is not None:  # the images are written before the line naming them
-        record.update(replay.fields(stepper, event, f"s{event.index:04d}"))
-        if "annotated" in record["images"]:
-            record["image"] = record["images"]["annotated"]  # the name this line format always had
-    record["record"] = event.record
+def _manifest(metadata: dict[str, Any], agent: Any, backend: Any) -> dict[str, Any]:
+    return manifest("episode", method=str(metadata.get("method") or getattr(agent, "name", "")),
+                    backend=str(getattr(backend, "name", "")), backend_label=backend_label(backend),
+                    settings=metadata.get("settings") or {},
+                    **{k: metadata.get(k) for k in ("scene", "goal", "seed", "start", "allow_slide")})
+
+
+def _emit(env: Any, result: StepResult, writer, replay: StepReplayLog | None, on_step) -> None:
+    """The step's line in the run format (images first, then the line naming them)."""
+    if replay is not None:
+        line = replay.step_line(env, result, EPISODE_ID, f"s{result.event.index:04d}")
+    else:
+        line = step_line(result)
     if writer is not None:
-        writer.write_line(record)
+        writer.write_line(line)
     if on_step is not None:
-        on_step(record)
+        on_step(line)
 
 
-def step_line(event: StepEvent) -> dict[str, Any]:
-    """`episode`'s line format for one step (steps.jsonl, docs/EVALUATION.md)."""
-    usage, outcome = event.usage, event.outcome
-    return {
-        "schema": STEP_SCHEMA,
-        "type": "step",
-        "step": event.index,
-        "pose_before": pose_json(outcome.pose_before),
-        "pose": pose_json(outcome.pose),
-        "action": {"theta": event.executed.theta, "r": event.executed.r, "stop": event.executed.stop},
-        "collided": outcome.collided,
-        "distance_travelled_m": outcome.distance_travelled_m,
-        "path_length_m": outcome.path_length_m,
-        "distance_to_goal_m": outcome.distance_to_goal_m,
-        "in_success_region": outcome.in_region,
-        "vlm_calls": usage.vlm_calls,
-        "vlm_errors": usage.vlm_errors,
-        "vlm_error_kinds": usage.vlm_error_kinds,
-        "input_tokens": usage.input_tokens,
-        "output_tokens": usage.output_tokens,
-        "cost_usd": usage.cost_usd,
-        "images_sent": usage.images_sent,
-        "image_bytes": usage.image_bytes,
-        "models": list(usage.models),
-        "invalid": usage.invalid_step,
-        "wall_time_s": event.wall_time_s,
-    }
+def step_line(result: StepResult) -> dict[str, Any]:
+    """A step's line without images or scene (no output directory)."""
+    return run_step_line(EPISODE_ID, result.event, result.measures, {})
 
 
 def _result(stepper: EpisodeStepper, backend, error, writer, metadata, wall_time_s) -> EpisodeResult:

@@ -1,12 +1,14 @@
-"""The files one headless episode leaves behind (format: docs/BACKENDS.md, "Episode records").
+"""The files one headless episode leaves behind: the one run format (core/run_format.py).
 
-    steps.jsonl     one JSON line per step ({"type": "step", ...}), then one summary line
-                    ({"type": "episode", ...}); each line is flushed and fsync'ed as it is written,
-                    so a crash or a kill loses at most the step in flight
-    images/         s0000_annotated.jpg (the view the model saw at step 0, the executed
-                    arrow highlighted), s0000_raw.jpg (the camera image), s0000_map.jpg (the
-                    explored map): the replay data (vlmnav_app/core/replay_log.py), written
-                    before the line that names them; `--no-images` writes none
+    run.json        the manifest (front end "episode", method, backend, settings, goal, seed, start)
+    steps.jsonl     one line per step (the core's StepEvent in its envelope); each line is
+                    flushed and fsync'ed as it is written, so a crash or a kill loses at most the
+                    step in flight
+    episodes.jsonl  the episode's summary line (episode id "episode"), written when it ends
+    images/         s0000_annotated.jpg (the view the model saw at step 0, the executed arrow
+                    highlighted), s0000_raw.jpg (the camera image), s0000_map.jpg (the explored
+                    map): the replay data (core/replay_log.py), written before the line that
+                    names them; `--no-images` writes none
 """
 
 from __future__ import annotations
@@ -14,27 +16,25 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
+from ..core.run_format import EPISODES_FILE, RUN_FILE, STEPS_FILE, write_manifest
 from ..errors import UserError
 from ..jsonsafe import json_safe
-
-STEPS_FILE = "steps.jsonl"
-STEP_SCHEMA = "vlmnav-episode-step/1"
-EPISODE_SCHEMA = "vlmnav-episode/1"
 
 
 def check_out_dir(out_dir: str | os.PathLike) -> None:
     """Fail early (before anything is built) when `out_dir` already holds a run."""
-    path = Path(out_dir) / STEPS_FILE
-    if path.exists() and path.stat().st_size > 0:
-        raise UserError(f"{path} already exists: choose another --out (nothing is overwritten)")
+    for name in (STEPS_FILE, RUN_FILE, EPISODES_FILE):
+        path = Path(out_dir) / name
+        if path.exists() and path.stat().st_size > 0:
+            raise UserError(f"{path} already exists: choose another --out (nothing is overwritten)")
     if Path(out_dir).exists() and not Path(out_dir).is_dir():
         raise UserError(f"--out {out_dir} is a file, not a directory")
 
 
 class EpisodeWriter:
-    """Appends step lines and step images to one directory."""
+    """Writes one episode's manifest, step lines and summary line to one directory."""
 
     def __init__(self, out_dir: str | os.PathLike):
         self.dir = Path(out_dir)
@@ -44,12 +44,19 @@ class EpisodeWriter:
         except OSError as error:
             raise UserError(f"cannot create the output directory {self.dir}: {error.strerror}") from None
         self.steps_path = self.dir / STEPS_FILE
+        self.episodes_path = self.dir / EPISODES_FILE
         self._file = open(self.steps_path, "a", encoding="utf-8")
 
-    def write_line(self, record: dict[str, Any]) -> None:
-        self._file.write(json.dumps(json_safe(record), allow_nan=False) + "\n")
-        self._file.flush()
-        os.fsync(self._file.fileno())
+    def write_manifest(self, manifest: Mapping[str, Any]) -> None:
+        write_manifest(self.dir, manifest)
+
+    def write_line(self, record: Mapping[str, Any]) -> None:
+        """One step line, flushed and fsync'ed."""
+        _write_synced(self._file, record)
+
+    def write_episode(self, record: Mapping[str, Any]) -> None:
+        with open(self.episodes_path, "a", encoding="utf-8") as handle:
+            _write_synced(handle, record)
 
     def close(self) -> None:
         self._file.close()
@@ -61,8 +68,14 @@ class EpisodeWriter:
         self.close()
 
 
+def _write_synced(handle, record: Mapping[str, Any]) -> None:
+    handle.write(json.dumps(json_safe(dict(record)), allow_nan=False) + "\n")
+    handle.flush()
+    os.fsync(handle.fileno())
+
+
 def read_steps(path: str | os.PathLike) -> list[dict[str, Any]]:
-    """Every complete line of a steps file (a torn last line is skipped)."""
+    """Every complete line of a steps (or episodes) file (a torn last line is skipped)."""
     lines = []
     with open(path, encoding="utf-8") as file:
         for line in file:

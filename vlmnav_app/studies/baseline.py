@@ -6,7 +6,8 @@ What is recorded, in the participant's folder, by the console's own recorder:
 
 - every step in `steps.jsonl` (the console's step line, what a replay plays back), with the
   study's fields added: `participant`, `participant_number`, `block`, `kind` ("episode"), `item`,
-  `episode_id` (the eval episode's id, null for an inline episode) and `human_input` (the number
+  `eval_episode_id` (the eval episode's id, null for an inline episode; the line's own
+  `episode_id` is the run format's, "<session> #<n>") and `human_input` (the number
   pressed, "stop", or "teleop:left" / "teleop:right" / "teleop:forward" / "teleop:turn_around");
 - per episode one `episodes.jsonl` line (the console's episode line: outcome, success, steps,
   path_length) with the same study fields and the core's measures as eval computes them: `spl`,
@@ -43,8 +44,8 @@ class StudyRecorder(Recorder):
         self.step_extra: dict[str, Any] = {}
         self.outcome: Callable[[], dict[str, Any]] | None = None
 
-    def record_step(self, stepper: Any, event: Any, episode: int, extra: Mapping[str, Any]) -> dict[str, str]:
-        return super().record_step(stepper, event, episode, {**extra, **self.step_extra})
+    def record_step(self, env: Any, result: Any, episode: int, extras: Mapping[str, Any]) -> dict[str, str]:
+        return super().record_step(env, result, episode, {**extras, **self.step_extra})
 
     def record_episode(self, summary: Mapping[str, Any]) -> None:
         extra = self.outcome() if self.outcome is not None else {}
@@ -89,7 +90,7 @@ def replay_inputs(session: Any, lines: list[dict], begin: Callable[[], None]) ->
     try:
         begin()
         for line in lines:
-            press(session, line.get("human_input"))
+            press(session, (line.get("extras") or {}).get("human_input"))
     finally:
         session.recording = recording
     if not lines:

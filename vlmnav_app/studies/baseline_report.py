@@ -32,7 +32,8 @@ from .stats import BootstrapSettings, Estimate, estimate
 
 FIGURES = (("success", "SR", 2), ("spl", "SPL", 3), ("steps", "steps", 1))
 EVAL_EPISODES = "episodes.jsonl"
-EPISODE_COLUMNS = ("participant", "participant_number", "block", "item", "episode_id", "scene", "goal", "outcome",
+LEGACY_EPISODE_SCHEMA = "vlmnav-console-episode/1"
+EPISODE_COLUMNS = ("participant", "participant_number", "block", "item", "eval_episode_id", "scene", "goal", "outcome",
                    "success", "spl", "steps", "path_length_m", "shortest_path_m", "teleop_moves", "stopped",
                    "max_steps")
 
@@ -93,6 +94,14 @@ def load_eval_run(directory: Path) -> dict[str, dict]:
     return records
 
 
+def eval_episode_id(row: dict) -> str | None:
+    """The eval episode a human result played. A study line of the older console layout kept it
+    as "episode_id" (before the run format took that name for its own ids)."""
+    if "eval_episode_id" in row:
+        return row["eval_episode_id"]
+    return row.get("episode_id") if row.get("schema") == LEGACY_EPISODE_SCHEMA else None
+
+
 def _number(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
@@ -122,8 +131,8 @@ def paired_figures(data: StudyData, run: dict[str, dict], source: str,
     rows = results(data)
     by_id: dict[str, list[dict]] = {}
     for r in rows:
-        if r.get("episode_id"):
-            by_id.setdefault(r["episode_id"], []).append(r)
+        if eval_episode_id(r):
+            by_id.setdefault(eval_episode_id(r), []).append(r)
     paired = tuple(i for i in by_id if i in run)
     figures = {}
     for name, _, _ in FIGURES:
@@ -134,7 +143,7 @@ def paired_figures(data: StudyData, run: dict[str, dict], source: str,
             "difference": estimate(units, lambda us: _mean([h - m for h, m in us]), settings),
         }
     return Paired(source, paired, tuple(i for i in by_id if i not in run), sum(1 for i in run if i not in by_id),
-                  sum(1 for r in rows if not r.get("episode_id")), figures)
+                  sum(1 for r in rows if not eval_episode_id(r)), figures)
 
 
 # -- printing and export --------------------------------------------------------------------------
@@ -186,11 +195,12 @@ def episode_table(data: StudyData, run: dict[str, dict] | None = None) -> list[d
     table = []
     for r in results(data):
         row = {column: r.get(column) for column in EPISODE_COLUMNS}
+        row["eval_episode_id"] = eval_episode_id(r)
         goal = r.get("goal") or {}
         row["goal"] = (goal.get("text") or goal.get("category")) if isinstance(goal, dict) else str(goal)
         row["success"] = value_of(r, "success")
         if run is not None:
-            model = run.get(r.get("episode_id") or "")
+            model = run.get(eval_episode_id(r) or "")
             for name, _, _ in FIGURES:
                 row[f"model_{name}"] = float(model[name]) if model is not None else None
         table.append(row)

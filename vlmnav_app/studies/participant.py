@@ -201,7 +201,8 @@ class Participant:
         if self.items[position].block_kind == baseline.KIND:  # back to the step they left
             lines, _ = read_jsonl(self.directory / STEPS_FILE) if (self.directory / STEPS_FILE).exists() \
                 else ([], 0)
-            self._begin(position, [r for r in lines if r.get("kind") == baseline.KIND and r.get("item") == position])
+            extras = [(r, r.get("extras") if isinstance(r.get("extras"), dict) else {}) for r in lines]
+            self._begin(position, [r for r, x in extras if x.get("kind") == baseline.KIND and x.get("item") == position])
             return
         rows, _ = read_jsonl(self.directory / DECISIONS_FILE) if (self.directory / DECISIONS_FILE).exists() \
             else ([], 0)
@@ -278,7 +279,8 @@ class Participant:
         session.ask_vlm_in_manual = False  # the human baseline: the model is not consulted
         session.reveal_vlm = False
         fields = {"participant": self.code, "participant_number": self.number, "block": item.block,
-                  "kind": baseline.KIND, "item": item.index, "episode_id": spec.episode_id}
+                  "kind": baseline.KIND, "item": item.index,
+                  "eval_episode_id": spec.episode_id}
         session.record_extra = dict(fields)  # no decision rows are written; kept for symmetry
         if spec.source is not None:  # eval's episode: its goal and start pose exactly
             goal, start = spec.source.goals[0].to_goal(), spec.source.start

@@ -163,7 +163,7 @@ def episode_line_is_well_formed(row: Mapping[str, Any]) -> bool:
         and isinstance(row.get("block"), str) and isinstance(row.get("outcome"), str)
         and isinstance(row.get("item"), int) and not isinstance(row.get("item"), bool)
         and _int_or_none(row.get("participant_number"))
-        and _text_or_none(row.get("episode_id")) and _text_or_none(row.get("scene"))
+        and _text_or_none(row.get("eval_episode_id")) and _text_or_none(row.get("scene"))
         and isinstance(row.get("success"), (bool, type(None)))
         and all(_number(row.get(key)) for key in ("spl", "path_length_m"))
         and isinstance(row.get("steps"), int) and not isinstance(row.get("steps"), bool)
