@@ -23,6 +23,11 @@ class PluginSpec:
     # Capability flags, read instead of name checks. privileged: reads ground truth (the goal's
     # geodesic field) that no VLM has, so its numbers are an upper bound, never a VLM's result.
     privileged: bool = False
+    # uses_navigability: a method whose candidates come from the navigability mode (its row in a
+    # table names the mode); takes_stop_probability: a backend that answers the stop question by
+    # chance (random_stop_probability is one of its settings, part of a run's fingerprint).
+    uses_navigability: bool = False
+    takes_stop_probability: bool = False
 
     def load(self) -> Any:
         if self.entry_point is None:
@@ -39,10 +44,12 @@ class Registry:
         self._specs: dict[str, PluginSpec] = {}
 
     def register(self, name: str, entry_point: str | None = None, summary: str = "", *,
-                 privileged: bool = False) -> None:
+                 privileged: bool = False, uses_navigability: bool = False,
+                 takes_stop_probability: bool = False) -> None:
         if name in self._specs:
             raise ValueError(f"{self.kind} {name!r} is already registered")
-        self._specs[name] = PluginSpec(name, entry_point, summary, privileged)
+        self._specs[name] = PluginSpec(name, entry_point, summary, privileged, uses_navigability,
+                                       takes_stop_probability)
 
     def names(self) -> tuple[str, ...]:
         return tuple(self._specs)
@@ -65,7 +72,8 @@ class Registry:
 
 
 METHODS = Registry("method")
-METHODS.register("vlmnav", "vlmnav_app.method.agents.vlmnav:VLMnavAgent", "VLMnav (navigability + explored map)")
+METHODS.register("vlmnav", "vlmnav_app.method.agents.vlmnav:VLMnavAgent", "VLMnav (navigability + explored map)",
+                 uses_navigability=True)
 METHODS.register("wo_nav", "vlmnav_app.method.agents.wo_nav:WoNavAgent", "VLMnav without navigability")
 METHODS.register("prompt_only", "vlmnav_app.method.agents.prompt_only:PromptOnlyAgent", "fixed arrows, no depth")
 METHODS.register("pivot", "vlmnav_app.method.agents.pivot:PivotAgent", "PIVOT: iterated visual prompting")
@@ -75,7 +83,8 @@ BACKENDS.register("gemini", "vlmnav_app.vlm.registry:build_gemini", "Google Gemi
 BACKENDS.register("openai", "vlmnav_app.vlm.registry:build_openai", "OpenAI-compatible server")
 BACKENDS.register("oracle", "vlmnav_app.vlm.registry:build_oracle", "privileged offline policy, not a VLM",
                   privileged=True)
-BACKENDS.register("random", "vlmnav_app.vlm.registry:build_random", "seeded random policy (the floor)")
+BACKENDS.register("random", "vlmnav_app.vlm.registry:build_random", "seeded random policy (the floor)",
+                  takes_stop_probability=True)
 
 
 

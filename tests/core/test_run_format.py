@@ -79,7 +79,7 @@ def episode_run(out: Path, start) -> None:
 def eval_run(out: Path, start, monkeypatch) -> None:
     """eval's own episode loop and replay writer, streaming into steps.jsonl as its worker does."""
     monkeypatch.setattr("vlmnav_app.evaluation.episode_loop.episode_seed", lambda base, episode_id: SEED)
-    settings = EvalSettings(method="vlmnav", vlm="oracle", success_distance_m=1.0)
+    settings = EvalSettings.of(method="vlmnav", vlm="oracle", success_distance_m=1.0)
     resources = WorkerResources(settings, None)
     out.mkdir()
     try:

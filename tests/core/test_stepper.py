@@ -51,7 +51,7 @@ def runner_trajectory(method: str, vlm: str, category: str, seed: int, start):
 def eval_trajectory(method: str, vlm: str, category: str, seed: int, start, monkeypatch):
     # eval derives each episode's seed from its id; pin it so all three front ends share one seed
     monkeypatch.setattr("vlmnav_app.evaluation.episode_loop.episode_seed", lambda base, episode_id: seed)
-    settings = EvalSettings(method=method, vlm=vlm, random_stop_probability=0.0)
+    settings = EvalSettings.of(method=method, vlm=vlm, random_stop_probability=0.0)
     resources = WorkerResources(settings, None)
     lines = []
     try:

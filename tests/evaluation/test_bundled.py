@@ -62,7 +62,7 @@ def test_bundled_sweep_files_parse():
 
 @pytest.mark.slow
 def test_a_goat_episode_runs_its_subtasks_in_a_row(tmp_path):
-    settings = EvalSettings(task="goat", method="vlmnav", vlm="oracle", episodes=1, width=128, height=72, max_steps=3)
+    settings = EvalSettings.of(task="goat", method="vlmnav", vlm="oracle", episodes=1, width=128, height=72, max_steps=3)
     summary = evaluate(settings, tmp_path, progress=False, print_table=False).summary
     episode = load_episode_set(EPISODES / "goat_v1.json", load_images=False).episodes[0]
     record = read_lines(tmp_path / "episodes.jsonl")[0]

@@ -53,7 +53,7 @@ def test_n_episodes_are_in_flight_at_once(episode_file, tmp_path, monkeypatch):
 
     monkeypatch.setenv("GEMINI_API_KEY", "test-key")
     with FakeVLMServer(responder) as server:
-        settings = EvalSettings(method="vlmnav", vlm="gemini", model="fake-model", base_url=server.url,
+        settings = EvalSettings.of(method="vlmnav", vlm="gemini", model="fake-model", base_url=server.url,
                                 episodes=IN_FLIGHT, episode_file=str(episode_file), width=128, height=72, max_steps=2)
         summary = evaluate(settings, tmp_path / "run", concurrency=IN_FLIGHT, progress=False, print_table=False).summary
     assert passed[: 2 * IN_FLIGHT] == [True] * (2 * IN_FLIGHT)
@@ -64,7 +64,7 @@ def test_n_episodes_are_in_flight_at_once(episode_file, tmp_path, monkeypatch):
 
 
 def _run(episode_file, out, concurrency):
-    settings = EvalSettings(method="vlmnav", vlm="oracle", width=128, height=72, max_steps=8,
+    settings = EvalSettings.of(method="vlmnav", vlm="oracle", width=128, height=72, max_steps=8,
                             episode_file=str(episode_file))
     summary = evaluate(settings, out, concurrency=concurrency, progress=False, print_table=False).summary
     episodes = {r["episode_id"]: without_timing(r) for r in read_lines(out / "episodes.jsonl")}
@@ -86,7 +86,7 @@ def test_the_oracle_gives_the_same_results_at_any_concurrency(episode_file, tmp_
 def test_concurrency_or_workers_below_one_is_a_one_line_error(episode_file, tmp_path):
     from vlmnav_app.errors import UserError
 
-    settings = EvalSettings(method="vlmnav", vlm="oracle", episode_file=str(episode_file))
+    settings = EvalSettings.of(method="vlmnav", vlm="oracle", episode_file=str(episode_file))
     with pytest.raises(UserError, match="--concurrency"):
         evaluate(settings, tmp_path / "a", concurrency=0, progress=False, print_table=False)
     with pytest.raises(UserError, match="--workers"):
@@ -134,7 +134,7 @@ def test_episodes_in_flight_lease_their_own_env_over_one_world_per_scene():
     from vlmnav_app.evaluation.resources import WorkerResources
     from vlmnav_app.types import Goal
 
-    resources = WorkerResources(EvalSettings(method="vlmnav", vlm="oracle", width=64, height=36), None)
+    resources = WorkerResources(EvalSettings.of(method="vlmnav", vlm="oracle", width=64, height=36), None)
     try:
         with resources.env(SCENE) as first, resources.env(SCENE) as second:
             assert first is not second  # each episode's pose, goal and path are its own

@@ -69,7 +69,7 @@ def episode_file(tmp_path_factory):
 
 
 def _settings(episode_file) -> EvalSettings:
-    return EvalSettings(method="vlmnav", vlm="oracle", width=128, height=72, max_steps=6, episode_file=str(episode_file))
+    return EvalSettings.of(method="vlmnav", vlm="oracle", width=128, height=72, max_steps=6, episode_file=str(episode_file))
 
 
 def _read(out: Path):

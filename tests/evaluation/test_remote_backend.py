@@ -30,7 +30,7 @@ def test_action_and_stop_calls_overlap_and_usage_is_summed(tmp_path, monkeypatch
 
     monkeypatch.setenv("GEMINI_API_KEY", "test-key")
     with FakeVLMServer(responder) as server:
-        settings = EvalSettings(method="vlmnav", vlm="gemini", model="fake-model", base_url=server.url,
+        settings = EvalSettings.of(method="vlmnav", vlm="gemini", model="fake-model", base_url=server.url,
                                 episodes=1, scenes=("compact_flat",), width=128, height=72, max_steps=STEPS)
         summary = evaluate(settings, tmp_path / "run", progress=False, print_table=False).summary
         requests = len(server.requests)

@@ -34,7 +34,7 @@ def episode_file(tmp_path_factory) -> Path:
 
 
 def settings_for(episode_file: Path, **changes) -> EvalSettings:
-    base = EvalSettings(method="vlmnav", vlm="oracle", width=128, height=72, max_steps=8, episode_file=str(episode_file))
+    base = EvalSettings.of(method="vlmnav", vlm="oracle", width=128, height=72, max_steps=8, episode_file=str(episode_file))
     return base.with_(**changes)
 
 

@@ -96,7 +96,7 @@ def episode_file(tmp_path_factory):
 
 
 def _run(episode_file, out, **how):
-    settings = EvalSettings(method="vlmnav", vlm="oracle", width=128, height=72, max_steps=6,
+    settings = EvalSettings.of(method="vlmnav", vlm="oracle", width=128, height=72, max_steps=6,
                             episode_file=str(episode_file))
     result = evaluate(settings, out, progress=False, print_table=False, **how)
     episodes = {r["episode_id"]: without_timing(r) for r in read_lines(out / "episodes.jsonl")}

@@ -33,9 +33,9 @@ def test_unfinished_episode_steps_and_a_cut_line_are_dropped_on_reopen(tmp_path)
 
 
 def test_a_different_configuration_is_refused_in_one_line(tmp_path):
-    RunDirectory.open(tmp_path, config_for(EvalSettings(method="vlmnav"))).close()
+    RunDirectory.open(tmp_path, config_for(EvalSettings.of(method="vlmnav"))).close()
     with pytest.raises(UserError) as error:
-        RunDirectory.open(tmp_path, config_for(EvalSettings(method="wo_nav")))
+        RunDirectory.open(tmp_path, config_for(EvalSettings.of(method="wo_nav")))
     message = str(error.value)
     assert "different settings" in message and "method: 'vlmnav' before, 'wo_nav' now" in message
     assert "\n" not in message
@@ -70,11 +70,11 @@ def test_bad_settings_are_one_line_user_errors():
         ({"success_distance_m": 0.0}, "--success-distance"),
     ]:
         with pytest.raises(UserError, match=text):
-            EvalSettings(**kwargs)
+            EvalSettings.of(**kwargs)
 
 
 def test_settings_round_trip_through_json():
-    settings = EvalSettings(task="goat", allow_slide=False, scenes=("a", "b"), method_overrides={"explore_bias": False})
+    settings = EvalSettings.of(task="goat", allow_slide=False, scenes=("a", "b"), method_overrides={"explore_bias": False})
     assert EvalSettings.from_json(json.loads(json.dumps(settings.to_json()))) == settings
 
 
@@ -110,3 +110,25 @@ def test_a_run_file_that_is_no_file_is_refused_in_one_line(tmp_path, damage):
     with pytest.raises(UserError) as error:
         RunDirectory.open(tmp_path, config)
     assert "steps.jsonl" in str(error.value) and "\n" not in str(error.value)
+
+
+# Fingerprints computed by 2b9d585's EvalSettings, which copied the episode's fields flat: the
+# composed settings (an EpisodeSettings inside) must give the same ones, or no run on disk could
+# be resumed (its config.json would be refused as "different settings").
+STORED_FINGERPRINTS = [
+    ({}, "02c60f3c6a52b262"),
+    ({"method": "wo_nav"}, "8dd7950c11f07569"),
+    ({"task": "goat", "allow_slide": False}, "40fb551f2d0b7d64"),
+    ({"vlm": "random", "random_stop_probability": 0.2}, "d9df51ef0bf70c30"),
+    ({"vlm": "gemini", "model": "gemini-2.5-flash", "hfov_deg": 100.0, "width": 256, "height": 144, "max_steps": 12,
+      "episodes": 3}, "6f91fd3fa2e4bb75"),
+    ({"method": "vlmnav", "navigability": "ray", "method_overrides": {"proposer": {"r_max": 1.2}},
+      "success_distance_m": 1.2}, "16b5f0c3eda7307f"),
+]
+
+
+@pytest.mark.parametrize("flat, stored", STORED_FINGERPRINTS)
+def test_runs_fingerprinted_before_the_settings_were_composed_still_resume(flat, stored):
+    settings = EvalSettings.of(**flat)
+    assert fingerprint(settings, "d") == stored
+    assert settings.episode_settings().max_steps == flat.get("max_steps", 30 if flat.get("task") == "goat" else 40)

@@ -82,7 +82,7 @@ def test_a_grid_sweep_expands_to_the_product_with_labels(tmp_path):
     assert [r.label for r in config.runs] == [
         "vlmnav (footprint)", "vlmnav (footprint, no slide)", "pivot", "pivot (no slide)", "random floor"]
     assert config.workers == 2 and all(r.settings.episodes == 4 for r in config.runs)
-    assert config.runs[1].settings.allow_slide is False
+    assert config.runs[1].settings.episode.allow_slide is False
     assert plot_axis(config) is None
 
 

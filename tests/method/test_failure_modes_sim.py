@@ -17,7 +17,7 @@ from vlmnav_app.evaluation.settings import EvalSettings
 from vlmnav_app.types import Pose2D
 
 EPISODES = Path(__file__).resolve().parents[2] / "episodes" / "objectnav_v1.json"
-SETTINGS = EvalSettings(task="objectnav", method="vlmnav", vlm="oracle", success_distance_m=1.2)
+SETTINGS = EvalSettings.of(task="objectnav", method="vlmnav", vlm="oracle", success_distance_m=1.2)
 
 
 @pytest.fixture(scope="module")
@@ -61,5 +61,5 @@ def test_the_stuck_fallback_is_off_without_sliding():
     contact the next footprint moves collide too (ObjectNav oracle, no slide: 82.5% and 0.43
     collisions per step with it, 90.0% and 0.002 without, docs/METHOD.md)."""
     assert method_settings(SETTINGS.episode_settings(), 0).navigability.stuck_fallback == "ray"
-    no_slide = EvalSettings(task="objectnav", method="vlmnav", vlm="oracle", allow_slide=False)
+    no_slide = EvalSettings.of(task="objectnav", method="vlmnav", vlm="oracle", allow_slide=False)
     assert method_settings(no_slide.episode_settings(), 0).navigability.stuck_fallback is None

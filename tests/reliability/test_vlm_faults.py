@@ -224,7 +224,7 @@ EVAL_FAULTS = [
 def test_the_evaluation_counts_faults_in_summary_json(fake_server, tmp_path, monkeypatch):
     monkeypatch.setenv("GEMINI_API_KEY", CANARY)
     fake_server.responder = ScriptedVLM([reply for fault in EVAL_FAULTS for reply in fault.replies])
-    settings = EvalSettings(method="vlmnav", vlm="gemini", model="fake-model", base_url=fake_server.url, episodes=1,
+    settings = EvalSettings.of(method="vlmnav", vlm="gemini", model="fake-model", base_url=fake_server.url, episodes=1,
                             scenes=("compact_flat",), width=SMALL_WIDTH, height=SMALL_HEIGHT, max_steps=len(EVAL_FAULTS))
     evaluate(settings, tmp_path / "run", progress=False, print_table=False)
 

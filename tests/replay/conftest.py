@@ -37,7 +37,7 @@ def episode_run(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def eval_run(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("replay") / "eval"
-    evaluate(EvalSettings(vlm="oracle", episodes=2, max_steps=3), out, progress=False, print_table=False)
+    evaluate(EvalSettings.of(vlm="oracle", episodes=2, max_steps=3), out, progress=False, print_table=False)
     return out
 
 

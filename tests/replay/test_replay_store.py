@@ -69,8 +69,8 @@ def test_a_console_recording_keeps_every_step_and_who_chose(console_run):
 def test_eval_without_replay_images_keeps_the_events_and_the_fingerprint(tmp_path):
     from vlmnav_app.evaluation.runner import evaluate
 
-    settings = EvalSettings(vlm="oracle", episodes=1, max_steps=2, replay_images=False)
-    assert settings.result_settings() == EvalSettings(vlm="oracle", episodes=1, max_steps=2).result_settings()
+    settings = EvalSettings.of(vlm="oracle", episodes=1, max_steps=2, replay_images=False)
+    assert settings.result_settings() == EvalSettings.of(vlm="oracle", episodes=1, max_steps=2).result_settings()
     evaluate(settings, tmp_path / "run", progress=False, print_table=False)
     lines = step_lines(tmp_path / "run")
     assert len(lines) == 2 and all(line["images"] == {} for line in lines)

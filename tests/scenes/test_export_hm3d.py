@@ -227,7 +227,7 @@ def test_eval_on_an_export_gives_the_same_success(exports, tmp_path):
     results = {}
     for tag, scene in (("json", "compact_flat"), ("glb", "compact_flat/compact_flat.glb")):
         path = _episodes_file(folder, scene, ids, tag)
-        settings = EvalSettings(task="objectnav", method="vlmnav", vlm="oracle", episode_file=str(path),
+        settings = EvalSettings.of(task="objectnav", method="vlmnav", vlm="oracle", episode_file=str(path),
                                 replay_images=False)
         result = evaluate(settings, tmp_path / tag, progress=False, print_table=False)
         records = [json.loads(line) for line in (result.run_dir / "episodes.jsonl").read_text().splitlines()]

@@ -197,7 +197,7 @@ def test_three_people_drive_whole_episodes_one_resumes_after_a_restart_and_the_r
     from vlmnav_app.evaluation.settings import EvalSettings
 
     run_dir = tmp_path / "eval-run"
-    evaluate(EvalSettings(task="objectnav", method="vlmnav", vlm="oracle", scenes=("compact_flat",), episodes=3,
+    evaluate(EvalSettings.of(task="objectnav", method="vlmnav", vlm="oracle", scenes=("compact_flat",), episodes=3,
                           max_steps=MAX_STEPS, replay_images=False), run_dir, workers=1, progress=False)
     model = {r["episode_id"]: r for r in lines(run_dir / "episodes.jsonl")}
     assert set(IDS) < set(model) and len(model) == 3

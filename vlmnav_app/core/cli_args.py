@@ -10,12 +10,23 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from ..defaults import PAPER_OBJECTNAV_SUCCESS_DISTANCE_M
 from ..errors import UserError
+from ..method.settings import MethodSettings
 from ..plugins import BACKENDS, METHODS, NAVIGABILITY_MODES
 from ..scenes.mesh_home import is_mesh_reference, with_up
+from ..sim.camera import CameraConfig
+from ..vlm.gemini import DEFAULT_GEMINI_MODEL
+from ..vlm.remote import RemoteSettings
+from ..vlm.retry import RetryPolicy
 from .settings import EpisodeSettings
 
+# Every default a help text names comes from where it is defined, never typed again here.
 DEFAULTS = EpisodeSettings()
+CAMERA = CameraConfig()
+METHOD = MethodSettings()
+REMOTE_TIMEOUT_S = RemoteSettings(model=DEFAULT_GEMINI_MODEL).timeout_s
+RETRIES = RetryPolicy().max_attempts - 1  # retries after the first attempt
 
 
 def add_episode_arguments(
@@ -33,13 +44,15 @@ def add_episode_arguments(
     add("--vlm", choices=BACKENDS.names(), required="vlm" in required, default=None,
         help="the backend: " + "; ".join(f"{s.name}: {s.summary}" for s in map(BACKENDS.spec, BACKENDS.names()))
         + ("" if "vlm" in required else " (default: gemini when GEMINI_API_KEY/GOOGLE_API_KEY is set, else oracle)"))
-    add("--model", default=text_default, help="model id for gemini/openai (default: the backend's, gemini-flash-latest)")
+    add("--model", default=text_default,
+        help=f"model id for gemini/openai (default: the backend's, {DEFAULT_GEMINI_MODEL} for gemini)")
     add("--base-url", default=text_default,
         help="gemini/openai: another server, e.g. a local OpenAI-compatible one http://localhost:11434/v1")
-    add("--timeout", type=float, default=None, metavar="S", help="gemini/openai: seconds per attempt of a call (default 60)")
+    add("--timeout", type=float, default=None, metavar="S",
+        help=f"gemini/openai: seconds per attempt of a call (default {REMOTE_TIMEOUT_S:g})")
     add("--retries", type=int, default=None, metavar="N",
         help="gemini/openai: retries of a failed call (timeouts, 429, 5xx, connection errors) after the "
-        "first attempt, with exponential backoff (default 4)")
+        f"first attempt, with exponential backoff (default {RETRIES})")
     add("--vlm-max-concurrent", type=int, default=None, metavar="N",
         help="gemini/openai: at most N requests in flight at once, shared by every call in the process (default: no limit)")
     add("--vlm-rpm", type=float, default=None, metavar="R",
@@ -47,15 +60,17 @@ def add_episode_arguments(
     add("--max-steps", type=int, default=None, metavar="N", help=max_steps_help)
     add("--success-distance", type=float, default=DEFAULTS.success_distance_m, metavar="M",
         help=f"success region: metres from the object's footprint (default {DEFAULTS.success_distance_m}; "
-        "paper ObjectNav: 1.2)")
+        f"paper ObjectNav: {PAPER_OBJECTNAV_SUCCESS_DISTANCE_M})")
     add("--no-slide", dest="allow_slide", action="store_false", help="stop at contact instead of sliding along obstacles")
-    add("--hfov", type=float, default=None, metavar="DEG", help="camera horizontal FOV (default 131)")
-    add("--width", type=int, default=None, help="image width (default: the simulator's, 512)")
-    add("--height", type=int, default=None, help="image height (default: the simulator's, 288)")
+    add("--hfov", type=float, default=None, metavar="DEG", help=f"camera horizontal FOV (default {CAMERA.hfov_deg:g})")
+    add("--width", type=int, default=None, help=f"image width (default: the simulator's, {CAMERA.width})")
+    add("--height", type=int, default=None, help=f"image height (default: the simulator's, {CAMERA.height})")
     add("--navigability", choices=NAVIGABILITY_MODES.names(), default=None,
         help=f"VLMnav's navigability (default: the method's, {NAVIGABILITY_MODES.names()[0]})")
-    add("--history", type=int, default=None, metavar="K", help="frames of history in the prompt (default 0)")
-    add("--depth-noise", type=float, default=None, metavar="S", help="Gaussian depth noise std in metres (default 0)")
+    add("--history", type=int, default=None, metavar="K",
+        help=f"frames of history in the prompt (default {METHOD.history.frames})")
+    add("--depth-noise", type=float, default=None, metavar="S",
+        help=f"Gaussian depth noise std in metres (default {METHOD.navigability.depth_noise_std:g})")
     add("--seed", type=int, default=0, help="seeds the start pose and the policies (default 0)")
     add("--set", dest="method_set", action="append", default=[], metavar="SECTION.NAME=VALUE",
         help="any other method setting (vlmnav_app/method/settings.py), e.g. --set proposer.r_max=1.2 "

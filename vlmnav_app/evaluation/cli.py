@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..defaults import MAX_STEPS
-from .settings import EXECUTORS, EvalSettings
+from .settings import EVAL_EPISODE_DEFAULTS, EXECUTORS, EvalSettings
 
 EVAL_EPILOG = """\
 examples:
@@ -37,7 +37,7 @@ def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
                         "and find its scene_ids under DIR; converted into DIR_OUT/habitat_episodes.json")
     parser.add_argument("--no-replay-images", action="store_true",
                         help="do not write the replay images (DIR/images/, ~60 KB a step; for large sweeps)")
-    parser.add_argument("--random-stop-probability", type=float, default=EvalSettings.random_stop_probability,
+    parser.add_argument("--random-stop-probability", type=float, default=EVAL_EPISODE_DEFAULTS.random_stop_probability,
                         help="--vlm random only: chance of a 'stop' answer (default %(default)s)")
 
 
@@ -46,7 +46,7 @@ def _settings_from_args(args: argparse.Namespace):
 
     fields = episode_fields_from_args(args)
     fields.update(model=args.model, base_url=args.base_url, max_steps=args.max_steps)
-    return EvalSettings(
+    return EvalSettings.of(
         task=args.task,
         episode_file=args.episode_file,
         seed=args.seed,

@@ -10,59 +10,40 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
 from ..core.settings import EpisodeSettings
 from ..defaults import MAX_STEPS as DEFAULT_MAX_STEPS
-from ..defaults import SUCCESS_DISTANCE_M as DEFAULT_SUCCESS_DISTANCE_M
 from ..errors import UserError
 
 # Where `eval` runs episodes: this machine's processes, or shards on a Ray cluster (an extra).
 EXECUTORS = ("local", "ray")
-from ..plugins import METHODS, NAVIGABILITY_MODES, backend_display
+from ..plugins import BACKENDS, METHODS, NAVIGABILITY_MODES, backend_display
 
-# The episode fields EvalSettings shares with EpisodeSettings (same names, same checks).
-_EPISODE_FIELDS = ("method", "vlm", "success_distance_m", "allow_slide", "hfov_deg", "width", "height",
-                   "history", "navigability", "depth_noise", "method_overrides", "vlm_timeout_s", "vlm_retries",
-                   "vlm_max_concurrent", "vlm_requests_per_minute")
+# What only an evaluation adds to its episodes' settings (the rest is an EpisodeSettings).
+EVAL_FIELDS = ("task", "episode_file", "seed", "episodes", "scenes", "replay_images")
+# The episode settings an evaluation starts from: the oracle chooses (no key needed), and the
+# random policy may stop by luck (its own default, 0, never stops, so as a floor it could never
+# succeed).
+EVAL_EPISODE_DEFAULTS = EpisodeSettings(vlm="oracle", random_stop_probability=0.1)
 
 
 @dataclass(frozen=True)
 class EvalSettings:
+    """An evaluation: its task and selection around the `EpisodeSettings` every episode runs
+    with (composed, not copied). Build one with `EvalSettings.of(method=..., vlm=..., task=...)`,
+    whose flat names are those of the eval flags, sweep files and config.json; the episode's step
+    budget is the task's unless `max_steps` is given."""
+
     task: str = "objectnav"  # "objectnav" | "goat"
-    method: str = METHODS.default  # "vlmnav"
-    vlm: str = "oracle"  # backend name for vlm.registry.make_backend
-    model: str = ""  # model id for remote backends ("" = the backend's default)
-    base_url: str = ""  # remote backends: another server (a local OpenAI-compatible one, say)
+    episode: EpisodeSettings = EVAL_EPISODE_DEFAULTS
     episode_file: str = ""  # "" = the bundled set for the task
-    success_distance_m: float = DEFAULT_SUCCESS_DISTANCE_M
-    max_steps: int | None = None  # per subtask; None = DEFAULT_MAX_STEPS[task]
-    allow_slide: bool = True
-    hfov_deg: float | None = None  # None = the camera default (131)
-    width: int | None = None  # image size; None = the simulator's default
-    height: int | None = None
-    history: int | None = None  # None = the method default (0)
-    navigability: str | None = None  # None = the method default (footprint, MethodSettings)
-    depth_noise: float | None = None  # None = noiseless depth
     seed: int = 0
-    # The random policy's chance of answering "yes, stop" (its backend default 0 never stops, so
-    # it could never succeed: as a floor it should be able to succeed by luck).
-    random_stop_probability: float = 0.1
-    # Extra MethodSettings fields by name, for sweeps over settings without a flag.
-    method_overrides: dict[str, Any] = field(default_factory=dict)
     # Which episodes (not part of the fingerprint).
     episodes: int | None = None
     scenes: tuple[str, ...] = ()
-    # How patiently a remote VLM is waited for (not part of the fingerprint, like the number of
-    # workers: a call that still fails is recorded with its error kind in steps.jsonl).
-    # None = the backend's defaults (60 s per attempt, 4 retries with backoff).
-    vlm_timeout_s: float | None = None
-    vlm_retries: int | None = None
-    # The shared limiter's limits (vlm/limiter.py; not part of the fingerprint either).
-    vlm_max_concurrent: int | None = None
-    vlm_requests_per_minute: float | None = None
     # The replay images (annotated view, camera image, explored map per step, JPEG; ~60 KB a
     # step, docs/EVALUATION.md): off for large sweeps. Not part of the fingerprint.
     replay_images: bool = True
@@ -70,43 +51,65 @@ class EvalSettings:
     def __post_init__(self) -> None:
         if self.task not in DEFAULT_MAX_STEPS:
             raise UserError(f"--task: expected objectnav or goat, got {self.task!r}")
-        self.episode_settings()  # the shared checks (method, backend, numbers), one definition
+        if self.episode.vlm is None:
+            raise UserError("an evaluation names its backend (--vlm)")
         if self.episodes is not None and self.episodes < 1:
             raise UserError(f"--episodes: must be at least 1, got {self.episodes}")
         # hfov and resolution are checked by the simulator's CameraConfig when the run starts.
 
+    @staticmethod
+    def of(**flat: Any) -> "EvalSettings":
+        """From flat names (the eval flags' fields, a sweep's keys, config.json's "settings"):
+        the episode's go to its EpisodeSettings, checked there; an unknown name is refused."""
+        unknown = sorted(set(flat) - set(EVAL_FIELDS) - EPISODE_FIELDS)
+        if unknown:
+            raise UserError(f"unknown evaluation setting {unknown[0]!r}")
+        task = flat.get("task", EvalSettings.task)
+        episode = {k: v for k, v in flat.items() if k in EPISODE_FIELDS}
+        if episode.get("max_steps") is None:
+            episode["max_steps"] = DEFAULT_MAX_STEPS.get(task, EVAL_EPISODE_DEFAULTS.max_steps)
+        for name in ("model", "base_url"):  # "" in flags and files means the backend's own
+            if name in episode:
+                episode[name] = episode[name] or None
+        if "scenes" in flat:
+            flat = {**flat, "scenes": tuple(flat["scenes"])}
+        return EvalSettings(episode=replace(EVAL_EPISODE_DEFAULTS, **episode),
+                            **{k: v for k, v in flat.items() if k in EVAL_FIELDS})
+
     @property
     def steps_per_subtask(self) -> int:
-        return self.max_steps if self.max_steps is not None else DEFAULT_MAX_STEPS[self.task]
+        return self.episode.max_steps
+
+    @property
+    def method(self) -> str:
+        return self.episode.method
+
+    @property
+    def vlm(self) -> str:
+        return str(self.episode.vlm)
 
     def episode_settings(self) -> EpisodeSettings:
         """What one episode of this evaluation runs with (the core's settings)."""
-        return EpisodeSettings(
-            **{name: getattr(self, name) for name in _EPISODE_FIELDS},
-            model=self.model or None,
-            base_url=self.base_url or None,
-            max_steps=self.steps_per_subtask,
-            random_stop_probability=self.random_stop_probability,
-        )
+        return self.episode
 
     def with_(self, **changes: Any) -> "EvalSettings":
-        return replace(self, **changes)
+        """The same settings with some flat names changed (None: back to the default)."""
+        flat = self.to_json()
+        for name, value in changes.items():
+            flat[name] = value if value is not None else _flat_default(name)
+        return EvalSettings.of(**flat)
 
     def to_json(self) -> dict[str, Any]:
-        data = asdict(self)
+        """Flat, as config.json and the fingerprint have always had it (runs on disk resume)."""
+        data = {name: getattr(self, name) for name in EVAL_FIELDS}
         data["scenes"] = list(self.scenes)
-        return data
+        episode = asdict(self.episode)
+        episode["model"], episode["base_url"] = episode["model"] or "", episode["base_url"] or ""
+        return {**episode, **data}
 
     @staticmethod
     def from_json(data: dict[str, Any]) -> "EvalSettings":
-        known = {f.name for f in fields(EvalSettings)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise UserError(f"unknown evaluation setting {unknown[0]!r}")
-        data = dict(data)
-        if "scenes" in data:
-            data["scenes"] = tuple(data["scenes"])
-        return EvalSettings(**data)
+        return EvalSettings.of(**data)
 
     def result_settings(self) -> dict[str, Any]:
         """The settings that change results (the fingerprint's input)."""
@@ -116,35 +119,46 @@ class EvalSettings:
                      "vlm_requests_per_minute", "replay_images"):
             data.pop(name)
         data["max_steps"] = self.steps_per_subtask
-        if self.vlm != "random":
+        if not BACKENDS.spec(self.vlm).takes_stop_probability:
             data.pop("random_stop_probability")
         return data
 
     def backend(self) -> str:
         """Who chooses the actions, as tables, summaries and plots name it."""
-        return backend_display(self.vlm, self.model)
+        return backend_display(self.vlm, self.episode.model or "")
 
     def label(self) -> str:
         """A short row label for tables: the method plus whatever differs from the defaults."""
         parts = [self.method]
-        if self.vlm != "oracle":
-            parts.append(self.vlm if not self.model else f"{self.vlm}:{self.model}")
-        if self.navigability or self.method == "vlmnav":
-            parts.append(self.navigability or NAVIGABILITY_MODES.default)  # only vlmnav uses it by default
-        if not self.allow_slide:
+        if self.vlm != EVAL_EPISODE_DEFAULTS.vlm:  # the default chooser needs no word
+            parts.append(self.vlm if not self.episode.model else f"{self.vlm}:{self.episode.model}")
+        if self.episode.navigability or METHODS.spec(self.method).uses_navigability:
+            parts.append(self.episode.navigability or NAVIGABILITY_MODES.default)
+        if not self.episode.allow_slide:
             parts.append("no slide")
-        if self.hfov_deg is not None:
-            parts.append(f"fov {self.hfov_deg:g}")
-        if self.history:
-            parts.append(f"history {self.history}")
-        if self.depth_noise:
-            parts.append(f"depth noise {self.depth_noise:g}")
-        if self.vlm == "random" and self.random_stop_probability != 0.1:
-            parts.append(f"stop p {self.random_stop_probability:g}")
-        for section, values in sorted(self.method_overrides.items()):
+        if self.episode.hfov_deg is not None:
+            parts.append(f"fov {self.episode.hfov_deg:g}")
+        if self.episode.history:
+            parts.append(f"history {self.episode.history}")
+        if self.episode.depth_noise:
+            parts.append(f"depth noise {self.episode.depth_noise:g}")
+        if BACKENDS.spec(self.vlm).takes_stop_probability \
+                and self.episode.random_stop_probability != EVAL_EPISODE_DEFAULTS.random_stop_probability:
+            parts.append(f"stop p {self.episode.random_stop_probability:g}")
+        for section, values in sorted(self.episode.method_overrides.items()):
             items = values.items() if isinstance(values, dict) else [("", values)]
             parts += [f"{section}.{key}={value}" if key else f"{section}={value}" for key, value in sorted(items)]
         return parts[0] + (f" ({', '.join(parts[1:])})" if len(parts) > 1 else "")
+
+
+EPISODE_FIELDS = frozenset(f.name for f in fields(EpisodeSettings))
+FLAT_FIELDS = tuple(EVAL_FIELDS) + tuple(f.name for f in fields(EpisodeSettings))  # sweep keys, config.json
+
+
+def _flat_default(name: str) -> Any:
+    if name in EPISODE_FIELDS:
+        return getattr(EVAL_EPISODE_DEFAULTS, name) if name != "max_steps" else None
+    return getattr(EvalSettings, name)
 
 
 def file_digest(path: Path, extra_files: list[Path] = ()) -> str:

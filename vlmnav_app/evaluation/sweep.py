@@ -28,12 +28,12 @@ from __future__ import annotations
 import itertools
 import json
 import re
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..errors import UserError
-from .settings import EvalSettings
+from .settings import FLAT_FIELDS, EvalSettings
 
 # Friendlier names accepted in sweep files (the CLI's flag names).
 ALIASES = {
@@ -46,7 +46,7 @@ ALIASES = {
     "depth-noise": "depth_noise",
 }
 NUMERIC_AXES = ("hfov_deg", "history", "depth_noise", "success_distance_m", "max_steps", "width")
-_SETTING_NAMES = {f.name for f in fields(EvalSettings)}
+_SETTING_NAMES = set(FLAT_FIELDS)
 _TOP_KEYS = {"name", "workers", "concurrency", "defaults", "grid", "runs", "plot"}
 
 
@@ -118,7 +118,7 @@ def parse_sweep(data: Any, source: str) -> SweepConfig:
         merged = {**defaults, **combo}
         label = merged.pop("label", None)
         try:
-            settings = EvalSettings(**merged)
+            settings = EvalSettings.of(**merged)
         except UserError as error:
             raise _fail(source, f"run {index + 1}", str(error)) from None
         except TypeError as error:
@@ -179,7 +179,7 @@ def plot_axis(config: SweepConfig) -> str | None:
     if config.plot_x:
         return config.plot_x
     varying = [
-        name for name in NUMERIC_AXES if len({getattr(r.settings, name) for r in config.runs}) > 1
+        name for name in NUMERIC_AXES if len({r.settings.to_json()[name] for r in config.runs}) > 1
     ]
     return varying[0] if len(varying) == 1 else None
 
@@ -217,7 +217,7 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, *, progress: bool = True
 
         points = []
         for run, result in zip(config.runs, results):
-            x = getattr(run.settings, axis)
+            x = run.settings.to_json()[axis]
             if x is None:
                 continue
             group = f"{run.settings.with_(**{axis: None}).label()}, {run.settings.backend()}"  # legends name the backend
