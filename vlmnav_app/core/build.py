@@ -29,7 +29,7 @@ def resolve_scene(name: str | Path, base_dir: Path | None = None):
 def camera_config(settings: EpisodeSettings):
     from ..sim.camera import CameraConfig
 
-    changes = {"width": settings.width, "height": settings.height, "hfov_deg": settings.hfov_deg}
+    changes: dict[str, Any] = {"width": settings.width, "height": settings.height, "hfov_deg": settings.hfov_deg}
     return CameraConfig(**{key: value for key, value in changes.items() if value is not None})
 
 

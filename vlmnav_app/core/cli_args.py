@@ -8,7 +8,7 @@ registries and defaults from `EpisodeSettings`: one definition, so the front end
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import Any, overload
 
 from ..defaults import PAPER_OBJECTNAV_SUCCESS_DISTANCE_M
 from ..errors import UserError
@@ -83,6 +83,10 @@ def add_up_argument(parser: argparse.ArgumentParser) -> None:
                         help="a mesh home's up axis (default: detected from its large horizontal surfaces)")
 
 
+@overload
+def scene_with_up(scene: str, up: str | None) -> str: ...
+@overload
+def scene_with_up(scene: None, up: str | None) -> None: ...
 def scene_with_up(scene: str | None, up: str | None) -> str | None:
     """The scene reference with `--up` applied (`home.glb#up=z`); other scenes as they are."""
     if scene is None or up is None or not is_mesh_reference(scene):

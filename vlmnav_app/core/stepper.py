@@ -129,6 +129,7 @@ class EpisodeStepper:
             return None
 
     def _begin_subtask(self, goal: Goal, field: Any) -> None:
+        assert self.pose is not None  # reset() placed the body
         self.goal, self.field = goal, field
         self.subtask += 1
         self._pending, self._ended, self.last_event = None, False, None
@@ -145,19 +146,22 @@ class EpisodeStepper:
 
     def propose(self) -> Any:
         """The method's proposal for the current observation (pure; cached until the next move)."""
+        return self._pending_step().proposal
+
+    def _pending_step(self) -> _Pending:
         self.require_running()
         if self._pending is None:
             started = time.monotonic()
             self._pending = _Pending(self.agent.propose(self.observation), started)
-        return self._pending.proposal
+        return self._pending
 
     def decide(self) -> Any:
         """The VLM's decision on the current proposal (asked once per observation)."""
-        self.propose()
-        if self._pending.decision is None:
+        pending = self._pending_step()
+        if pending.decision is None:
             with self._waiting():
-                self._pending.decision = self.agent.decide(self._pending.proposal)
-        return self._pending.decision
+                pending.decision = self.agent.decide(pending.proposal)
+        return pending.decision
 
     @property
     def decision(self) -> Any:
@@ -173,9 +177,8 @@ class EpisodeStepper:
         """Execute `chosen` (None: the VLM's decision as it stands; STOP_CHOICE: stop), move the
         simulator and update the measures. `on_redraw`: `chosen` numbers the first-yes redraw's
         confirmation moves (agent.commit)."""
-        proposal = self.propose()
-        pending = self._pending
-        decision = pending.decision
+        pending = self._pending_step()
+        proposal, decision = pending.proposal, pending.decision
         action: PolarAction = self.agent.commit(proposal, decision, chosen=chosen, chooser=chooser,
                                                 on_redraw=on_redraw)
         number = decision.action if chosen is None and decision is not None else chosen
@@ -193,6 +196,7 @@ class EpisodeStepper:
         return self._move(action, executed, None, None, time.monotonic(), None)
 
     def _move(self, action, executed, proposal, decision, started, vlm_choice) -> StepResult:
+        assert self.observation is not None and self.pose is not None and self.goal is not None  # require_running
         pose_seen, pose_before = self.observation.pose, self.pose
         collided, travelled = False, 0.0
         if not action.stop:  # a stop does not move; the simulator is not stepped
@@ -295,6 +299,7 @@ class EpisodeStepper:
         return float(self.env.regions.config.success_distance_m)
 
     def _distance(self, pose: Pose2D) -> float:
+        assert self.field is not None  # callers ask only when the goal is located
         return float(self.field.distance(pose.x, pose.y))
 
     def require_running(self) -> None:

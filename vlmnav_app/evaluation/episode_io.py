@@ -157,7 +157,8 @@ class _SceneCache:
     """Scenes loaded for typed goals only (a file without them loads none)."""
 
     def __init__(self, read: _Reader, base_dir: Path):
-        self.read, self.base_dir, self.loaded = read, base_dir, {}
+        self.read, self.base_dir = read, base_dir
+        self.loaded: dict[str, Any] = {}
 
     def get(self, name: str, where: str):
         from ..core.build import resolve_scene

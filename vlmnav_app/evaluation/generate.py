@@ -36,12 +36,12 @@ import numpy as np
 from ..defaults import SUCCESS_DISTANCE_M
 from ..errors import UserError
 from ..scenes.catalog import is_scene_file
-from ..types import Goal, Pose2D
+from ..types import Goal, GoalKind, Pose2D
 from .episode_io import save_episode_set
 from .episode_set import Episode, EpisodeSet, GoalSpec, ViewPose
 
 OBJECTNAV = ("sofa", "toilet", "tv", "plant", "chair", "bed")
-MODALITIES = ("object", "description", "image")
+MODALITIES: tuple[GoalKind, ...] = ("object", "description", "image")
 FRONT_COS = math.cos(math.radians(75.0))  # image goals are seen from within 75 deg of the front
 
 
@@ -164,7 +164,7 @@ def _objectnav_episodes(ctx: _SceneContext, settings: GenerateSettings) -> list[
     if not usable:
         return []
     order = [usable[i] for i in rng.permutation(len(usable))]
-    episodes = []
+    episodes: list[Episode] = []
     attempts = 0
     while len(episodes) < settings.episodes_per_scene and attempts < 4 * settings.episodes_per_scene + 8:
         category = order[attempts % len(order)]
@@ -292,7 +292,7 @@ def _plain_category(name: str) -> bool:
         return False
 
 
-def _goal_for(kind: str, obj) -> Goal:
+def _goal_for(kind: GoalKind, obj) -> Goal:
     if kind == "object":
         return Goal.of_category(obj.category)
     return Goal(kind=kind, text=obj.description, category=obj.category, instance_id=obj.id)

@@ -21,6 +21,7 @@ from ..core.settings import EpisodeSettings
 from ..errors import UserError
 from ..scenes.habitat_frame import pitch_down_deg, position_to_sim, yaw_to_sim
 from ..sim.camera import HFOV_RANGE_DEG, CameraConfig
+from ..sim.env import NavEnv
 from ..types import Pose2D
 from ..vlm.images import jpeg_bytes
 from .episode_set import ViewPose
@@ -43,7 +44,7 @@ def image_camera(params: dict, floor_height: float) -> ImageCamera:
     """GOAT-Bench's camera parameters -> a pose and a camera; ValueError says what is wrong.
     `floor_height`: habitat's height (y) of the floor the camera stands over; the episode's
     start, which habitat puts on the floor, gives it (a mesh home's floor is moved to z = 0)."""
-    position, rotation = params.get("position"), params.get("rotation")
+    position, rotation = params.get("position") or [], params.get("rotation") or []
     if not _numbers(position, 3) or not _numbers(rotation, 4):
         raise ValueError("an image goal needs position [x, y, z] and rotation [x, y, z, w]")
     hfov = params.get("hfov", 90)
@@ -73,7 +74,7 @@ class ImageRenderer:
     """One simulator world per scene, built on the first image goal of that scene."""
 
     def __init__(self) -> None:
-        self.envs: dict[str, object] = {}
+        self.envs: dict[str, NavEnv] = {}
 
     def render(self, scene_path: str, scene, view: ImageCamera, instance_id: str) -> tuple[bytes, float] | None:
         """(JPEG bytes, share of the image the instance covers), or None when it covers none."""

@@ -12,7 +12,7 @@ import hashlib
 import json
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 from ..core.settings import EpisodeSettings
 from ..defaults import MAX_STEPS as DEFAULT_MAX_STEPS
@@ -161,7 +161,7 @@ def _flat_default(name: str) -> Any:
     return getattr(EvalSettings, name)
 
 
-def file_digest(path: Path, extra_files: list[Path] = ()) -> str:
+def file_digest(path: Path, extra_files: Sequence[Path] = ()) -> str:
     """sha256 over a file and the files it references (an episode set's JPEGs)."""
     digest = hashlib.sha256(path.read_bytes())
     for extra in sorted(extra_files):

@@ -135,7 +135,8 @@ def parse_sweep(data: Any, source: str) -> SweepConfig:
     if not isinstance(concurrency, int) or isinstance(concurrency, bool) or concurrency < 1:
         raise _fail(source, "concurrency", f"expected a positive integer, got {concurrency!r}")
     plot = data.get("plot", {})
-    plot_x = ALIASES.get(plot.get("x"), plot.get("x")) if isinstance(plot, dict) else None
+    raw_x = plot.get("x") if isinstance(plot, dict) else None
+    plot_x = ALIASES.get(raw_x, raw_x) if isinstance(raw_x, str) else raw_x
     if plot_x is not None and plot_x not in NUMERIC_AXES:
         raise _fail(source, "plot.x", f"expected one of {', '.join(NUMERIC_AXES)}, got {plot_x!r}")
     return SweepConfig(
@@ -192,7 +193,7 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, *, progress: bool = True
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    results = []
+    results: list[dict[str, Any]] = []
     for index, run in enumerate(config.runs, 1):
         run_dir = out / "runs" / f"{slug(run.label)}-{run_fingerprint(run.settings)[:8]}"
         if progress:
@@ -216,12 +217,12 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, *, progress: bool = True
         from .plots import plot_sweep
 
         points = []
-        for run, result in zip(config.runs, results):
+        for run, done in zip(config.runs, results):
             x = run.settings.to_json()[axis]
             if x is None:
                 continue
             group = f"{run.settings.with_(**{axis: None}).label()}, {run.settings.backend()}"  # legends name the backend
-            points.append((group, float(x), result["summary"]))
+            points.append((group, float(x), done["summary"]))
         if points:
             combined["plot"] = str(plot_sweep(points, axis, out / f"{axis}.png", title=config.name).relative_to(out))
             store.write_json("summary.json", combined)

@@ -31,7 +31,10 @@ class EpisodeWorker:
         self.steps_path = steps_path
         # The step images go beside steps.jsonl, or (a Ray actor: no run directory here) into
         # `replay_dir`, from where the actor hands them back with the episode.
-        self.replay = StepReplayLog(replay_dir or steps_path.parent, images=settings.replay_images)
+        directory = replay_dir if replay_dir is not None else steps_path.parent if steps_path is not None else None
+        if directory is None:
+            raise ValueError("an EpisodeWorker writes its steps to steps_path or its images to replay_dir")
+        self.replay = StepReplayLog(directory, images=settings.replay_images)
         self.parent = os.getppid()
         # Episodes in flight in threads work in turns (cpu_turns.py); one at a time holds its
         # turn unchallenged.
@@ -49,6 +52,7 @@ class EpisodeWorker:
         with self._gate:
             if self._closed:
                 raise Cancelled()
+            assert self.steps_path is not None  # a worker without one is given a sink (run)
             append_lines(self.steps_path, [dumps_line(s) for s in steps])
 
     def close_gate(self) -> None:

@@ -20,6 +20,7 @@ from ..errors import UserError
 from .run_data import (
     ReplayEpisode,
     ReplayRun,
+    as_dict,
     first_digest,
     first_row,
     goal_labels,
@@ -51,7 +52,7 @@ def read_legacy(path: Path, kind: str) -> ReplayRun:
 
 def _read_eval(path: Path) -> ReplayRun:
     config = read_json(path / "config.json")
-    settings = config.get("settings") if isinstance(config.get("settings"), dict) else {}
+    settings = as_dict(config.get("settings"))
     records = {r["episode_id"]: r for r in rows_of(path / "episodes.jsonl") if isinstance(r.get("episode_id"), str)}
     steps, old = steps_by(path, rows_of(path / "steps.jsonl"), lambda line: line.get("episode_id"))
     episodes = []
@@ -69,20 +70,20 @@ def _read_eval(path: Path) -> ReplayRun:
 
 def _read_episode(path: Path) -> ReplayRun:
     lines = rows_of(path / "steps.jsonl")
-    summary = next((line for line in reversed(lines) if line.get("type") == "episode"), {})
-    metadata = summary.get("metadata") if isinstance(summary.get("metadata"), dict) else {}
+    summary: dict[str, Any] = next((line for line in reversed(lines) if line.get("type") == "episode"), {})
+    metadata = as_dict(summary.get("metadata"))
     steps, old = steps_by(path, [line for line in lines if line.get("type") == "step"], lambda line: "episode")
     rows = steps.get("episode", [])
     episodes = []
     if rows:
-        goal = metadata.get("goal") if isinstance(metadata.get("goal"), dict) else {}
+        goal = as_dict(metadata.get("goal"))
         episodes.append(ReplayEpisode(
             id="episode", scene=str(metadata.get("scene") or rows[0].line.get("scene", "")),
             scene_digest=first_digest(rows), goals=goal_labels(goal, rows),
             method=str(metadata.get("method", "")), backend=str(summary.get("backend") or metadata.get("vlm", "")),
             steps=rows, result=summary, backend_name=str(metadata.get("vlm", "")),
         ))
-    stored = metadata.get("settings") if isinstance(metadata.get("settings"), dict) else {}
+    stored = as_dict(metadata.get("settings"))
     settings = {**{k: v for k, v in metadata.items() if k not in ("settings", "traceback")}, **stored}
     return ReplayRun(path, "episode", episodes, old_note(old), settings)
 
@@ -96,7 +97,7 @@ def _read_console(path: Path) -> ReplayRun:
     for key, rows in steps.items():
         first = rows[0].line
         summary = summaries.get((first.get("session"), first.get("episode")), {})
-        goal = first.get("goal") if isinstance(first.get("goal"), dict) else {}
+        goal = as_dict(first.get("goal"))
         episodes.append(ReplayEpisode(
             id=key, scene=str(first.get("scene_name") or first.get("scene", "")), scene_digest=first_digest(rows),
             goals=goal_labels(goal, rows),

@@ -21,6 +21,7 @@ from .run_data import (
     ReplayEpisode,
     ReplayRun,
     ReplayStep,
+    as_dict,
     first_digest,
     goal_labels,
     goals_of,
@@ -67,8 +68,7 @@ def _read_run(path: Path, manifest: dict[str, Any]) -> ReplayRun:
     # still open, a run killed mid-episode) in the order they began.
     order = [i for i in summaries if i in steps] + [i for i in steps if i not in summaries]
     episodes = [_episode(i, steps[i], summaries.get(i, {}), manifest) for i in order]
-    settings = manifest.get("settings") if isinstance(manifest.get("settings"), dict) else {}
-    return ReplayRun(path, kind, episodes, old_note(old), dict(settings))
+    return ReplayRun(path, kind, episodes, old_note(old), dict(as_dict(manifest.get("settings"))))
 
 
 def _episode(episode_id: str, rows: list[ReplayStep], summary: dict[str, Any], manifest: dict[str, Any]) -> ReplayEpisode:

@@ -63,7 +63,7 @@ class ReplayEpisode:
             return "no result recorded (the episode did not finish)"
         success = result.get("success")
         words = {True: "SUCCESS", False: "FAILURE", None: "success unknown"}
-        verdict = words.get(bool(success) if isinstance(success, (bool, int, float)) else None)
+        verdict = words[bool(success) if isinstance(success, (bool, int, float)) else None]
         if isinstance(success, float) and 0.0 < success < 1.0:
             verdict = f"success {success:.2f} of the subtasks"
         reason = result.get("end_reason") or result.get("outcome") or _eval_reason(result)
@@ -151,6 +151,11 @@ def goals_of(rows: list[ReplayStep]) -> list[str]:
 
 def first_digest(rows: list[ReplayStep]) -> str:
     return str(rows[0].line.get("scene_digest") or "")
+
+
+def as_dict(value: Any) -> dict[str, Any]:
+    """A stored value that should be an object: itself, else {} (a damaged or hand-edited run)."""
+    return value if isinstance(value, dict) else {}
 
 
 def old_note(old: int) -> list[str]:

@@ -152,7 +152,7 @@ def _result(stepper: EpisodeStepper, backend, error, writer, metadata, wall_time
         shortest_path_m=values["shortest_path_m"],
         path_length_m=values["path_length_m"],
         spl=values["spl"],
-        final_distance_m=stepper.distance_to_goal(),
+        final_distance_m=_located(stepper.distance_to_goal()),
         collisions=values["collisions"],
         vlm_calls=values["vlm_calls"],
         vlm_errors=values["vlm_errors"],
@@ -169,6 +169,12 @@ def _result(stepper: EpisodeStepper, backend, error, writer, metadata, wall_time
         out_dir=str(writer.dir) if writer is not None else None,
         metadata=metadata,
     )
+
+
+def _located(distance: float | None) -> float:
+    """A distance of this episode's goal, which run_episode made sure is located."""
+    assert distance is not None
+    return distance
 
 
 def _goal_json(goal: Goal) -> dict[str, Any]:

@@ -16,7 +16,7 @@ class Counter:
         self.uuid, self._amount = uuid, amount
 
     def reset(self, start: SubtaskStart) -> None:
-        self._total = 0
+        self._total: float = 0  # an int while every amount is (steps, calls); cost is a float
 
     def update(self, event: StepEvent) -> None:
         self._total += self._amount(event)
