@@ -26,7 +26,7 @@ import numpy as np
 
 from vlmnav_app.core.build import backend_label, build_episode, resolve_scene
 from vlmnav_app.core.events import StepEvent, finite_or_none
-from vlmnav_app.core.stepper import StepResult
+from vlmnav_app.core.stepper import PendingStep, StepResult
 from vlmnav_app.core.settings import EpisodeSettings
 from vlmnav_app.errors import UserError
 from vlmnav_app.types import Goal, Observation, PolarAction, Pose2D
@@ -46,17 +46,24 @@ STOP = -1  # = vlmnav_app.method.STOP_CHOICE
 
 @dataclass
 class Pending:
-    """What the panels show of the current observation: the stepper's proposal as candidate
-    views and, once asked, the VLM's decision."""
+    """What the panels show of the current observation: the stepper's pending step (its proposal
+    and, once asked, the VLM's decision: read through, not copied) as candidate views."""
 
     observation: Observation
-    proposal: Any  # vlmnav_app.method.Proposal
+    step: PendingStep  # the stepper's; after the episode's last move, the last one's proposal
     candidates: tuple[CandidateView, ...]
     distance_to_goal: float | None = None  # geodesic, to the success region (not to the object)
     in_region: bool | None = None  # inside the goal's success region (None: goal not located)
     distance_to_object: float | None = None  # straight line to the nearest goal object
-    decision: Any = None  # vlmnav_app.method.Decision
     vlm_action: CandidateView | None = None  # the VLM's choice (PIVOT: one of its final samples)
+
+    @property
+    def proposal(self) -> Any:  # vlmnav_app.method.Proposal
+        return self.step.proposal
+
+    @property
+    def decision(self) -> Any:  # vlmnav_app.method.Decision, None until the VLM is asked
+        return self.step.decision
 
     @property
     def vlm_choice(self) -> int | None:
@@ -279,9 +286,9 @@ class EpisodeSession:
 
     def _propose(self) -> None:
         stepper = self.stepper
-        proposal = stepper.propose()
-        self.pending = Pending(observation=stepper.observation, proposal=proposal,
-                               candidates=candidate_views(proposal.candidates),
+        step = stepper.pending
+        self.pending = Pending(observation=stepper.observation, step=step,
+                               candidates=candidate_views(step.proposal.candidates),
                                distance_to_goal=finite_or_none(stepper.distance_to_goal()),
                                in_region=stepper.in_region(),
                                distance_to_object=stepper.distance_to_object())
@@ -295,7 +302,6 @@ class EpisodeSession:
             self._set_status("thinking", f"asking {self.backend_label}")
             with watch_queue(self.backend, lambda text: self._set_status("thinking", text)):
                 decision = self.stepper.decide()  # the shared limiter may queue it behind other sessions
-            pending.decision = decision
             pool = candidate_views(decision.candidates) if decision.candidates else pending.candidates
             # A STOP has no arrow: the action question's number (asked before the stop question)
             # must not be highlighted anywhere beside "the VLM says STOP".
@@ -394,7 +400,8 @@ class EpisodeSession:
         if not stepper.done:
             self._propose()
             return
-        self.pending = Pending(observation=result.observation, proposal=self.pending.proposal, candidates=(),
+        last = result.proposal if result.proposal is not None else self.pending.proposal  # a teleop move has none
+        self.pending = Pending(observation=result.observation, step=PendingStep(last), candidates=(),
                                distance_to_goal=finite_or_none(event.outcome.distance_to_goal_m),
                                in_region=event.outcome.in_region,
                                distance_to_object=stepper.distance_to_object())

@@ -100,8 +100,3 @@ def step_line(episode_id: str, event: StepEvent, measures: Mapping[str, Any], im
 def episode_line(episode_id: str, summary: Mapping[str, Any]) -> dict[str, Any]:
     """One episodes.jsonl line: the front end's summary of a finished episode, keyed like its steps."""
     return {"schema": EPISODE_SCHEMA, "episode_id": episode_id, **summary}
-
-
-def is_step_line(line: Mapping[str, Any]) -> bool:
-    return line.get("schema") == STEP_SCHEMA and isinstance(line.get("episode_id"), str) \
-        and isinstance(line.get("event"), dict)

@@ -45,11 +45,12 @@ from .measures import MeasureSet, SubtaskStart
 
 
 @dataclass
-class _Pending:
-    """The current observation's proposal and, once asked, the VLM's decision."""
+class PendingStep:
+    """The one pending state of a step: the current observation's proposal and, once asked, the
+    VLM's decision (the console's panels read it through `stepper.pending`, never a copy)."""
 
     proposal: Any
-    started: float  # monotonic time the step's work began (its wall time counts from here)
+    started: float = 0.0  # monotonic time the step's work began (its wall time counts from here)
     decision: Any = None
 
 
@@ -95,7 +96,7 @@ class EpisodeStepper:
         self.measures = MeasureSet()
         self.trajectory: list[Pose2D] = []
         self.last_event: StepEvent | None = None  # what the console's status line words
-        self._pending: _Pending | None = None
+        self._pending: PendingStep | None = None
         self._ended = False
 
     # -- episodes and subtasks ------------------------------------------------------------
@@ -148,12 +149,17 @@ class EpisodeStepper:
         """The method's proposal for the current observation (pure; cached until the next move)."""
         return self._pending_step().proposal
 
-    def _pending_step(self) -> _Pending:
+    def _pending_step(self) -> PendingStep:
         self.require_running()
         if self._pending is None:
             started = time.monotonic()
-            self._pending = _Pending(self.agent.propose(self.observation), started)
+            self._pending = PendingStep(self.agent.propose(self.observation), started)
         return self._pending
+
+    @property
+    def pending(self) -> PendingStep:
+        """The pending step of the current observation (proposed on first use)."""
+        return self._pending_step()
 
     def decide(self) -> Any:
         """The VLM's decision on the current proposal (asked once per observation)."""
@@ -363,4 +369,4 @@ def _decision_summary(decision: Any) -> DecisionSummary | None:
     )
 
 
-__all__ = ["EpisodeStepper", "StepResult", "finite_or_none"]
+__all__ = ["EpisodeStepper", "PendingStep", "StepResult", "finite_or_none"]

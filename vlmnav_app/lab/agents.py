@@ -20,21 +20,11 @@ def lab_agent(context: LabContext, method: str, settings: EpisodeSettings | None
     episode = (settings or context.settings).with_(method=method)
     agent = make_agent(method, method_settings(episode, context.seed), context.backend)
     agent.reset(context.goal)
-    adopt_state(agent, context.agent)
+    agent.adopt(context.agent)
     frames = agent.settings.history.frames
     if history is not None and frames > 0:
         agent.history = deque(list(history)[-frames:], maxlen=frames)
     return agent
-
-
-def adopt_state(agent, source) -> None:
-    """The episode's state the next proposal depends on, copied (the source is never changed)."""
-    agent.map.copy_from(source.map)
-    agent.path = list(source.path)
-    agent.step_index = source.step_index
-    agent.last_turn_around_step = source.last_turn_around_step
-    agent.last_action_turned_in_place = source.last_action_turned_in_place
-    agent.stop_tracker.consecutive_yes = source.stop_tracker.consecutive_yes
 
 
 def calls_per_step(agent) -> str:

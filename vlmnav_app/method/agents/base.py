@@ -175,6 +175,17 @@ class BaseAgent:
             self.map.reset()
             self.path = []
 
+    def adopt(self, source: "BaseAgent") -> None:
+        """Stand where `source` stands (its explored map, path, turn and stop history), so that
+        this agent's next proposal is the one its method would make at that step; the source is
+        never changed. The teaching lab's views of other methods use it."""
+        self.map.copy_from(source.map)
+        self.path = list(source.path)
+        self.step_index = source.step_index
+        self.last_turn_around_step = source.last_turn_around_step
+        self.last_action_turned_in_place = source.last_action_turned_in_place
+        self.stop_tracker.consecutive_yes = source.stop_tracker.consecutive_yes
+
     def propose(self, obs: Observation) -> Proposal:
         if self.goal is None:
             raise UserError("the agent has no goal: call reset(goal) first")
