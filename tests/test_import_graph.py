@@ -31,9 +31,18 @@ FLOORS: tuple[tuple[str, ...], ...] = (
     ("core",),
     # 5: the headless front ends and the Gymnasium env
     ("runner", "evaluation", "lab", "gym_env"),
-    # 6: the browser front ends
+    # 6: the web shell under every browser front end: serving, access, the GUI guard, safe text,
+    #    the scene view, the session host, viser's internals (web/)
+    ("web",),
+    # 7: the lab's browser part, the console's teaching tabs (drawn by the console, over web/)
+    ("lab.ui",),
+    # 8: the browser front ends
     ("replay", "studies", "console"),
-    # 7: the command line
+    # 9: what tests use to drive the front ends: headless Chromium, a console in a subprocess
+    ("testing",),
+    # 10: the benchmarks and the docs' screenshots, which drive the front ends (and testing/'s browser)
+    ("bench",),
+    # 11: the command line
     ("cli", "__main__"),
 )
 FLOOR_OF = {part: level for level, parts in enumerate(FLOORS) for part in parts}

@@ -1,4 +1,4 @@
-"""viser's private internals are reached from one module only: vlmnav_app/console/viser_internals.py
+"""viser's private internals are reached from one module only: vlmnav_app/web/viser_internals.py
 (issue 26). A viser upgrade that moves one of them then breaks one named function here, not a
 handful of modules one by one.
 
@@ -31,7 +31,7 @@ from types import SimpleNamespace
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "vlmnav_app"
-INTERNALS = PACKAGE / "console" / "viser_internals.py"
+INTERNALS = PACKAGE / "web" / "viser_internals.py"
 
 # The names the console has reached into (viser 1.1.1), flagged whatever viser's source says.
 VISER_PRIVATE = frozenset({
@@ -116,7 +116,7 @@ def violations(path: Path, flagged: frozenset[str], source: str | None = None) -
 def test_only_viser_internals_reaches_into_viser():
     flagged = flagged_names()
     found = [line for path in sorted(PACKAGE.rglob("*.py")) if path != INTERNALS for line in violations(path, flagged)]
-    assert not found, "viser's internals outside console/viser_internals.py:\n" + "\n".join(found)
+    assert not found, "viser's internals outside web/viser_internals.py:\n" + "\n".join(found)
 
 
 def test_the_check_sees_what_it_should():
@@ -176,7 +176,7 @@ class Tab:
     def __init__(self, port: int):
         from websockets.sync.client import connect
 
-        from vlmnav_app.console import viser_internals as vi
+        from vlmnav_app.web import viser_internals as vi
         from vlmnav_app.console.sessions_perf import _camera_message
 
         self.frames: list[bytes] = []
@@ -190,7 +190,7 @@ class Tab:
     def _read(self) -> None:
         from websockets.exceptions import ConnectionClosed
 
-        from vlmnav_app.console import viser_internals as vi
+        from vlmnav_app.web import viser_internals as vi
 
         try:
             for payload in self.socket:
@@ -227,7 +227,7 @@ def served():
 
 
 def test_messages_is_vipers_message_module():
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     for name in ("GuiUpdateMessage", "FileTransferStartUpload", "FileTransferPart", "FileTransferPartAck",
                  "RunJavascriptMessage"):
@@ -237,7 +237,7 @@ def test_messages_is_vipers_message_module():
 def test_viser_internals_names_its_viser_version():
     import viser
 
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     assert vi.WRITTEN_FOR in (vi.__doc__ or "")
     assert vi.WRITTEN_FOR.split()[-1].count(".") == 2 and viser.__version__  # "viser X.Y.Z"
@@ -246,7 +246,7 @@ def test_viser_internals_names_its_viser_version():
 def test_websock_server(served):
     from viser.infra import WebsockServer
 
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     server, _, _ = served
     websock = vi.websock_server(server)
@@ -258,7 +258,7 @@ def test_websock_server(served):
 def test_client_connection(served):
     from viser.infra import WebsockClientConnection
 
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     _, _, client = served
     connection = vi.client_connection(client)
@@ -267,7 +267,7 @@ def test_client_connection(served):
 
 
 def test_live_connections_and_live_connection(served):
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     server, _, client = served
     live = vi.live_connections(server)
@@ -285,7 +285,7 @@ def test_live_connections_and_live_connection(served):
 
 
 def test_event_loop(served):
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     server, _, _ = served
     loop = vi.event_loop(server)
@@ -300,7 +300,7 @@ def test_event_loop(served):
 def test_websockets_server_on_port(served):
     from websockets.asyncio.server import Server
 
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     server, _, _ = served
     ws_server = vi.websockets_server_on_port(server.get_port())
@@ -311,7 +311,7 @@ def test_websockets_server_on_port(served):
 
 
 def test_incoming_handlers_and_viser_gui_handler(served):
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     server, _, client = served
     for message_cls in (vi.messages.GuiUpdateMessage, vi.messages.FileTransferStartUpload, vi.messages.FileTransferPart):
@@ -323,7 +323,7 @@ def test_incoming_handlers_and_viser_gui_handler(served):
 
 
 def test_gui_uuid_and_gui_input_handle(served):
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     server, tab, _ = served
     button = server.gui.add_button("Internals probe")
@@ -334,7 +334,7 @@ def test_gui_uuid_and_gui_input_handle(served):
 
 
 def test_gui_update_message_and_queue_to_client(served):
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     server, tab, client = served
     slider = server.gui.add_slider("Internals slider", min=0.0, max=10.0, step=0.5, initial_value=2.5)
@@ -347,7 +347,7 @@ def test_gui_update_message_and_queue_to_client(served):
 
 
 def test_upload_state_and_drop_upload_state(served):
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     server, _, client = served
     upload = server.gui.add_upload_button("Internals upload")
@@ -370,7 +370,7 @@ def _buffered(websock) -> list:
 
 
 def test_drop_buffered_by_key_and_drop_buffered_where(served):
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     server, _, _ = served
     websock = vi.websock_server(server)
@@ -387,7 +387,7 @@ def test_drop_buffered_by_key_and_drop_buffered_where(served):
 
 
 def test_run_javascript(served):
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     server, tab, _ = served
     source = "window.__vlmnavInternalsProbe = 1;"
@@ -401,7 +401,7 @@ def test_run_javascript(served):
 def test_set_image_bytes(served):
     import numpy as np
 
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     server, tab, _ = served
     image = server.gui.add_image(np.zeros((4, 4, 3), dtype=np.uint8), label="Internals image", format="png")
@@ -419,7 +419,7 @@ def test_set_image_bytes(served):
 def test_client_subprotocol_and_decode_frame(served):
     import viser
 
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     server, tab, client = served
     assert vi.client_subprotocol() == f"viser-v{viser.__version__}"
@@ -430,7 +430,7 @@ def test_client_subprotocol_and_decode_frame(served):
 
 
 def test_every_function_has_a_test_and_a_docstring():
-    from vlmnav_app.console import viser_internals as vi
+    from vlmnav_app.web import viser_internals as vi
 
     source = Path(__file__).read_text()
     functions = [name for name in vi.__all__ if callable(getattr(vi, name)) and not isinstance(getattr(vi, name), type)

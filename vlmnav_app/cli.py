@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     install_stop_signals()  # SIGTERM and SIGHUP clean up like Ctrl-C
     # pybullet's C extension prints a "build time" banner on import: not any command's output.
-    from .console.quiet import import_pybullet_quietly
+    from .web.quiet import import_pybullet_quietly
 
     import_pybullet_quietly()
     # Output names recorded ids, file names and scene names: no control character in them

@@ -12,7 +12,7 @@ import pytest
 from PIL import Image
 
 from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
-from vlmnav_app.console.uploads import UploadError
+from vlmnav_app.web.uploads import UploadError
 from vlmnav_app.errors import UserError
 
 TIMEOUT = 60

@@ -448,7 +448,7 @@ def test_viser_software_webgl_toast_is_said_once_in_the_consoles_words(make_app)
     load (never closing). Headless Chromium renders WebGL in software (SwiftShader), so viser
     shows it here: the first load gets the console's own words, closing by itself; a reload
     in the same browser gets nothing over the 3D view."""
-    from vlmnav_app.console.browser_notes import TITLE, VISER_TITLE
+    from vlmnav_app.web.browser_notes import TITLE, VISER_TITLE
 
     app = make_app()
     toasts = '[class*="Notification-root"]'

@@ -54,7 +54,7 @@ def test_the_frustum_stays_on_this_side_of_a_wall_beside_the_agent(make_app):
 
 
 def test_at_random_starts_the_frustum_is_clear_and_full_size_in_the_open(make_app):
-    from vlmnav_app.console.scene_view import FRUSTUM_MAX_SCALE_M
+    from vlmnav_app.web.scene_view import FRUSTUM_MAX_SCALE_M
 
     app = make_app(scene="compact_flat")
     env = app.session.stepper.env

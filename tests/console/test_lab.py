@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from vlmnav_app.console.panels import wrap_lines
-from vlmnav_app.console.safe_text import code_block
+from vlmnav_app.web.safe_text import code_block
 from vlmnav_app.core.build import method_settings
 from vlmnav_app.lab.outcomes import best_numbers
 from vlmnav_app.lab.settings import WhatIf

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vlmnav_app.console.images import fit_width
+from vlmnav_app.web.images import fit_width
 from vlmnav_app.errors import UserError
 
 from tests.conftest import wait_until

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from vlmnav_app.console.browser import chromium_path, headless_chromium, wait_connected
-from vlmnav_app.console.scene_view import CANDIDATE_COLOR, TRAJECTORY_COLOR, VLM_CHOICE_COLOR, SceneView, as_drawn
-from vlmnav_app.console.view_state import CandidateView
+from vlmnav_app.web.scene_view import CANDIDATE_COLOR, TRAJECTORY_COLOR, VLM_CHOICE_COLOR, SceneView, as_drawn
+from vlmnav_app.web.view_state import CandidateView
 
 pytestmark = pytest.mark.skipif(chromium_path() is None, reason="Debian's chromium is not installed")
 LOOK_DOWN = (0.0, 1.0, 0.0, 0.0)  # OpenCV camera (z forward) turned to face -z, image up = +y

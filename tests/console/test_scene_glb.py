@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from vlmnav_app.console.scene_glb import UNLIT, BakedLight, shaded_glb, with_unlit_material
-from vlmnav_app.console.scene_view import scene_glb
+from vlmnav_app.web.scene_glb import UNLIT, BakedLight, shaded_glb, with_unlit_material
+from vlmnav_app.web.scene_view import scene_glb
 from vlmnav_app.scenes.catalog import load_named
 from vlmnav_app.scenes.meshes import scene_mesh
 

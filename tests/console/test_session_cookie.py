@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
-from vlmnav_app.console.session_cookie import SessionCookie
+from vlmnav_app.web.session_cookie import SessionCookie
 
 
 class Headers:

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from vlmnav_app.console.settings import UploadLimits
-from vlmnav_app.console.uploads import UploadError, decode_goal_image
+from vlmnav_app.web.limits import UploadLimits
+from vlmnav_app.web.uploads import UploadError, decode_goal_image
 
 
 def encode(image: np.ndarray, fmt: str, mode: str | None = None) -> bytes:

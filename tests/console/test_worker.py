@@ -2,7 +2,7 @@
 
 import threading
 
-from vlmnav_app.console.worker import Worker
+from vlmnav_app.web.worker import Worker
 
 
 def test_refuses_while_busy_and_queues_on_request():

@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from vlmnav_app.console.settings import GuardLimits
+from vlmnav_app.web.limits import GuardLimits
 from vlmnav_app.console.testing import console_app
 
 from tests.conftest import wait_until

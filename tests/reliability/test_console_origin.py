@@ -13,7 +13,7 @@ from types import SimpleNamespace
 import pytest
 
 from vlmnav_app.console.browser import chromium_path, headless_browser, new_page, wait_connected
-from vlmnav_app.console.origin import SameOriginGuard, host_name
+from vlmnav_app.web.origin import SameOriginGuard, host_name
 from vlmnav_app.console.settings import console_settings
 
 from tests.conftest import run_cli

@@ -15,9 +15,9 @@ import pytest
 from PIL import Image
 
 from vlmnav_app.console import app as app_module
-from vlmnav_app.console.settings import UploadLimits
+from vlmnav_app.web.limits import UploadLimits
 from vlmnav_app.console.testing import console_app
-from vlmnav_app.console.uploads import UploadError, decode_goal_image
+from vlmnav_app.web.uploads import UploadError, decode_goal_image
 
 
 def png16_gray(height=64, width=128) -> tuple[bytes, np.ndarray]:

@@ -18,9 +18,9 @@ from PIL import Image
 
 from vlmnav_app.console.browser import (chromium_path, headless_browser, new_page, notifications,
                                         wait_connected, watch_notifications)
-from vlmnav_app.console.settings import UploadLimits
+from vlmnav_app.web.limits import UploadLimits
 from vlmnav_app.console.testing import console_app
-from vlmnav_app.console.uploads import UploadError, decode_goal_image
+from vlmnav_app.web.uploads import UploadError, decode_goal_image
 from vlmnav_app.errors import UserError
 
 browser_only = pytest.mark.skipif(chromium_path() is None, reason="Debian's chromium is not installed")

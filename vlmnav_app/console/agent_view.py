@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .images import mosaic
+from vlmnav_app.web.images import mosaic
 
 VLM_DRAWING = "What the VLM answered on (after a first yes)"  # fits 512 px
 YOUR_NUMBERS = "The numbers you can pick"

@@ -29,21 +29,22 @@ from vlmnav_app.scenes.goals import (example_descriptions, goal_for_object, goal
 from vlmnav_app.types import Goal
 
 from . import goals
-from .access import TokenGuard, install_guards
-from .browser_notes import reword_software_webgl_toast
-from .gui_guard import ConnectionLimit, GuiGuard, quiet_malformed_frames
+from vlmnav_app.web.access import TokenGuard, install_guards
+from vlmnav_app.web.browser_notes import reword_software_webgl_toast
+from vlmnav_app.web.gui_guard import ConnectionLimit, GuiGuard, quiet_malformed_frames
+from vlmnav_app.web.limits import GuardLimits, UploadLimits
 from .lab_tabs import LabTabs
-from .origin import SameOriginGuard
+from vlmnav_app.web.origin import SameOriginGuard
 from .goal_feedback import goal_feedback_markdown
 from .panels import MODE_LABELS, ChoiceOptions, Panels, backend_markdown, record_dir_markdown
 from .record_share import RecordShare
-from .safe_text import EMPTY
+from vlmnav_app.web.safe_text import EMPTY
 from .recording import Recorder
-from .scene_view import SceneView
+from vlmnav_app.web.scene_view import SceneView
 from .session import EpisodeSession
-from .settings import MODES, ConsoleSettings, GuardLimits, Mode, UploadLimits
-from .uploads import check_declared_size, decode_goal_image
-from .worker import Worker
+from .settings import MODES, ConsoleSettings, Mode
+from vlmnav_app.web.uploads import check_declared_size, decode_goal_image
+from vlmnav_app.web.worker import Worker
 
 log = logging.getLogger(__name__)
 

@@ -174,7 +174,7 @@ def _serve(args: argparse.Namespace) -> int:
     import os
     import sys
 
-    from .access import TOKEN_ENV, is_loopback, resolve_token
+    from vlmnav_app.web.access import TOKEN_ENV, is_loopback, resolve_token
 
     token = resolve_token(args.host, args.token, os.environ)  # a missing one: exit 2 before any import
     if not is_loopback(args.host):
@@ -183,7 +183,7 @@ def _serve(args: argparse.Namespace) -> int:
     from vlmnav_app.core.cli_args import episode_settings_from_args
 
     from .serve import serve_forever
-    from .origin import allowed_host_name
+    from vlmnav_app.web.origin import allowed_host_name
 
     episode = episode_settings_from_args(args)  # a bad value: one line, before the server starts
 

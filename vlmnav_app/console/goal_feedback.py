@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from vlmnav_app.scenes.goals import Resolution, goal_instances, object_choices
 
-from .safe_text import Markdown, markdown
+from vlmnav_app.web.safe_text import Markdown, markdown
 
 
 def goal_feedback_markdown(scene, text: str, resolution: Resolution) -> Markdown:

@@ -11,7 +11,7 @@ from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.goals import object_choices
 from vlmnav_app.scenes.schema import ObjectInstance, Scene
 
-from .safe_text import Markdown, add_markdown, markdown
+from vlmnav_app.web.safe_text import Markdown, add_markdown, markdown
 
 NO_CHOICE = "-"
 

@@ -9,10 +9,10 @@ from vlmnav_app.lab.compare import MethodView, ask_all, compare, reveal
 from vlmnav_app.lab.outcomes import PRIVILEGED_NOTE, best_numbers, draw_outcomes
 from vlmnav_app.plugins import METHODS
 
-from .images import fit_width, mosaic, placeholder
+from vlmnav_app.web.images import fit_width, mosaic, placeholder
 from .lab_stale import stale_note
 from .panels import wrap_lines
-from .safe_text import EMPTY, add_markdown, code_block, join, markdown
+from vlmnav_app.web.safe_text import EMPTY, add_markdown, code_block, join, markdown
 
 IMAGE_LABEL = "{method}: what it sends"
 GLANCE_LABEL = "All four side by side (each exact image is below)"

@@ -11,10 +11,10 @@ import math
 from vlmnav_app.errors import UserError
 from vlmnav_app.lab.explain import STAGES, explain_stages
 
-from .images import fit_width, placeholder
+from vlmnav_app.web.images import fit_width, placeholder
 from .lab_stale import stale_note
 from .panels import wrap_lines
-from .safe_text import EMPTY, add_markdown, code_block, markdown
+from vlmnav_app.web.safe_text import EMPTY, add_markdown, code_block, markdown
 from .session import pipeline_images, proposal_prompt
 
 IMAGE_LABEL = "Explain: this stage"

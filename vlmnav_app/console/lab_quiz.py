@@ -9,9 +9,9 @@ from vlmnav_app.errors import UserError
 from vlmnav_app.lab.outcomes import PRIVILEGED_NOTE, draw_outcomes
 from vlmnav_app.lab.quiz import SHARED, QuizClass, QuizSeat, gained_words
 
-from .images import fit_width, placeholder
+from vlmnav_app.web.images import fit_width, placeholder
 from .panels import wrap_lines
-from .safe_text import EMPTY, add_markdown, code_block, join, markdown
+from vlmnav_app.web.safe_text import EMPTY, add_markdown, code_block, join, markdown
 
 IMAGE_LABEL = "Be the VLM: what the model sees"
 

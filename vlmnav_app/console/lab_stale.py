@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .safe_text import EMPTY, Markdown, markdown
+from vlmnav_app.web.safe_text import EMPTY, Markdown, markdown
 
 
 def stale_note(shown, current, step: int | None) -> Markdown:

@@ -13,12 +13,12 @@ from typing import Sequence
 
 import viser
 
-from . import safe_text
+from vlmnav_app.web import safe_text
 from .goal_picker import GoalPicker
-from .images import fit_width, mosaic, placeholder
-from .safe_text import Markdown, add_markdown, code_block, markdown
+from vlmnav_app.web.images import fit_width, mosaic, placeholder
+from vlmnav_app.web.safe_text import Markdown, add_markdown, code_block, markdown
 from .settings import MODES, ConsoleSettings
-from .view_state import UNLOCATED_ORACLE_NOTE, ViewState
+from vlmnav_app.web.view_state import UNLOCATED_ORACLE_NOTE, ViewState
 
 MODE_LABELS = {"auto": "Auto (VLM acts)", "suggest": "Suggest (VLM proposes, you decide)",
                "manual": "Manual (you pick)"}

@@ -67,7 +67,7 @@ class ReplayLauncher:
 
     def open(self, directory: Path) -> int:
         """Start (or restart) the replay on `directory`; returns its port."""
-        from vlmnav_app.console.access import is_loopback
+        from vlmnav_app.web.access import is_loopback
         from vlmnav_app.replay.app import ReplayApp
         from vlmnav_app.replay.reader import open_run
         from vlmnav_app.replay.settings import ReplaySettings
@@ -111,7 +111,7 @@ class RecordShare:
             client.send_file_download("recording.zip", data, save_immediately=True)
 
     def open_replay(self, client) -> None:
-        from .safe_text import markdown
+        from vlmnav_app.web.safe_text import markdown
 
         port = self.launcher.open(self._directory())
         self.app.panels.replay_link.content = markdown(

@@ -33,12 +33,12 @@ from vlmnav_app.types import Goal, Observation, PolarAction, Pose2D
 from .agent_view import agent_view_image
 from .agreement import AgreementTally, angle_difference_deg
 from .goals import goal_instances
-from .images import colorize_depth
+from vlmnav_app.web.images import colorize_depth
 from .map_view import explored_map_image
 from .model_wait import watch_queue
 from .recording import Recorder, RecordingError
 from .settings import MODES, ConsoleSettings, Mode, TeleopSettings
-from .view_state import UNLOCATED_ORACLE_NOTE, CandidateView, Status, ViewState
+from vlmnav_app.web.view_state import UNLOCATED_ORACLE_NOTE, CandidateView, Status, ViewState
 
 STOP = -1  # = vlmnav_app.method.STOP_CHOICE
 

@@ -39,18 +39,19 @@ from typing import Callable
 
 import viser
 
-from . import safe_text, viser_internals
+from vlmnav_app.web import safe_text, viser_internals
 from vlmnav_app.lab.quiz import QuizClass, QuizSeat
 
 from .app import ConsoleApp, install_server_pieces, quiet_server
-from .client_scope import ClientScope
-from .gui_guard import GuiGuard
-from .memory_trim import release_freed_memory
+from vlmnav_app.web.client_scope import ClientScope
+from vlmnav_app.web.gui_guard import GuiGuard
+from vlmnav_app.web.limits import GuardLimits, UploadLimits
+from vlmnav_app.web.memory_trim import release_freed_memory
 from .recording import Recorder
-from .safe_text import add_markdown, markdown
+from vlmnav_app.web.safe_text import add_markdown, markdown
 from .session import EpisodeSession
-from .session_cookie import SessionCookie
-from .settings import ConsoleSettings, GuardLimits, UploadLimits
+from vlmnav_app.web.session_cookie import SessionCookie
+from .settings import ConsoleSettings
 
 log = logging.getLogger(__name__)
 

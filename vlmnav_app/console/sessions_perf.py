@@ -61,7 +61,7 @@ class Round:
 
 def decode(payload: bytes) -> list[dict]:
     """The messages in one binary frame the console sent (viser's wire format)."""
-    from .viser_internals import decode_frame
+    from vlmnav_app.web.viser_internals import decode_frame
 
     return decode_frame(payload)
 
@@ -265,7 +265,7 @@ async def _measure(url, pid, n, period_s, duration_s, rss_idle, study: bool = Fa
 async def _connect_and_wait(p: Participant):
     import websockets
 
-    from .viser_internals import client_subprotocol
+    from vlmnav_app.web.viser_internals import client_subprotocol
 
     socket = await websockets.connect(p.url, subprotocols=[client_subprotocol()],
                                       additional_headers={"Cookie": await p.cookie_header()},

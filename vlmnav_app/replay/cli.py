@@ -63,7 +63,7 @@ def _replay(args: argparse.Namespace) -> int:
     from .app import serve_replay
     from .reader import open_run
 
-    from vlmnav_app.console.access import is_loopback
+    from vlmnav_app.web.access import is_loopback
 
     if not is_loopback(args.host):
         raise UserError("--host: the replay serves on loopback only (a recording may hold prompts and "

@@ -28,7 +28,7 @@ PAUSE_MS = 600
 
 def _reencoding_show(handle, path, missing, width):
     """The baseline: decode the stored JPEG and let viser encode it again."""
-    from vlmnav_app.console.images import placeholder
+    from vlmnav_app.web.images import placeholder
     from vlmnav_app.vlm.images import decode_jpeg
 
     handle.image = decode_jpeg(path.read_bytes()) if path is not None else placeholder(width, width * 9 // 16, missing)

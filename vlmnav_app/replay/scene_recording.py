@@ -24,8 +24,8 @@ def scene_recording_html(run: ReplayRun, episode: ReplayEpisode) -> tuple[str | 
     """(the viewer page, a note); the page is None when the scene cannot be loaded."""
     import viser
 
-    from vlmnav_app.console.scene_view import SceneView
-    from vlmnav_app.console.view_state import CandidateView
+    from vlmnav_app.web.scene_view import SceneView
+    from vlmnav_app.web.view_state import CandidateView
 
     check = check_scene(episode, run)
     if check.scene is None:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import viser
 
-from vlmnav_app.console.client_scope import ClientScope
+from vlmnav_app.web.client_scope import ClientScope
 from vlmnav_app.console.session import EpisodeSession
 from vlmnav_app.console.sessions import ClientSession, SessionHost
 from vlmnav_app.console.settings import ConsoleSettings

@@ -39,7 +39,7 @@ import viser
 
 from . import viser_internals as vi
 from .access import Refusal
-from .settings import GuardLimits, UploadLimits
+from .limits import GuardLimits, UploadLimits
 from .viser_internals import messages
 
 log = logging.getLogger(__name__)

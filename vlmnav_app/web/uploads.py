@@ -13,7 +13,7 @@ import numpy as np
 
 from vlmnav_app.errors import UserError
 
-from .settings import UploadLimits
+from .limits import UploadLimits
 
 ALLOWED_FORMATS = ("PNG", "JPEG")
 

@@ -105,7 +105,7 @@ def _require(content: object) -> Markdown:
     """The content as viser may get it: only `Markdown`, and never with image syntax (checked
     here too, the one way to viser, so that a `Markdown(...)` made by hand cannot read a file)."""
     if not isinstance(content, Markdown):
-        raise TypeError(f"markdown content must come from console.safe_text (text, markdown, code_block), "
+        raise TypeError(f"markdown content must come from web.safe_text (text, markdown, code_block), "
                         f"not a plain {type(content).__name__}: outside text would render as HTML")
     return _without_image_syntax(content)
 
