@@ -263,7 +263,7 @@ def test_an_example_image_of_another_scene_refits_the_open_tabs_camera(make_app)
 
 def test_prompt_text_is_wrapped_to_the_panel_and_loses_nothing():
     """Item 9: viser's code blocks do not wrap; the console wraps prompts and answers itself."""
-    from vlmnav_app.console.panels import CODE_WRAP_CHARS, wrap_lines
+    from vlmnav_app.web.widgets import CODE_WRAP_CHARS, wrap_lines
 
     prompt = "TASK: NAVIGATE TO the nearest SOFA, " * 8 + "\n\n" + "x" * 150
     wrapped = wrap_lines(prompt)

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from vlmnav_app.console.panels import wrap_lines
+from vlmnav_app.web.widgets import wrap_lines
 from vlmnav_app.web.safe_text import code_block
 from vlmnav_app.core.build import method_settings
 from vlmnav_app.lab.outcomes import best_numbers

@@ -22,14 +22,14 @@ pytestmark = [
 
 @pytest.fixture
 def make_host():
-    from vlmnav_app.console.sessions import SessionHost
+    from vlmnav_app.console.sessions import ConsoleSessions
 
     hosts = []
 
     def build(**limits):
         settings = console_settings(max_steps=10)
         settings = replace(settings, sessions=SessionSettings(kind="per-client", **limits))
-        host = SessionHost(settings)
+        host = ConsoleSessions(settings)
         hosts.append(host)
         return host
 
@@ -120,11 +120,11 @@ def test_an_idle_session_is_freed_and_says_so(make_host):
 def test_with_an_access_token_both_cookies_are_set_and_a_reload_returns(make_host):
     """The token's cookie and the session's come in one response; a reload of the bare address
     (no ?token=) gets in with the first and finds its session with the second."""
-    from vlmnav_app.console.sessions import SessionHost
+    from vlmnav_app.console.sessions import ConsoleSessions
 
     settings = replace(console_settings(max_steps=10), token="study-token-123",
                        sessions=SessionSettings(kind="per-client"))
-    host = SessionHost(settings)
+    host = ConsoleSessions(settings)
     try:
         with headless_browser() as browser:
             page = new_page(browser)

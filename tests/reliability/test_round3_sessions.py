@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from vlmnav_app.console.sessions import SessionHost
+from vlmnav_app.console.sessions import ConsoleSessions
 from vlmnav_app.console.settings import SessionSettings
 from vlmnav_app.console.testing import console_app
 
@@ -31,10 +31,10 @@ def make_host():
     """SessionHosts on free ports with a small camera; each counts the sessions it built."""
     hosts = []
 
-    def build(**limits) -> SessionHost:
+    def build(**limits) -> ConsoleSessions:
         settings = replace(console_settings(max_steps=10, width=160, height=90),
                            sessions=SessionSettings(kind="per-client", **limits))
-        host = SessionHost(settings)
+        host = ConsoleSessions(settings)
         host.built = []
         build_session = host._build_session
 

@@ -17,7 +17,8 @@ import viser
 
 from vlmnav_app.console.app import ConsoleApp
 from vlmnav_app.console.session import EpisodeSession
-from vlmnav_app.console.sessions import ClientSession, SessionHost
+from vlmnav_app.console.sessions import ConsoleSessions
+from vlmnav_app.web.sessions import ClientSession
 from vlmnav_app.console.settings import SessionSettings
 
 from tests.conftest import wait_until
@@ -56,7 +57,7 @@ def alive() -> dict[str, set[int]]:
 def host():
     settings = replace(console_settings(max_steps=10, width=160, height=90),
                        sessions=SessionSettings(kind="per-client", max_sessions=BATCH + 2))
-    host = SessionHost(settings)
+    host = ConsoleSessions(settings)
     yield host
     host.close()
 

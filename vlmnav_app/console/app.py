@@ -36,7 +36,7 @@ from vlmnav_app.web.limits import GuardLimits, UploadLimits
 from .lab_tabs import LabTabs
 from vlmnav_app.web.origin import SameOriginGuard
 from .goal_feedback import goal_feedback_markdown
-from .panels import MODE_LABELS, ChoiceOptions, Panels, backend_markdown, record_dir_markdown
+from .panels import MODE_LABELS, Panels, backend_markdown, record_dir_markdown
 from .record_share import RecordShare
 from vlmnav_app.web.safe_text import EMPTY
 from .recording import Recorder
@@ -44,6 +44,7 @@ from vlmnav_app.web.scene_view import SceneView
 from .session import EpisodeSession
 from .settings import MODES, ConsoleSettings, Mode
 from vlmnav_app.web.uploads import check_declared_size, decode_goal_image
+from vlmnav_app.web.widgets import ChoiceOptions
 from vlmnav_app.web.worker import Worker
 
 log = logging.getLogger(__name__)

@@ -1,6 +1,6 @@
 """The Explain tab: the episode's current step taken apart (depth -> navigability -> explored
 map -> proposals -> projection -> prompt -> answer -> parse -> move), Next / Back, one image and
-one plain sentence per stage. The images are the Pipeline tab's (session.pipeline_images, the
+one plain sentence per stage. The images are the Pipeline tab's (web/step_views.py's pipeline_images, the
 method's own stage builder); the answer is the episode's own decision (Ask the VLM asks it, as
 Step would); the move is a dry run rendered from where it would end."""
 
@@ -13,9 +13,9 @@ from vlmnav_app.lab.explain import STAGES, explain_stages
 
 from vlmnav_app.web.images import fit_width, placeholder
 from .lab_stale import stale_note
-from .panels import wrap_lines
+from vlmnav_app.web.widgets import wrap_lines
 from vlmnav_app.web.safe_text import EMPTY, add_markdown, code_block, markdown
-from .session import pipeline_images, proposal_prompt
+from vlmnav_app.web.step_views import pipeline_images, proposal_prompt
 
 IMAGE_LABEL = "Explain: this stage"
 

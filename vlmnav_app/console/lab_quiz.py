@@ -10,7 +10,7 @@ from vlmnav_app.lab.outcomes import PRIVILEGED_NOTE, draw_outcomes
 from vlmnav_app.lab.quiz import SHARED, QuizClass, QuizSeat, gained_words
 
 from vlmnav_app.web.images import fit_width, placeholder
-from .panels import wrap_lines
+from vlmnav_app.web.widgets import wrap_lines
 from vlmnav_app.web.safe_text import EMPTY, add_markdown, code_block, join, markdown
 
 IMAGE_LABEL = "Be the VLM: what the model sees"

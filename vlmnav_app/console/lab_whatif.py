@@ -19,7 +19,7 @@ from vlmnav_app.lab.whatif import what_if
 from vlmnav_app.plugins import NAVIGABILITY_MODES
 
 from vlmnav_app.web.images import fit_width, placeholder
-from .panels import wrap_lines
+from vlmnav_app.web.widgets import wrap_lines
 from vlmnav_app.web.safe_text import add_markdown, code_block, join, markdown
 
 ANNOTATED_LABEL = "What if: what the VLM would see"

@@ -7,8 +7,7 @@ widgets do is wired in `app.py`.
 from __future__ import annotations
 
 import math
-import textwrap
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Sequence
 
 import viser
@@ -19,6 +18,7 @@ from vlmnav_app.web.images import fit_width, mosaic, placeholder
 from vlmnav_app.web.safe_text import Markdown, add_markdown, code_block, markdown
 from .settings import MODES, ConsoleSettings
 from vlmnav_app.web.view_state import UNLOCATED_ORACLE_NOTE, ViewState
+from vlmnav_app.web.widgets import add_exchange_folders, ChoiceOptions, wrap_lines
 
 MODE_LABELS = {"auto": "Auto (VLM acts)", "suggest": "Suggest (VLM proposes, you decide)",
                "manual": "Manual (you pick)"}
@@ -36,25 +36,6 @@ RECORD_LABEL = "Record (every step and decision)"
 OPEN_REPLAY_HINT = ("Starts a read-only replay of the recording as it is now and puts its link below; "
                     "the link opens it in a new tab")
 RECORD_DIR_WRAP_CHARS = 44  # the right panel's width in code characters
-# Prompt and answer code blocks do not wrap in viser (a <pre>): the console wraps them at this many
-# characters, about the left panel's width, so a class can read a whole prompt.
-CODE_WRAP_CHARS = 60
-
-
-@dataclass
-class ChoiceOptions:
-    """The override buttons' labels: the number, plus a mark on the VLM's suggestion."""
-
-    @staticmethod
-    def labels(numbers: Sequence[int], vlm_choice: int | None) -> tuple[str, ...]:
-        if not numbers:
-            return ("-",)
-        return tuple(f"{n} (VLM)" if n == vlm_choice else str(n) for n in numbers)
-
-    @staticmethod
-    def parse(label: str) -> int | None:
-        head = label.split(" ", 1)[0]
-        return int(head) if head.isdigit() else None
 
 
 class Panels:
@@ -218,12 +199,6 @@ class Panels:
             recorded=view.recorded_agreement or "not recording", all=view.agreement or "no decisions yet")
 
 
-def wrap_lines(text: str, width: int = CODE_WRAP_CHARS) -> str:
-    """Each line wrapped at `width` (long words broken too); blank lines kept."""
-    return "\n".join("\n".join(textwrap.wrap(line, width, break_long_words=True, replace_whitespace=False)) or ""
-                     for line in text.split("\n"))
-
-
 def backend_markdown(label: str) -> Markdown:
     """The backend line; the label holds a typed model id (outside text)."""
     return markdown("Backend: **{label}**", label=label)
@@ -318,13 +293,3 @@ def pipeline_markdown(view: ViewState) -> Markdown:
     cost = "n/a" if view.cost_usd is None else f"${view.cost_usd:.5f}"
     return markdown("Parsed action: **{parsed}**  \nLatency: {latency} · tokens: {tokens} · cost: {cost}",
                     parsed=view.parsed or "n/a", latency=latency, tokens=tokens, cost=cost)
-
-
-def add_exchange_folders(gui):
-    """The prompt sent to the VLM (folded) and its raw answer (open): the console's Pipeline
-    tab and the replay show one step's exchange the same way."""
-    with gui.add_folder("Prompt sent to the VLM", expand_by_default=False):
-        prompt = add_markdown(gui)
-    with gui.add_folder("Raw VLM answer", expand_by_default=True):
-        answer = add_markdown(gui)
-    return prompt, answer

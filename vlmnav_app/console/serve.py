@@ -1,5 +1,5 @@
 """`vlmnav-app serve`: one console for everyone (`ConsoleApp`), a session per browser
-(`SessionHost`, `--sessions per-client`) or a study (`StudyHost`, `--study FILE`). Above all
+(`ConsoleSessions`, `--sessions per-client`) or a study (`StudyHost`, `--study FILE`). Above all
 three, so that none of them imports the one that serves it."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from vlmnav_app.web.access import TOKEN_PARAM, is_loopback
 from .app import ConsoleApp
 from vlmnav_app.web.quiet import import_pybullet_quietly
 from vlmnav_app.web.serving import port_is_free, serve_until_interrupted
-from .sessions import SessionHost
+from .sessions import ConsoleSessions
 from .settings import RECORDINGS_ENV, ConsoleSettings
 
 
@@ -50,7 +50,7 @@ def serve_sessions(settings: ConsoleSettings, study: Path | None = None) -> int:
     if study is not None:
         host = start_study(settings, study)
     else:
-        host = SessionHost(settings)
+        host = ConsoleSessions(settings)
     port = host.server.get_port()
     shown_host = "127.0.0.1" if settings.host in ("0.0.0.0", "") else settings.host
     query = f"/?{TOKEN_PARAM}={settings.token}" if settings.token else ""

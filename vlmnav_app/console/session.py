@@ -22,8 +22,6 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-import numpy as np
-
 from vlmnav_app.core.build import backend_label, build_episode, resolve_scene
 from vlmnav_app.core.events import StepEvent, finite_or_none
 from vlmnav_app.core.settings import EpisodeSettings
@@ -33,11 +31,11 @@ from vlmnav_app.types import Goal, Observation, PolarAction, Pose2D
 from .agent_view import agent_view_image
 from .agreement import AgreementTally, angle_difference_deg
 from .goals import goal_instances
-from vlmnav_app.web.images import colorize_depth
 from .map_view import explored_map_image
 from .model_wait import watch_queue
 from .recording import Recorder, RecordingError
 from .settings import MODES, ConsoleSettings, Mode, TeleopSettings
+from vlmnav_app.web.step_views import pipeline_images, proposal_prompt
 from vlmnav_app.web.view_state import UNLOCATED_ORACLE_NOTE, CandidateView, Status, ViewState
 
 STOP = -1  # = vlmnav_app.method.STOP_CHOICE
@@ -578,18 +576,6 @@ def candidate_views(candidates) -> tuple[CandidateView, ...]:
                  for c in candidates)
 
 
-def proposal_prompt(proposal) -> str:
-    """The exact texts a decision sends: system text, action question, stop question."""
-    parts = []
-    if proposal.system_prompt:
-        parts.append(f"[system]\n{proposal.system_prompt}")
-    parts.append(f"[action question, with {len(proposal.action_images)} image(s): "
-                 f"{', '.join(proposal.action_image_roles)}]\n{proposal.action_prompt}")
-    if proposal.stop_prompt:
-        parts.append(f"[stop question, with {len(proposal.stop_images)} image(s)]\n{proposal.stop_prompt}")
-    return "\n\n".join(parts)
-
-
 def exchange(proposal, decision) -> LastExchange:
     record = decision.record
     answers = []
@@ -661,27 +647,6 @@ def _suggestion(pending: Pending) -> str:
         return (f"the VLM chose a point of its own final samples (heading "
                 f"{math.degrees(pending.vlm_action.theta):+.0f} deg): Enter / Y accepts it")
     return f"the VLM suggests {choice}: Enter / Y accepts, or pick another number"
-
-
-def pipeline_images(pending: Pending, with_choice: bool = True) -> dict[str, np.ndarray]:
-    """Depth (colourised), floor mask, initial rays, top-down grid, final proposals: the method's
-    own stage images (`Proposal.pipeline_images`, without the explored map, which the agent view
-    already shows) under the panel's names, plus the depth."""
-    observation, proposal, decision = pending.observation, pending.proposal, pending.decision
-    stages = proposal.pipeline_images(with_map=False)
-    out = {}
-    if proposal.navigability is not None:  # methods that use depth (PIVOT and prompt-only do not)
-        out["depth"] = colorize_depth(observation.depth)
-    for stage, name in (("navigability", "navigability"), ("rays", "initial_rays"), ("grid", "grid")):
-        if stage in stages:
-            out[name] = stages[stage]
-    chosen = decision.annotated_chosen if decision is not None and with_choice and not decision.stop else None
-    if chosen is not None and getattr(decision, "redraw", None) is not None:
-        out["final_proposals"] = stages["annotated"]  # stage 4 as proposed; the VLM's drawing is stage 5
-        out["confirmation"] = chosen
-    else:
-        out["final_proposals"] = chosen if chosen is not None else stages["annotated"]
-    return out
 
 
 def shown_pool(pending: Pending, on_redraw: bool) -> tuple[CandidateView, ...]:

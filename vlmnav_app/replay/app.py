@@ -25,12 +25,12 @@ from vlmnav_app.web.access import install_guards
 from vlmnav_app.web.images import placeholder
 from vlmnav_app.web.gui_guard import ConnectionLimit, GuiGuard, quiet_malformed_frames
 from vlmnav_app.web.origin import SameOriginGuard
-from vlmnav_app.console.panels import wrap_lines
 from vlmnav_app.web.safe_text import EMPTY, code_block, join, markdown
 from vlmnav_app.web.scene_view import SceneView
 from vlmnav_app.web.limits import GuardLimits
 from vlmnav_app.web.view_state import CandidateView
 from vlmnav_app.web.viser_internals import set_image_bytes
+from vlmnav_app.web.widgets import wrap_lines
 from vlmnav_app.errors import UserError
 
 from .panels import REPLAY_WRAP_CHARS, ReplayPanels

@@ -1,4 +1,4 @@
-"""`serve --study FILE.toml`: the per-client sessions (console/sessions.py) with a `Participant`
+"""`serve --study FILE.toml`: the per-client sessions (console/sessions.py over web/sessions.py) with a `Participant`
 per session, drawn on a `StudyPage` (page.py) instead of the console: a participant's page is
 sent only what the model receives (issue 27). The record directory gets `study.json` (the
 protocol as run), one folder per participant (`pNNN-CODE/`: decisions.jsonl, images,
@@ -18,11 +18,12 @@ import viser
 
 from vlmnav_app.web.client_scope import ClientScope
 from vlmnav_app.console.session import EpisodeSession
-from vlmnav_app.console.sessions import ClientSession, SessionHost
+from vlmnav_app.console.sessions import ConsoleSessions
 from vlmnav_app.console.settings import ConsoleSettings
 from vlmnav_app.core.build import resolve_scene
 from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.goals import resolve_goal
+from vlmnav_app.web.sessions import ClientSession
 
 from .page import StudyPage
 from .participant import Participant
@@ -60,7 +61,7 @@ def check_protocol(protocol: StudyProtocol) -> None:
     check_starts([(where, spec) for where, spec in specs if spec.source is None], scenes)
 
 
-class StudyHost(SessionHost):
+class StudyHost(ConsoleSessions):
     def __init__(self, settings: ConsoleSettings, protocol: StudyProtocol, source: Path | None = None, server=None):
         check_protocol(protocol)
         self.protocol = protocol
