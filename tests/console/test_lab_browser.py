@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from vlmnav_app.console.browser import chromium_path, headless_chromium, image_srcs
-from vlmnav_app.console.lab_compare import IMAGE_LABEL
-from vlmnav_app.console.lab_whatif import ANNOTATED_LABEL
+from vlmnav_app.lab.ui.compare import IMAGE_LABEL
+from vlmnav_app.lab.ui.whatif import ANNOTATED_LABEL
 from vlmnav_app.plugins import METHODS
 
 from tests.conftest import wait_until

@@ -33,7 +33,7 @@ from vlmnav_app.web.access import TokenGuard, install_guards
 from vlmnav_app.web.browser_notes import reword_software_webgl_toast
 from vlmnav_app.web.gui_guard import ConnectionLimit, GuiGuard, quiet_malformed_frames
 from vlmnav_app.web.limits import GuardLimits, UploadLimits
-from .lab_tabs import LabTabs
+from vlmnav_app.lab.ui.tabs import LabTabs
 from vlmnav_app.web.origin import SameOriginGuard
 from .goal_feedback import goal_feedback_markdown
 from .panels import MODE_LABELS, Panels, backend_markdown, record_dir_markdown
@@ -118,7 +118,7 @@ class ConsoleApp:
         self.record_share = RecordShare(self)  # the Record tab's Download / Open in replay
         self._refresh_goal()  # the goal box, the category and description choices
         self._register_hotkeys()
-        # The teaching lab's tabs (console/lab_tabs.py); never in a study: Ask all, Explain and
+        # The teaching lab's tabs (lab/ui/tabs.py); never in a study: Ask all, Explain and
         # Reveal outcomes would show a participant the VLM's answer and the ground truth.
         self.lab = LabTabs(self) if with_lab else None
         self.publish()

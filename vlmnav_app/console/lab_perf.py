@@ -15,7 +15,7 @@ import statistics
 from pathlib import Path
 
 from .browser import headless_chromium, wait_connected
-from .lab_whatif import ANNOTATED_LABEL, MAP_LABEL
+from vlmnav_app.lab.ui.whatif import ANNOTATED_LABEL, MAP_LABEL
 from .settings import console_settings
 
 INPUT_JS = """

@@ -17,10 +17,10 @@ from vlmnav_app.errors import UserError
 from vlmnav_app.lab.context import LabContext
 from vlmnav_app.lab.history import HistoryBuffer
 
-from .lab_compare import CompareTab
-from .lab_explain import ExplainTab
-from .lab_quiz import QuizTab
-from .lab_whatif import WhatIfTab
+from .compare import CompareTab
+from .explain import ExplainTab
+from .quiz import QuizTab
+from .whatif import WhatIfTab
 
 log = logging.getLogger(__name__)
 # After a step, a move or a new episode, the lab's views follow this long after the last change

@@ -12,7 +12,7 @@ from vlmnav_app.errors import UserError
 from vlmnav_app.lab.explain import STAGES, explain_stages
 
 from vlmnav_app.web.images import fit_width, placeholder
-from .lab_stale import stale_note
+from .stale import stale_note
 from vlmnav_app.web.widgets import wrap_lines
 from vlmnav_app.web.safe_text import EMPTY, add_markdown, code_block, markdown
 from vlmnav_app.web.step_views import pipeline_images, proposal_prompt

@@ -10,7 +10,7 @@ from vlmnav_app.lab.outcomes import PRIVILEGED_NOTE, best_numbers, draw_outcomes
 from vlmnav_app.plugins import METHODS
 
 from vlmnav_app.web.images import fit_width, mosaic, placeholder
-from .lab_stale import stale_note
+from .stale import stale_note
 from vlmnav_app.web.widgets import wrap_lines
 from vlmnav_app.web.safe_text import EMPTY, add_markdown, code_block, join, markdown
 
