@@ -177,7 +177,7 @@ class Tab:
         from websockets.sync.client import connect
 
         from vlmnav_app.web import viser_internals as vi
-        from vlmnav_app.console.sessions_perf import _camera_message
+        from vlmnav_app.bench.sessions_perf import _camera_message
 
         self.frames: list[bytes] = []
         self.messages: list[dict] = []

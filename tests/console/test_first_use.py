@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from vlmnav_app.console.browser import chromium_path, headless_chromium
+from vlmnav_app.testing.browser import chromium_path, headless_chromium
 from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
 
 from tests.conftest import run_cli, wait_until

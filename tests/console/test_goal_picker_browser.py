@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from vlmnav_app.console.browser import chromium_path, headless_chromium, wait_connected
+from vlmnav_app.testing.browser import chromium_path, headless_chromium, wait_connected
 
 from tests.conftest import wait_until
 

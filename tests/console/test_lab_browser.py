@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vlmnav_app.console.browser import chromium_path, headless_chromium, image_srcs
+from vlmnav_app.testing.browser import chromium_path, headless_chromium, image_srcs
 from vlmnav_app.lab.ui.compare import IMAGE_LABEL
 from vlmnav_app.lab.ui.whatif import ANNOTATED_LABEL
 from vlmnav_app.plugins import METHODS

@@ -9,7 +9,7 @@ import pytest
 from tests.conftest import wait_until
 from tests.console.test_browser import idle, open_console, open_tab, text_input, wait_images_changed
 from tests.scenes.mesh_home_fixtures import write_hm3d_home
-from vlmnav_app.console.browser import chromium_path, headless_chromium, image_srcs
+from vlmnav_app.testing.browser import chromium_path, headless_chromium, image_srcs
 
 pytestmark = [
     pytest.mark.browser,

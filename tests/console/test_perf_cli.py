@@ -3,7 +3,7 @@ measured (the paper's 1920x1080 can be timed), and half a size is a one-line err
 
 import pytest
 
-from vlmnav_app.console.browser import chromium_path
+from vlmnav_app.testing.browser import chromium_path
 
 from tests.conftest import run_cli
 

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from vlmnav_app.console.browser import chromium_path, headless_chromium, wait_connected
+from vlmnav_app.testing.browser import chromium_path, headless_chromium, wait_connected
 from vlmnav_app.web.scene_view import CANDIDATE_COLOR, TRAJECTORY_COLOR, VLM_CHOICE_COLOR, SceneView, as_drawn
 from vlmnav_app.web.view_state import CandidateView
 

@@ -4,7 +4,7 @@ typed settings (flags -> EpisodeSettings -> the core's composition root). On the
 --success-distance."""
 
 from vlmnav_app.cli import build_parser
-from vlmnav_app.console.testing import console_app
+from vlmnav_app.testing.console import console_app
 from vlmnav_app.core.cli_args import episode_settings_from_args
 
 

@@ -7,7 +7,7 @@ import argparse
 import pytest
 
 from vlmnav_app.cli import build_parser
-from vlmnav_app.console.testing import console_app
+from vlmnav_app.testing.console import console_app
 from vlmnav_app.errors import UserError
 from vlmnav_app.plugins import BACKENDS, METHODS, NAVIGABILITY_MODES, PluginSpec
 

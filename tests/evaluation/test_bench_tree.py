@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from vlmnav_app.evaluation.bench_inflight import _tree, _tree_by_scan, tree_usage
+from vlmnav_app.bench.inflight import _tree, _tree_by_scan, tree_usage
 
 # A parent that starts a child from a second thread, and a grandchild through a shell.
 TREE = """

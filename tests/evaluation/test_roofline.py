@@ -2,7 +2,7 @@
 
 import pytest
 
-from vlmnav_app.evaluation.roofline import roofline
+from vlmnav_app.bench.roofline import roofline
 
 
 def test_issue_30s_measured_run_is_cpu_bound():

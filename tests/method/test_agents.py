@@ -427,7 +427,7 @@ def test_settings_round_trip_and_overrides():
 
 def test_the_method_imports_no_simulator_ui_or_network_library():
     code = (
-        "import sys, vlmnav_app.method, vlmnav_app.method.agents, vlmnav_app.method.perf\n"
+        "import sys, vlmnav_app.method, vlmnav_app.method.agents, vlmnav_app.bench.method_perf\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
         "('pybullet', 'viser', 'google', 'openai', 'httpx', 'requests', 'urllib3', 'aiohttp', 'websockets'))\n"
         "print(','.join(bad))"

@@ -12,7 +12,7 @@ import msgspec
 import viser
 import websockets
 
-from vlmnav_app.console.sessions_perf import _camera_message, decode
+from vlmnav_app.bench.sessions_perf import _camera_message, decode
 
 STEP = "Step"
 FULL = "This console is full"

@@ -8,8 +8,8 @@ import asyncio
 
 import pytest
 
-from vlmnav_app.console.browser import chromium_path, headless_browser, new_page, wait_connected
-from vlmnav_app.console.testing import ConsoleProcess
+from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
+from vlmnav_app.testing.console import ConsoleProcess
 
 from tests.conftest import run_cli
 

@@ -9,7 +9,7 @@ import http.client
 
 import pytest
 
-from vlmnav_app.console.testing import console_app
+from vlmnav_app.testing.console import console_app
 
 TOKEN = "T0ken-for-the-cookie-test"
 # What other apps on localhost really set: JSON, spaces, non-ASCII, quotes, no '=' at all.

@@ -16,7 +16,7 @@ import time
 import pytest
 
 from vlmnav_app.web.limits import GuardLimits
-from vlmnav_app.console.testing import console_app
+from vlmnav_app.testing.console import console_app
 
 from tests.conftest import wait_until
 

@@ -18,8 +18,8 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 import pytest
 
 from vlmnav_app.web import safe_text
-from vlmnav_app.console.browser import chromium_path, headless_browser, new_page, wait_connected
-from vlmnav_app.console.testing import console_app
+from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
+from vlmnav_app.testing.console import console_app
 from vlmnav_app.vlm.testing import FakeVLMServer, Reply
 
 from tests.conftest import REPO

@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from vlmnav_app.console.browser import chromium_path, headless_browser, new_page, wait_connected
+from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
 from vlmnav_app.web.origin import SameOriginGuard, host_name
 from vlmnav_app.console.settings import console_settings
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import asyncio
 import socket
 
-from vlmnav_app.console.testing import ConsoleProcess
+from vlmnav_app.testing.console import ConsoleProcess
 
 from tests.conftest import run_cli
 

@@ -16,7 +16,7 @@ from PIL import Image
 
 from vlmnav_app.console import app as app_module
 from vlmnav_app.web.limits import UploadLimits
-from vlmnav_app.console.testing import console_app
+from vlmnav_app.testing.console import console_app
 from vlmnav_app.web.uploads import UploadError, decode_goal_image
 
 

@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from vlmnav_app.console.browser import (chromium_path, headless_browser, new_page, notifications,
+from vlmnav_app.testing.browser import (chromium_path, headless_browser, new_page, notifications,
                                         wait_connected, watch_notifications)
 from vlmnav_app.web.limits import UploadLimits
-from vlmnav_app.console.testing import console_app
+from vlmnav_app.testing.console import console_app
 from vlmnav_app.web.uploads import UploadError, decode_goal_image
 from vlmnav_app.errors import UserError
 

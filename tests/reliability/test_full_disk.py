@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from vlmnav_app.console.recording import DECISIONS_FILE, EPISODES_FILE, IMAGES_DIR, Recorder, read_jsonl
-from vlmnav_app.console.testing import console_app
+from vlmnav_app.testing.console import console_app
 
 DISK_BYTES = 512 * 1024
 

@@ -24,7 +24,7 @@ from vlmnav_app.console.recording import STEPS_FILE, Recorder
 from vlmnav_app.console.report import export, load_recording
 from vlmnav_app.console.session import EpisodeSession
 from vlmnav_app.console.settings import console_settings
-from vlmnav_app.console.testing import console_app
+from vlmnav_app.testing.console import console_app
 from vlmnav_app.csv_cells import safe_cell
 from vlmnav_app.studies.cli import report_study
 from vlmnav_app.terminal import TerminalStream, for_terminal

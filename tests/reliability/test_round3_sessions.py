@@ -16,7 +16,7 @@ from PIL import Image
 
 from vlmnav_app.console.sessions import ConsoleSessions
 from vlmnav_app.console.settings import SessionSettings
-from vlmnav_app.console.testing import console_app
+from vlmnav_app.testing.console import console_app
 
 from tests.conftest import wait_until
 from tests.console.conftest import console_settings

@@ -16,7 +16,7 @@ import time
 import numpy as np
 from PIL import Image
 
-from vlmnav_app.console.testing import console_app
+from vlmnav_app.testing.console import console_app
 
 UPLOADS = 8
 SIDE = 5000

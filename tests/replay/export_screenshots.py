@@ -18,7 +18,7 @@ import av
 import rerun as rr
 from PIL import Image
 
-from vlmnav_app.console.browser import headless_browser
+from vlmnav_app.testing.browser import headless_browser
 
 
 def export(run: Path, *args: str) -> None:

@@ -9,7 +9,7 @@ import av
 import pytest
 from PIL import Image
 
-from vlmnav_app.console.browser import chromium_path, headless_browser
+from vlmnav_app.testing.browser import chromium_path, headless_browser
 from vlmnav_app.replay.cli import export_episode
 from vlmnav_app.replay.export_mp4 import Mp4Settings
 from vlmnav_app.replay.reader import open_run

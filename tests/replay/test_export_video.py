@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from vlmnav_app.console.browser import CHROMIUM_ARGS, chromium_path
+from vlmnav_app.testing.browser import CHROMIUM_ARGS, chromium_path
 from vlmnav_app.core.build import build_episode, resolve_scene
 from vlmnav_app.core.settings import EpisodeSettings
 from vlmnav_app.errors import UserError

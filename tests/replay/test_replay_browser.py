@@ -8,7 +8,7 @@ import hashlib
 import pytest
 
 from vlmnav_app.replay.app import replay_server
-from vlmnav_app.console.browser import chromium_path, headless_chromium, wait_connected
+from vlmnav_app.testing.browser import chromium_path, headless_chromium, wait_connected
 from vlmnav_app.replay.app import ReplayApp
 from vlmnav_app.replay.reader import open_run
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from vlmnav_app.console.browser import chromium_path, headless_chromium, wait_connected
+from vlmnav_app.testing.browser import chromium_path, headless_chromium, wait_connected
 from vlmnav_app.method import make_agent
 from vlmnav_app.method.settings import MethodSettings
 from vlmnav_app.replay.app import ReplayApp, replay_server

@@ -8,7 +8,7 @@ from dataclasses import replace
 
 import pytest
 
-from vlmnav_app.console.browser import new_page, wait_connected
+from vlmnav_app.testing.browser import new_page, wait_connected
 
 from tests.conftest import wait_until
 from tests.console.conftest import console_settings

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from vlmnav_app.console.browser import chromium_path, headless_browser
+from vlmnav_app.testing.browser import chromium_path, headless_browser
 from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
 
 from tests.conftest import wait_until

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from vlmnav_app.console.browser import chromium_path, headless_browser, new_page, wait_connected
+from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
 from vlmnav_app.console.recording import EPISODES_FILE, STEPS_FILE
 
 from tests.conftest import run_cli, wait_until

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from vlmnav_app.console.browser import chromium_path, headless_browser
+from vlmnav_app.testing.browser import chromium_path, headless_browser
 from vlmnav_app.studies.page import IMAGE_LABEL
 
 from tests.conftest import wait_until

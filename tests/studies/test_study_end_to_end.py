@@ -11,7 +11,7 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from vlmnav_app.console.browser import chromium_path, headless_browser, new_page, wait_connected
+from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
 from vlmnav_app.console.recording import DECISIONS_FILE
 
 from tests.conftest import run_cli, wait_until

@@ -125,7 +125,7 @@ def _register_sessions_perf(subparsers) -> None:
 
 
 def _sessions_perf(args: argparse.Namespace) -> int:
-    from .sessions_perf import main as perf_main
+    from vlmnav_app.bench.sessions_perf import main as perf_main
 
     try:
         counts = [int(n) for n in args.participants.split(",")]
@@ -166,7 +166,7 @@ def _register_perf(subparsers) -> None:
                      choices=["fov", "navigability", "colour"], help="which controls to change (default: all)")
     lab.add_argument("--scene", help="scene (default: the first bundled scene)")
     lab.add_argument("--json", type=Path, metavar="FILE", help="also write the figures as JSON")
-    lab.set_defaults(handler=lambda args: __import__("vlmnav_app.console.lab_perf", fromlist=["main"]).main(
+    lab.set_defaults(handler=lambda args: __import__("vlmnav_app.bench.lab_perf", fromlist=["main"]).main(
         args.changes, tuple(args.control), args.json, args.scene))
 
 
@@ -224,7 +224,7 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _perf(args: argparse.Namespace) -> int:
-    from .perf import main as perf_main
+    from vlmnav_app.bench.console_perf import main as perf_main
 
     if args.scene_after_panels is not None and not 0 <= args.scene_after_panels <= 1:
         raise UserError("--scene-after-panels must be between 0 and 1 second")

@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     if args.steps < 1:
         raise UserError("--steps must be at least 1")
     sizes = parse_resolutions(args.resolutions)
-    from . import perf  # heavy imports stay out of --help
+    from vlmnav_app.bench import method_perf as perf  # heavy imports stay out of --help
 
     results = []
     for width, height in sizes:

@@ -1,6 +1,6 @@
 """Synthetic observations without a simulator: a tiny pure-numpy ray caster for an infinite (or
 bounded) floor at z = 0 and axis-aligned boxes (walls, furniture). Used by the method's tests
-and by `perf.py`, so both run without pybullet.
+and by `bench/method_perf.py`, so both run without pybullet.
 
 Depth is along the optical axis (z in the OpenCV camera frame), `inf` where nothing is hit, as
 `vlmnav_app.types.Observation` requires. The instance mask holds 0 for the floor, 1.. for boxes

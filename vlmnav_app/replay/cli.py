@@ -73,7 +73,7 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _perf(args: argparse.Namespace) -> int:
-    from .perf import main  # deferred: it brings the browser and the console in (start-up time)
+    from vlmnav_app.bench.replay_perf import main  # deferred: it brings the browser and the console in (start-up time)
 
     return main(Path(args.run), args.steps, args.json)
 

@@ -1,5 +1,5 @@
 """One episode to a file by its format: `export_episode` (GIF, MP4, offline HTML), for
-`vlmnav-app export` (cli.py) and the export timings (perf.py)."""
+`vlmnav-app export` (cli.py) and the export timings (bench/replay_perf.py)."""
 
 from __future__ import annotations
 

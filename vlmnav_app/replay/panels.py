@@ -1,6 +1,6 @@
 """The replay's widgets: the console's left panel (annotated view, camera image, explored map,
 prompt and raw answer) and a right panel with the episode picker, the timeline and Play/Pause.
-Built from the console's pieces (safe_text, images, wrap_lines); nothing here can act on a
+Built from the web shell's pieces (safe_text, images, wrap_lines); nothing here can act on a
 simulator or a model."""
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
-"""`serve --study FILE.toml`: the per-client sessions (console/sessions.py over web/sessions.py) with a `Participant`
-per session, drawn on a `StudyPage` (page.py) instead of the console: a participant's page is
+"""`serve --study FILE.toml`: the per-client sessions (console/sessions.py, on web/sessions.py)
+with a `Participant` per session, drawn on a `StudyPage` (page.py) instead of the console: a participant's page is
 sent only what the model receives (issue 27). The record directory gets `study.json` (the
 protocol as run), one folder per participant (`pNNN-CODE/`: decisions.jsonl, images,
 participant.json; roster.py) that `vlmnav-app report DIR` reads, and `.study-cookie-secret`, so

@@ -1,7 +1,7 @@
 """`vlmnav-app lab-perf`: the time from a What-if change in the browser to the updated what-if
 images on screen, with the oracle at the default camera resolution.
 
-Same clocks as `console-perf` (console/perf.py): the page's own; the change is stamped by a
+Same clocks as `console-perf` (bench/console_perf.py): the page's own; the change is stamped by a
 capturing listener at the pointer press: on the FOV slider's track (alternately at 55% and 75%
 of it, about 110 and 127 deg: a re-render of the same pose) or on a dropdown option
 (navigability mode, arrow colour); the images are stamped once decoded and the next frame drawn. Latency = the later
@@ -14,9 +14,10 @@ import json
 import statistics
 from pathlib import Path
 
-from .browser import headless_chromium, wait_connected
+from vlmnav_app.testing.browser import headless_chromium, wait_connected
 from vlmnav_app.lab.ui.whatif import ANNOTATED_LABEL, MAP_LABEL
-from .settings import console_settings
+from vlmnav_app.console.settings import console_settings
+from vlmnav_app.console.app import ConsoleApp, quiet_server
 
 INPUT_JS = """
 (() => {
@@ -34,8 +35,6 @@ PAUSE_MS = 400
 
 
 def measure(changes: int = 20, control: str = "fov", scene: str | None = None) -> dict:
-    from .app import ConsoleApp, quiet_server
-
     app = ConsoleApp(console_settings(port=0, vlm="oracle", scene=scene), server=quiet_server("127.0.0.1", 0))
     rows = []
     try:

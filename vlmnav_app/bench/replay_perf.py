@@ -17,8 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .exports import EXPORT_FORMATS, export_episode
-from .reader import ReplayRun, open_run
+from vlmnav_app.replay.exports import EXPORT_FORMATS, export_episode
+from vlmnav_app.replay.reader import ReplayRun, open_run
+from vlmnav_app.console.recording import Recorder
+from vlmnav_app.console.session import EpisodeSession
+from vlmnav_app.console.settings import console_settings
+from vlmnav_app.replay import app as app_module
+from vlmnav_app.replay.settings import ReplaySettings
+from vlmnav_app.testing.browser import headless_chromium, wait_connected
+from vlmnav_app.vlm.images import decode_jpeg
+from vlmnav_app.web.images import placeholder
 
 ANNOTATED_LABEL = "What the VLM saw (annotated; executed arrow highlighted)"
 MAP_LABEL = "Explored map (top-down)"
@@ -28,19 +36,11 @@ PAUSE_MS = 600
 
 def _reencoding_show(handle, path, missing, width):
     """The baseline: decode the stored JPEG and let viser encode it again."""
-    from vlmnav_app.web.images import placeholder
-    from vlmnav_app.vlm.images import decode_jpeg
-
     handle.image = decode_jpeg(path.read_bytes()) if path is not None else placeholder(width, width * 9 // 16, missing)
 
 
 def browser_latency(run: ReplayRun, steps: int, reencode: bool = False, pause_ms: int = PAUSE_MS,
                     settings=None) -> list[float]:
-    from vlmnav_app.console.browser import headless_chromium, wait_connected
-
-    from . import app as app_module
-    from .settings import ReplaySettings
-
     original = app_module.show_jpeg
     if reencode:
         app_module.show_jpeg = _reencoding_show
@@ -125,7 +125,6 @@ def main(run_dir: Path, steps: int, json_path: Path | None) -> int:
     print(f"  console auto step (oracle, sim + method): median {cost['without recording']:.0f} ms without recording, "
           f"{cost['recording']:.0f} ms recording every step for replay")
     latency = {}
-    from .settings import ReplaySettings
 
     variants = (("stored bytes", False, ReplaySettings(port=0)),
                 ("decode + re-encode (baseline)", True, ReplaySettings(port=0)),
@@ -147,10 +146,6 @@ def record_cost(steps: int = 15) -> dict[str, float]:
     """A console episode's auto step, without and with recording (which now keeps every step's
     replay data: three JPEGs, an explored-map render, four fsyncs): medians in ms."""
     import tempfile
-
-    from vlmnav_app.console.recording import Recorder
-    from vlmnav_app.console.session import EpisodeSession
-    from vlmnav_app.console.settings import console_settings
 
     figures = {}
     with tempfile.TemporaryDirectory() as scratch:

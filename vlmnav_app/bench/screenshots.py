@@ -1,6 +1,6 @@
 """Regenerate the console screenshots in docs/ (headless Chromium, the oracle, a bundled scene).
 
-    python -m vlmnav_app.console.screenshots [OUT_DIR]     # default: docs/
+    python -m vlmnav_app.bench.screenshots [OUT_DIR]     # default: docs/
 
 console_auto.png      auto mode mid-episode, goal revealed in the 3D view
 console_suggest.png   suggest mode after a human override, the next suggestion highlighted
@@ -15,8 +15,11 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-from .browser import headless_chromium, wait_connected
-from .settings import console_settings
+from vlmnav_app.testing.browser import headless_chromium, wait_connected
+from vlmnav_app.console.settings import console_settings
+from vlmnav_app.console.app import ConsoleApp, quiet_server
+from vlmnav_app.console.goals import static_dir
+from vlmnav_app.scenes.goals import object_choices
 
 VIEWPORT = (1600, 900)
 
@@ -48,8 +51,6 @@ def snap(page, app, path: Path) -> Path:
 def stepped_console(seed: int = 0, steps: int = 2, viewport=VIEWPORT) -> Iterator[tuple]:
     """(app, page): an oracle console on a free port, open in headless Chromium, `steps` steps
     into its episode; closed afterwards. The console's and the lab's screenshots start here."""
-    from .app import ConsoleApp, quiet_server
-
     app = ConsoleApp(console_settings(port=0, vlm="oracle", seed=seed), server=quiet_server("127.0.0.1", 0))
     try:
         with headless_chromium(viewport=viewport) as page:
@@ -102,8 +103,6 @@ def take(out_dir: Path, seed: int = 0) -> list[Path]:
 def _located_upload(page, app, out_dir: Path) -> Path:
     """An uploaded view of an object (a bundled example image, uploaded as a user would), then
     the object it shows picked: a located image goal."""
-    from .goals import static_dir
-
     page.get_by_role("tab", name="Agent view").click()
     page.get_by_role("tab", name="Goal").click()
     example = next(iter(app._examples.values()))
@@ -113,7 +112,6 @@ def _located_upload(page, app, out_dir: Path) -> Path:
     page.get_by_text("Image goal not located.").first.wait_for()
     _settle(page, app, 300)
     page.get_by_label("Pick an object of this scene").first.click()
-    from vlmnav_app.scenes.goals import object_choices
 
     label = next(t for t, obj in object_choices(app.session.scene).items() if obj.id == example.instance_id)
     page.get_by_role("option", name=label).click()

@@ -1,6 +1,6 @@
 """Measure VLM calls and image bytes per step for each method, from the runner's own records.
 
-    python -m vlmnav_app.runner.bench_calls [--scenes compact_flat,family_flat] [--steps 8]
+    python -m vlmnav_app.bench.calls [--scenes compact_flat,family_flat] [--steps 8]
         [--resolutions 512x288,1920x1080] [--max-sides 1024,0]
 
 Every call goes through the real google-genai SDK to a loopback fake Gemini server that answers
@@ -15,21 +15,20 @@ import statistics
 import tempfile
 from pathlib import Path
 
-from ..plugins import METHODS
+from vlmnav_app.plugins import METHODS
+from vlmnav_app.core.build import build_agent, build_env
+from vlmnav_app.core.settings import EpisodeSettings
+from vlmnav_app.runner.episode import run_episode
+from vlmnav_app.runner.records import read_steps
+from vlmnav_app.scenes import catalog
+from vlmnav_app.scenes.goals import located_goal
+from vlmnav_app.vlm.gemini import GeminiBackend, GeminiSettings
+from vlmnav_app.vlm.images import JpegSettings
+from vlmnav_app.vlm.retry import RetryPolicy
+from vlmnav_app.vlm.testing import FakeVLMServer, prompt_following
 
 
 def measure(scenes, steps, width, height, max_side, methods=METHODS.names()):
-    from ..core.build import build_agent, build_env
-    from ..core.settings import EpisodeSettings
-    from ..scenes import catalog
-    from ..vlm.gemini import GeminiBackend, GeminiSettings
-    from ..vlm.images import JpegSettings
-    from ..vlm.retry import RetryPolicy
-    from ..vlm.testing import FakeVLMServer, prompt_following
-    from .episode import run_episode
-    from ..scenes.goals import located_goal
-    from .records import read_steps
-
     rows = {m: [] for m in methods}
     with FakeVLMServer(responder=prompt_following) as server, tempfile.TemporaryDirectory() as tmp:
         settings = GeminiSettings(base_url=server.url, jpeg=JpegSettings(max_side=max_side), retry=RetryPolicy(max_attempts=1))

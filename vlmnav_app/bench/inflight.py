@@ -1,6 +1,6 @@
 """Benchmark: episodes in flight against a remote model that answers in a fixed time.
 
-    python -m vlmnav_app.evaluation.bench_inflight [--latency 1.0]
+    python -m vlmnav_app.bench.inflight [--latency 1.0]
         [--modes concurrency:64,workers:2+concurrency:32,workers:2]
         [--episodes 64] [--max-steps 5] [--width 512 --height 288]
         [--baseline-code DIR] [--repeat 3] [--no-replay-images]
@@ -13,7 +13,7 @@ Each mode runs `vlmnav-app eval` as a child process into a fresh run directory; 
 counted at the server (steps = requests / 2, from the first request to the last answer), and
 peak memory is the summed RSS of the eval process and its children, sampled every 0.1 s; CPU
 per step is the eval's (its workers included) user + system time over its steps, and the fake
-server's (this process) beside it. Each row also holds the roofline (`evaluation/roofline.py`):
+server's (this process) beside it. Each row also holds the roofline (`bench/roofline.py`):
 c (the eval's CPU a step, all in), the cores, the latency bound N/L, the CPU bound cores/c, which
 of them binds, and the achieved rate as a fraction of the smaller (`fraction_of_roofline`).
 `--baseline-code DIR` (a `git archive` of another commit) runs every mode with that tree's eval
@@ -36,6 +36,11 @@ import threading
 import time
 from pathlib import Path
 from typing import Callable
+
+
+from vlmnav_app.evaluation.generate import GenerateSettings, generate_to_file
+from vlmnav_app.vlm.testing import FakeVLMServer
+from vlmnav_app.vlm.testing import prompt_following
 
 from .roofline import roofline
 
@@ -115,8 +120,6 @@ def cpu_between(samples: list[tuple[float, float]], start: float, end: float) ->
 
 class TimedResponder:
     def __init__(self, latency_s: float):
-        from ..vlm.testing import prompt_following
-
         self.latency_s, self._follow = latency_s, prompt_following
         self.lock = threading.Lock()
         self.first = self.last = None
@@ -138,8 +141,6 @@ class TimedResponder:
 
 
 def episode_file(folder: Path, episodes: int) -> Path:
-    from .generate import GenerateSettings, generate_to_file
-
     path = folder / "episodes.json"
     per_scene = -(-episodes // 5)
     generate_to_file(GenerateSettings(task="objectnav", per_scene=per_scene, seed=0), path)
@@ -147,8 +148,6 @@ def episode_file(folder: Path, episodes: int) -> Path:
 
 
 def run_mode(mode: str, args, episodes_path: Path, folder: Path, code: str | None = None) -> dict:
-    from ..vlm.testing import FakeVLMServer
-
     # A mode is "kind:N" or several joined by "+" ("workers:2+concurrency:32"): episodes at once
     # are threads per process times processes (a worker alone runs one episode at a time).
     parts = dict(part.split(":") for part in mode.split("+"))

@@ -28,6 +28,10 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from vlmnav_app.testing.console import ConsoleProcess
+from vlmnav_app.web.viser_internals import client_subprotocol
+from vlmnav_app.web.viser_internals import decode_frame
+
 STEP_LABEL = "Step"
 # The study page's widgets (studies/page.py; the labels are not imported: that would load the
 # studies package in the measuring process).
@@ -61,8 +65,6 @@ class Round:
 
 def decode(payload: bytes) -> list[dict]:
     """The messages in one binary frame the console sent (viser's wire format)."""
-    from vlmnav_app.web.viser_internals import decode_frame
-
     return decode_frame(payload)
 
 
@@ -265,8 +267,6 @@ async def _measure(url, pid, n, period_s, duration_s, rss_idle, study: bool = Fa
 async def _connect_and_wait(p: Participant):
     import websockets
 
-    from vlmnav_app.web.viser_internals import client_subprotocol
-
     socket = await websockets.connect(p.url, subprotocols=[client_subprotocol()],
                                       additional_headers={"Cookie": await p.cookie_header()},
                                       max_size=None, open_timeout=120)
@@ -296,8 +296,6 @@ async def _click_loop(p: Participant, connection, period_s: float, until: float,
 def main(counts: list[int], period_s: float = 3.0, duration_s: float = 30.0, target_ms: float | None = None,
          json_path: Path | None = None, max_steps: int = 500, study: Path | None = None) -> int:
     """`target_ms` defaults to the console's 1 s, and to issue 27's 400 ms for study pages."""
-    from .testing import ConsoleProcess
-
     if target_ms is None:
         target_ms = 1000.0 if study is None else 400.0
 

@@ -24,8 +24,9 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from .browser import headless_chromium, wait_connected
-from .settings import console_settings
+from vlmnav_app.testing.browser import headless_chromium, wait_connected
+from vlmnav_app.console.settings import console_settings
+from vlmnav_app.console.app import ConsoleApp, quiet_server
 
 ANNOTATED_LABEL = "What the VLM sees (annotated)"
 MAP_LABEL = "Explored map (top-down)"
@@ -53,8 +54,6 @@ SCENE_JS = """
 
 def measure(steps: int = 20, scene: str | None = None, scene_after_panels_s: float | None = None,
             pause_ms: int = PAUSE_MS, width: int | None = None, height: int | None = None) -> dict:
-    from .app import ConsoleApp, quiet_server
-
     settings = console_settings(port=0, vlm="oracle", scene=scene, mode="auto", max_steps=10_000,
                                 width=width, height=height)
     if scene_after_panels_s is not None:

@@ -21,9 +21,9 @@ import numpy as np
 from vlmnav_app.types import Goal, Pose2D
 from vlmnav_app.vlm.protocol import CallContext, VLMResponse
 
-from . import synthetic
-from .agents import make_agent
-from .settings import MethodSettings
+from vlmnav_app.method import synthetic
+from vlmnav_app.method.agents import make_agent
+from vlmnav_app.method.settings import MethodSettings
 
 JPEG_MAX_SIDE = 1024
 JPEG_QUALITY = 85

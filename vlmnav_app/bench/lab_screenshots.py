@@ -1,7 +1,7 @@
 """Regenerate the teaching lab's screenshots in docs/ (headless Chromium, the oracle, a bundled
 scene). The viewport is tall so that the left panel shows a whole tab.
 
-    python -m vlmnav_app.console.lab_screenshots [OUT_DIR]     # default: docs/
+    python -m vlmnav_app.bench.lab_screenshots [OUT_DIR]     # default: docs/
 
 lab_compare.png   Compare after Ask all and Reveal outcomes (privileged)
 lab_whatif.png    What if with a narrower FOV and the ray navigability, the flags to copy

@@ -13,6 +13,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
+from vlmnav_app.console.app import ConsoleApp, quiet_server
+from vlmnav_app.console.settings import console_settings
+
 URL_LINE = re.compile(r"VLMnav console: (http://\S+)")
 
 
@@ -80,9 +83,6 @@ class ConsoleProcess:
 def console_app(**overrides) -> Iterator:
     """An in-process ConsoleApp on a free loopback port (oracle, auto mode, seed 5 unless
     overridden), closed on exit."""
-    from .app import ConsoleApp, quiet_server
-    from .settings import console_settings
-
     values = dict(port=0, vlm="oracle", mode="auto", seed=5)
     values.update(overrides)
     app = ConsoleApp(console_settings(**values), server=quiet_server("127.0.0.1", 0))
