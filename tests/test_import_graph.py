@@ -11,6 +11,7 @@ or package fails here until it is given a floor.
 from __future__ import annotations
 
 import ast
+from fnmatch import fnmatch
 from functools import lru_cache
 from pathlib import Path
 
@@ -197,3 +198,71 @@ def test_the_checks_can_fail():
     assert floor("vlmnav_app.core.stepper") > floor("vlmnav_app.sim.env")
     assert floor("vlmnav_app.scenes.gallery") > floor("vlmnav_app.scenes.parts")
     assert floor("vlmnav_app.scenes.cli") == floor("vlmnav_app.cli") and floor("vlmnav_app.nothing") is None
+
+
+# Function-level imports of the package's own modules: each hides an arrow from whoever reads the
+# top of the file, and one between two of our modules that would close a circle at module level
+# says the code is in the wrong place. They are refused but for these (fnmatch patterns on the
+# importing module and the imported one), each with its reason.
+FUNCTION_LEVEL_ALLOWED: tuple[tuple[str, str, str], ...] = (
+    # start-up time: `vlmnav-app --help` imports every command-line module; each registers its
+    # subcommands and its handlers import what they run (viser, pybullet, the benchmarks)
+    ("vlmnav_app.cli", "vlmnav_app.web.quiet", "the pybullet banner-silencer, once a command is chosen"),
+    ("vlmnav_app.*.cli", "vlmnav_app.*", "a handler imports what it runs"),
+    # the composition root stays light to import (resolve_scene, camera_config): the simulator
+    # (pybullet), the method (cv2) and the backends (their SDKs) load when an episode is built
+    ("vlmnav_app.core.build", "vlmnav_app.*", "what an episode is built from"),
+    # heavy libraries, loaded when they are used
+    ("vlmnav_app.vlm.registry", "vlmnav_app.vlm.*", "a backend's module (the Gemini / OpenAI SDKs) when it is made"),
+    ("vlmnav_app.sim.world", "vlmnav_app.sim.render_gl", "moderngl and an EGL context, for the GL renderer only"),
+    ("vlmnav_app.evaluation.calling_threads", "vlmnav_app.sim.render_gl", "the same, for a GL eval"),
+    ("vlmnav_app.sim.disk_cache", "vlmnav_app.sim.occupancy", "scipy, when stored goal fields are read back"),
+    ("vlmnav_app.sim.gl_indexed", "vlmnav_app.scenes.mesh_home.load", "trimesh and scipy, for a mesh home's cache key"),
+    ("vlmnav_app.scenes.loader", "vlmnav_app.scenes.validation", "scipy, when a scene is validated (not at --help)"),
+    ("vlmnav_app.scenes.mesh_home", "vlmnav_app.scenes.mesh_home.load", "scipy and trimesh: core/cli_args.py "
+     "imports this package at --help"),
+    ("vlmnav_app.scenes.mesh_home.*", "vlmnav_app.scenes.mesh_home.reader", "trimesh, when a home is read"),
+    ("vlmnav_app.scenes.meshes", "vlmnav_app.scenes.mesh_home.home", "scipy, for a mesh home's colours"),
+    ("vlmnav_app.scenes.gallery", "vlmnav_app.sim", "pybullet: the gallery renders through the simulator"),
+    ("vlmnav_app.scenes.gallery", "vlmnav_app.scenes.reachability", "scipy, for the gallery's free-space map"),
+    ("vlmnav_app.replay.exports", "vlmnav_app.replay.export_*", "a format's encoder (Pillow, PyAV, the HTML "
+     "page's 3D view) when that format is exported"),
+    ("vlmnav_app.replay.export_html", "vlmnav_app.replay.scene_recording", "viser's scene serialisation, for a "
+     "page with the 3D view"),
+    ("vlmnav_app.replay.scene_recording", "vlmnav_app.web.*", "the same: viser, inside the recording"),
+    ("vlmnav_app.web.access", "vlmnav_app.web.viser_internals", "`serve` and `replay` check their token and "
+     "host before viser loads"),
+)
+
+
+def function_level_imports(tree: ast.AST, name: str, is_package: bool, known: set[str]) -> set[str]:
+    """The package's modules that module `name` imports inside a function body."""
+    found = set()
+    for function in ast.walk(tree):
+        if isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            found |= targets(ast.Module(body=function.body, type_ignores=[]), name, is_package, known)
+    return found
+
+
+def allowed_inside_a_function(importer: str, imported: str) -> bool:
+    return any(fnmatch(importer, a) and fnmatch(imported, b) for a, b, _ in FUNCTION_LEVEL_ALLOWED)
+
+
+def test_no_function_level_import_of_our_own_modules_but_those_allowed():
+    known = set(modules())
+    found = sorted(f"{name} -> {target}" for name, path in modules().items()
+                   for target in function_level_imports(ast.parse(path.read_text(), str(path)), name,
+                                                        path.name == "__init__.py", known)
+                   if not allowed_inside_a_function(name, target))
+    assert found == [], ("function-level imports of the package's own modules (move them to the top of "
+                         "the file, or give the reason in FUNCTION_LEVEL_ALLOWED):\n" + "\n".join(found))
+
+
+def test_the_function_level_check_can_fail():
+    known = {"vlmnav_app.console.app", "vlmnav_app.console.perf", "vlmnav_app.web.images"}
+    source = ("from vlmnav_app.web.images import fit_width\n"
+              "def measure():\n    from .app import ConsoleApp\n    import vlmnav_app.web.images\n")
+    assert function_level_imports(ast.parse(source), "vlmnav_app.console.perf", False, known) == {
+        "vlmnav_app.console.app", "vlmnav_app.web.images"}
+    assert allowed_inside_a_function("vlmnav_app.replay.cli", "vlmnav_app.replay.app")
+    assert not allowed_inside_a_function("vlmnav_app.console.perf", "vlmnav_app.console.app")

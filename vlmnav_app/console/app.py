@@ -46,6 +46,8 @@ from .settings import MODES, ConsoleSettings, Mode
 from vlmnav_app.web.uploads import check_declared_size, decode_goal_image
 from vlmnav_app.web.widgets import ChoiceOptions
 from vlmnav_app.web.worker import Worker
+from vlmnav_app.scenes.catalog import list_scenes
+from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
 
 log = logging.getLogger(__name__)
 
@@ -607,8 +609,6 @@ def configure_theme(server: viser.ViserServer) -> None:
 
 def goal_category_labels(scene) -> tuple[str, ...]:
     """The ObjectNav categories this scene has, as a person would type them."""
-    from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
-
     present = {o.category for o in scene.objects}
     return tuple(c.replace("_", " ") for c in OBJECTNAV_CATEGORIES if c in present)
 
@@ -621,8 +621,6 @@ def _mode_from_label(label: str) -> Mode:
 
 
 def _scene_names(current: str) -> list[str]:
-    from vlmnav_app.scenes.catalog import list_scenes
-
     names = list(list_scenes())
     return names if current in names else [current, *names]
 

@@ -19,6 +19,8 @@ import numpy as np
 
 from vlmnav_app.types import Pose2D
 from vlmnav_app.vlm.images import jpeg_bytes
+from vlmnav_app.scenes.catalog import list_scenes, load_named
+from vlmnav_app.sim import CameraConfig, NavEnv
 
 from .goals import static_dir
 
@@ -52,8 +54,6 @@ def viewpoint(obj, body, settings: ExampleSettings) -> Pose2D | None:
 
 
 def render_examples(scenes, out_dir: Path, settings: ExampleSettings = ExampleSettings()) -> list[dict]:
-    from vlmnav_app.sim import CameraConfig, NavEnv
-
     camera = CameraConfig(width=settings.width, height=settings.height, hfov_deg=settings.hfov_deg,
                           pitch_deg=settings.pitch_deg)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -95,8 +95,6 @@ def _mostly_blank(rgb: np.ndarray) -> bool:
 
 
 def main() -> None:
-    from vlmnav_app.scenes.catalog import list_scenes, load_named
-
     entries = render_examples([load_named(name) for name in list_scenes()], static_dir() / "goals")
     print(f"wrote {len(entries)} example goal images to {static_dir() / 'goals'}")
 

@@ -17,6 +17,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from vlmnav_app.errors import UserError
+from vlmnav_app.replay.app import ReplayApp
+from vlmnav_app.replay.reader import open_run
+from vlmnav_app.replay.settings import ReplaySettings
+from vlmnav_app.web.access import is_loopback
+from vlmnav_app.web.safe_text import markdown
 
 from .recording import DECISIONS_FILE, EPISODES_FILE, IMAGES_DIR, STEPS_FILE
 
@@ -67,11 +72,6 @@ class ReplayLauncher:
 
     def open(self, directory: Path) -> int:
         """Start (or restart) the replay on `directory`; returns its port."""
-        from vlmnav_app.web.access import is_loopback
-        from vlmnav_app.replay.app import ReplayApp
-        from vlmnav_app.replay.reader import open_run
-        from vlmnav_app.replay.settings import ReplaySettings
-
         if not is_loopback(self.console_host):
             raise UserError("Open in replay serves on this machine only: run `vlmnav-app replay DIR` there "
                             "(or download the recording)")
@@ -111,8 +111,6 @@ class RecordShare:
             client.send_file_download("recording.zip", data, save_immediately=True)
 
     def open_replay(self, client) -> None:
-        from vlmnav_app.web.safe_text import markdown
-
         port = self.launcher.open(self._directory())
         self.app.panels.replay_link.content = markdown(
             '<a href="http://127.0.0.1:{port}/" target="_blank" rel="noopener">Open the replay '

@@ -37,6 +37,9 @@ from .recording import Recorder, RecordingError
 from .settings import MODES, ConsoleSettings, Mode, TeleopSettings
 from vlmnav_app.web.step_views import pipeline_images, proposal_prompt
 from vlmnav_app.web.view_state import UNLOCATED_ORACLE_NOTE, CandidateView, Status, ViewState
+from vlmnav_app.scenes.catalog import list_scenes
+from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
+from vlmnav_app.vlm import default_backend_name
 
 STOP = -1  # = vlmnav_app.method.STOP_CHOICE
 
@@ -147,9 +150,6 @@ class EpisodeSession:
         """(Re)build scene, simulator, backend and agent (the core's composition root), then
         start a new episode. Anything that fails (unknown scene or method, missing API key, a
         bad camera) raises UserError before anything changes."""
-        from vlmnav_app.scenes.catalog import list_scenes
-        from vlmnav_app.vlm import default_backend_name
-
         with self.lock:
             base = settings or self.episode_settings
             backend_name = backend or self.backend_name or base.vlm or default_backend_name()
@@ -171,8 +171,6 @@ class EpisodeSession:
 
     def _goal_for_scene(self) -> Goal:
         """Keep the current goal when the new scene has it; else its first ObjectNav category."""
-        from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
-
         if self.goal is not None and goal_instances(self.scene, self.goal):
             return self.goal
         present = [c for c in OBJECTNAV_CATEGORIES if any(o.category == c for o in self.scene.objects)]

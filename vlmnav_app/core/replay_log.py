@@ -29,6 +29,7 @@ import numpy as np
 from ..errors import UserError
 from ..vlm.images import jpeg_bytes  # the model's images' encoder: the same bytes for the same image
 from .events import StepEvent
+from ..sim.scene_maps import scene_content_digest
 
 REPLAY_SCHEMA = "vlmnav-replay/1"
 IMAGES_DIR = "images"
@@ -141,8 +142,6 @@ def event_json(event: StepEvent) -> dict[str, Any]:
 
 def scene_digest(env: Any) -> tuple[str, str]:
     """The scene's name and content digest, from the env (what a replay compares)."""
-    from ..sim.scene_maps import scene_content_digest
-
     scene = getattr(env, "scene", None)
     if scene is None:
         return "", ""

@@ -28,6 +28,8 @@ from .episode_set import (
     ViewPose,
     pose_to_json,
 )
+from ..core.build import resolve_scene
+from ..scenes.goals import resolve_goal
 
 TYPED_GOAL = "typed"  # a file-only goal kind: text resolved when the file is read
 GOAT_SUBTASKS = (1, 10)  # the file format accepts 1..10; the generator makes 5-10
@@ -160,8 +162,6 @@ class _SceneCache:
         self.read, self.base_dir, self.loaded = read, base_dir, {}
 
     def get(self, name: str, where: str):
-        from ..core.build import resolve_scene
-
         if name not in self.loaded:
             try:
                 self.loaded[name] = resolve_scene(name, self.base_dir)
@@ -235,8 +235,6 @@ def _parse_typed_goal(read: _Reader, raw: dict, where: str, task: str, load_scen
     """A goal as a person types it, resolved on its scene by the console's and `episode`'s
     resolver (vlmnav_app.scenes.goals): a category becomes an object goal, a description one
     aimed at the object it locates; a text that locates nothing is an error at its field."""
-    from ..scenes.goals import resolve_goal
-
     text = read.get(raw, "text", where, str)
     for key in ("category", "instance_id", "image"):
         if key in raw:

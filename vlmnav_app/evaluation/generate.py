@@ -37,8 +37,15 @@ from ..defaults import SUCCESS_DISTANCE_M
 from ..errors import UserError
 from ..scenes.catalog import is_scene_file
 from ..types import Goal, Pose2D
-from .episode_io import save_episode_set
+from .episode_io import EpisodeFileError, save_episode_set
 from .episode_set import Episode, EpisodeSet, GoalSpec, ViewPose
+from ..core.build import build_env, resolve_scene
+from ..core.settings import EpisodeSettings
+from ..scenes import catalog
+from ..scenes.categories import UnknownCategory, category
+from ..scenes.geometry import object_footprint
+from ..sim.camera import CameraConfig
+from .resources import scene_digest
 
 OBJECTNAV = ("sofa", "toilet", "tv", "plant", "chair", "bed")
 MODALITIES = ("object", "description", "image")
@@ -83,7 +90,6 @@ def _rng(seed: int, *keys: str) -> np.random.Generator:
 def scene_names(requested: tuple[str, ...]) -> list[str]:
     if requested:
         return list(requested)
-    from ..scenes import catalog
 
     return list(catalog.bundled_names())
 
@@ -132,10 +138,6 @@ def scene_reference(requested: str) -> str:
 
 
 def _open_scene(requested: str, settings: GenerateSettings) -> _SceneContext:
-    from ..core.build import build_env, resolve_scene
-    from ..core.settings import EpisodeSettings
-    from .resources import scene_digest
-
     scene = resolve_scene(requested, Path.cwd())
     env = build_env(scene, EpisodeSettings(success_distance_m=settings.success_distance_m))
     return _SceneContext(name=scene.name, reference=scene_reference(requested), digest=scene_digest(scene), env=env)
@@ -191,8 +193,6 @@ def _objectnav_episodes(ctx: _SceneContext, settings: GenerateSettings) -> list[
 
 def _footprint_distance(obj, x: float, y: float) -> float:
     """Distance (m) from a point to an object's floor footprint (0 inside)."""
-    from ..scenes.geometry import object_footprint
-
     polygon = np.asarray(object_footprint(obj), float)
     point = np.array([x, y])
     inside = True
@@ -236,7 +236,6 @@ def _render_view(ctx: _SceneContext, obj, settings: GenerateSettings, rng: np.ra
     candidates = in_front or in_range
     if not candidates:
         return None
-    from ..sim.camera import CameraConfig
 
     world = ctx.env.world
     camera = CameraConfig(width=settings.image_size[0], height=settings.image_size[1])  # 131 deg, 1.5 m, 25 deg down
@@ -284,8 +283,6 @@ def _jpeg(rgb: np.ndarray, quality: int) -> bytes:
 def _plain_category(name: str) -> bool:
     """Object goals name categories whose id is the word itself ("bed", "tv"), because prompts
     show the category id; "coffee_table" or "lamp" (a "floor lamp") are left to the other kinds."""
-    from ..scenes.categories import UnknownCategory, category
-
     try:
         return category(name).noun.lower() == name
     except UnknownCategory:
@@ -463,10 +460,6 @@ def _scene_paths_relative_to(episode_set: EpisodeSet, folder: Path) -> EpisodeSe
 def check_against_scenes(episode_set: EpisodeSet, deep: bool = False) -> list[str]:
     """Raise EpisodeFileError for episodes that cannot run on their scenes; return notes for
     drift that keeps them runnable (a scene changed since generation)."""
-    from .episode_io import EpisodeFileError
-    from ..core.build import resolve_scene
-    from .resources import scene_digest
-
     base = Path(episode_set.source).parent if episode_set.source else Path.cwd()
     notes: list[str] = []
     scenes: dict[str, Any] = {}
@@ -503,10 +496,6 @@ def check_against_scenes(episode_set: EpisodeSet, deep: bool = False) -> list[st
 
 
 def _deep_check(episode_set: EpisodeSet, scenes: dict[str, Any]) -> list[str]:
-    from .episode_io import EpisodeFileError
-    from ..core.build import build_env
-    from ..core.settings import EpisodeSettings
-
     notes = []
     envs: dict[str, Any] = {}
     success = float(episode_set.generator.get("success_distance_m", SUCCESS_DISTANCE_M))

@@ -12,6 +12,9 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from .settings import EvalSettings
+from ..core.build import build_env, resolve_scene
+from ..scenes.loader import scene_to_dict
+from ..sim.scene_maps import SceneMaps
 
 
 def episode_seed(base_seed: int, episode_id: str) -> int:
@@ -37,8 +40,6 @@ def scene_digest(scene) -> str:
     """A digest of a scene's content (not of its file's formatting)."""
     import hashlib
     import json
-
-    from ..scenes.loader import scene_to_dict
 
     text = json.dumps(scene_to_dict(scene), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -71,9 +72,6 @@ class WorkerResources:
 
     def _build(self, scene_name: str):
         """A new env of `scene_name`; the scene's first also builds the world all of them share."""
-        from ..core.build import build_env, resolve_scene
-        from ..sim.scene_maps import SceneMaps
-
         with self._lock:
             lock = self._scene_locks.setdefault(scene_name, threading.Lock())
         with lock:  # one load and one world per scene, even when several episodes start at once

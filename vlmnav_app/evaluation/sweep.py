@@ -34,6 +34,10 @@ from typing import Any
 
 from ..errors import UserError
 from .settings import EvalSettings
+from .plots import plot_sweep
+from .runner import evaluate, run_fingerprint
+from .store import RunDirectory
+from .tables import details_table, results_table
 
 # Friendlier names accepted in sweep files (the CLI's flag names).
 ALIASES = {
@@ -186,10 +190,6 @@ def plot_axis(config: SweepConfig) -> str | None:
 
 def run_sweep(config: SweepConfig, out_dir: str | Path, *, progress: bool = True, retry_failed: bool = False) -> dict[str, Any]:
     """Run (or resume) every run of the sweep; write the combined summary, table and plot."""
-    from .runner import evaluate, run_fingerprint
-    from .store import RunDirectory
-    from .tables import details_table, results_table
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results = []
@@ -213,8 +213,6 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, *, progress: bool = True
     (out / "results.md").write_text(markdown + "\n", encoding="utf-8")
     axis = plot_axis(config)
     if axis:
-        from .plots import plot_sweep
-
         points = []
         for run, result in zip(config.runs, results):
             x = getattr(run.settings, axis)

@@ -13,6 +13,7 @@ from typing import Any
 from vlmnav_app.core.settings import EpisodeSettings
 from vlmnav_app.method.settings import MethodSettings
 from vlmnav_app.sim.camera import CameraConfig
+from vlmnav_app.core.build import camera_config, method_settings
 
 # Arrow colours a teacher can pick (RGB): the paper's red first.
 ARROW_COLOURS: dict[str, tuple[int, int, int]] = {
@@ -56,8 +57,6 @@ class WhatIf:
     @staticmethod
     def from_episode(settings: EpisodeSettings) -> "WhatIf":
         """The controls as an episode's settings set them (unset fields: the defaults)."""
-        from vlmnav_app.core.build import camera_config, method_settings
-
         camera, method = camera_config(settings), method_settings(settings, seed=0)
         projection = method.projection
         base = ProjectionDefaults.line_width

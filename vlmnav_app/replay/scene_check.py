@@ -8,6 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from vlmnav_app.errors import UserError
+from vlmnav_app.core.build import resolve_scene
+from vlmnav_app.sim.scene_maps import scene_content_digest
 
 from .reader import ReplayEpisode, ReplayRun
 
@@ -19,9 +21,6 @@ class SceneCheck:
 
 
 def check_scene(episode: ReplayEpisode, run: ReplayRun) -> SceneCheck:
-    from vlmnav_app.core.build import resolve_scene
-    from vlmnav_app.sim.scene_maps import scene_content_digest
-
     if not episode.scene:
         return SceneCheck(None, "the run names no scene: no 3D view")
     episode_file = str(run.settings.get("episode_file") or "")

@@ -12,17 +12,17 @@ from __future__ import annotations
 import argparse
 import time
 
+from ..core.build import build_agent, build_backend, build_env
+from ..core.settings import EpisodeSettings
+from ..defaults import MAX_STEPS_OBJECTNAV
+from ..plugins import METHODS
+from ..scenes import catalog
+from ..scenes.goals import located_goal
+from ..scenes.schema import OBJECTNAV_CATEGORIES
+from .episode import run_episode
+
 
 def main(argv=None) -> None:
-    from ..core.build import build_agent, build_backend, build_env
-    from ..core.settings import EpisodeSettings
-    from ..defaults import MAX_STEPS_OBJECTNAV
-    from ..plugins import METHODS
-    from ..scenes import catalog
-    from ..scenes.schema import OBJECTNAV_CATEGORIES
-    from .episode import run_episode
-    from ..scenes.goals import located_goal
-
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--method", default=METHODS.names()[0], choices=METHODS.names())
     parser.add_argument("--seeds", default="0", help="comma-separated")

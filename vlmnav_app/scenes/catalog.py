@@ -12,6 +12,7 @@ from pathlib import Path
 from ..errors import UserError
 from .mesh_home import is_mesh_reference, load_mesh_home
 from .schema import Scene
+from .loader import load_scene
 
 _PACKAGE = Path(__file__).resolve().parents[1]
 CANDIDATE_DIRS = (_PACKAGE / "_bundled" / "scenes", _PACKAGE.parent / "scenes")
@@ -51,8 +52,6 @@ def scene_path(name_or_path: str | Path) -> Path:
 def load_named(name_or_path: str | Path) -> Scene:
     """Load (and validate) a bundled scene by name, a scene file by path, or a mesh home
     (`mesh_home`: a .glb/.gltf/.obj/.ply path, maybe with `#up=y|z`)."""
-    from .loader import load_scene
-
     if is_mesh_reference(str(name_or_path)):
         return load_mesh_home(name_or_path)
     path = scene_path(name_or_path)
@@ -64,8 +63,6 @@ def load_named(name_or_path: str | Path) -> Scene:
 @lru_cache(maxsize=16)
 def _load_bundled_cached(name: str, mtime_ns: int) -> Scene:
     """Bundled files are read-only in practice; cache them (Scene is immutable)."""
-    from .loader import load_scene
-
     return load_scene(bundled_dir() / f"{name}.json")
 
 

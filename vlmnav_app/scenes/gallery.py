@@ -11,9 +11,13 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from vlmnav_app.types import Pose2D
+
 from .categories import CATEGORIES
 from .layout import build_walls
 from .loader import load_scene
+from .parts import scene_parts
+from .plan import save_plan
 
 ROOM_SIDE_M = 5.0
 STUDIO_FLOOR = (176, 150, 118)
@@ -54,9 +58,6 @@ def render_category(category: str, settings: GallerySettings = GallerySettings()
 def render_category_observation(category: str, settings: GallerySettings = GallerySettings()):
     """The simulator's full `Observation` (RGB, depth, instance mask) of the studio render."""
     from vlmnav_app.sim import CameraConfig, PybulletWorld
-    from vlmnav_app.types import Pose2D
-
-    from .parts import scene_parts
 
     scene = load_scene(studio_scene(category))
     obj = scene.objects[0]
@@ -86,8 +87,6 @@ def scene_view_pose(scene):
     """A pose in the first room, on reachable floor nearest its centre, facing its first object."""
     import numpy as np
 
-    from vlmnav_app.types import Pose2D
-
     from .reachability import free_space
 
     room = scene.rooms[0]
@@ -106,8 +105,6 @@ def render_scene_view(scene, width: int = 480, height: int = 270):
     """What the agent's camera (131 deg, 1.5 m, 25 deg down) sees from `scene_view_pose`."""
     from vlmnav_app.sim import CameraConfig, PybulletWorld
 
-    from .parts import scene_parts
-
     world = PybulletWorld(scene_parts(scene), camera=CameraConfig(width=width, height=height))
     try:
         return world.render(scene_view_pose(scene)).rgb
@@ -120,8 +117,6 @@ def write_gallery(out: str | Path, scene_paths: list[Path], categories: list[str
     """Write category renders (`<category>.png`), scene plans (`plan_<scene>.png`) and the
     agent's first view in each scene (`view_<scene>.png`) to `out`."""
     from PIL import Image
-
-    from .plan import save_plan
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -17,6 +17,7 @@ from typing import Any, Mapping
 from ..errors import SceneError
 from .schema import Door, Material, ObjectInstance, Room, Scene, Wall
 from .textures import TEXTURES  # noqa: F401  (re-exported: schema.Material names loader.TEXTURES)
+from .categories import room_label
 
 FORMAT_VERSION = 1
 DEFAULT_WALL_MATERIAL = Material(color=(236, 232, 224), texture="plaster", texture_scale=1.0)
@@ -201,8 +202,6 @@ def _material(source: str, path: str, value: Any) -> Material:
 
 
 def _room(source: str, path: str, value: Any) -> Room:
-    from .categories import room_label
-
     fields = _Fields(source, path, value, _ROOM_FIELDS)
     room_type = fields.string("type")
     return Room(

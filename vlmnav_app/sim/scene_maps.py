@@ -23,6 +23,10 @@ from typing import Any, Callable
 
 import numpy as np
 
+from vlmnav_app.scenes.loader import scene_to_dict
+
+from . import disk_cache
+
 _ALL_MAPS: dict[str, "SceneMaps"] = {}  # by scene digest: one per scene per process
 _ALL_LOCK = threading.Lock()
 
@@ -98,8 +102,6 @@ class SceneMaps:
 
     def save(self) -> None:
         """Write what was computed to the disk cache (if one is set)."""
-        from . import disk_cache
-
         for key, maps in list(self._by_key.items()):
             with maps.lock:
                 if maps.dirty and maps.occupancy is not None:
@@ -109,8 +111,6 @@ class SceneMaps:
     def _build(self, key: MapKey, maps: _Maps, build: Callable[..., Any]) -> None:
         """The occupancy grid, from the disk cache's clearance when it has one, and the cached
         region masks and goal fields with it."""
-        from . import disk_cache
-
         stored = disk_cache.load_maps(self.digest, key)
         if stored is None:
             maps.occupancy = build()
@@ -157,7 +157,5 @@ def save_all() -> None:
 
 def scene_content_digest(scene) -> str:
     """A digest of a scene's content (not of its file's formatting)."""
-    from vlmnav_app.scenes.loader import scene_to_dict
-
     text = json.dumps(scene_to_dict(scene), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -24,8 +24,11 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 
+from vlmnav_app.scenes import textures as patterns
 from vlmnav_app.scenes.parts import Part
 from vlmnav_app.scenes.textures import TEXTURES, texture_image
+
+from .disk_cache import cache_dir
 
 TEXTURE_PIXELS = 128  # one repeat, as drawn by scenes.textures
 UPSAMPLE = 4  # TinyRenderer samples the nearest texel: bilinear upsampling here smooths it
@@ -85,14 +88,10 @@ _PNG_LOCK = threading.Lock()
 def _texture_folder() -> Path | None:
     """The shared folder of texture PNGs (disk_cache.py's cache dir), named by the code that
     draws them, so a changed pattern never reads an old image; None when the cache is off."""
-    from .disk_cache import cache_dir
-
     folder = cache_dir()
     if folder is None:
         return None
     import hashlib
-
-    from vlmnav_app.scenes import textures as patterns
 
     digest = hashlib.sha256(Path(patterns.__file__).read_bytes() + Path(__file__).read_bytes()).hexdigest()[:12]
     return folder / "textures" / digest

@@ -39,6 +39,11 @@ from pathlib import Path
 from typing import Any, Literal
 
 from vlmnav_app.errors import UserError
+from vlmnav_app.defaults import MAX_STEPS
+from vlmnav_app.evaluation.episode_io import load_episode_set
+from vlmnav_app.evaluation.resources import episode_seed
+from vlmnav_app.evaluation.runner import bundled_episodes_dir
+from vlmnav_app.scenes.catalog import is_scene_file
 
 from .assignment import block_order
 
@@ -265,8 +270,6 @@ def _show(data: dict, where: str) -> frozenset[str]:
 
 def _episode_block(data: dict, where: str, limits: ProtocolLimits, base_dir: Path | None) -> Block:
     """A human baseline block: whole episodes driven by the person, the model not asked."""
-    from vlmnav_app.defaults import MAX_STEPS
-
     for key in ("condition", "reveal"):
         if key in data:
             raise UserError(f'{where}: {key} is for decision blocks; a kind = "episode" block never asks the model')
@@ -293,10 +296,6 @@ def _episode_block(data: dict, where: str, limits: ProtocolLimits, base_dir: Pat
 
 def _file_episodes(data: dict, where: str, limits: ProtocolLimits, base_dir: Path | None):
     """The named episodes of an eval episode file, read by the evaluation's reader."""
-    from vlmnav_app.evaluation.episode_io import load_episode_set
-    from vlmnav_app.evaluation.resources import episode_seed
-    from vlmnav_app.scenes.catalog import is_scene_file
-
     name = data.get("episode_file")
     if not isinstance(name, str) or not name.strip():
         raise UserError(f"{where}: episode_file must name an eval episode file (episode_ids needs one)")
@@ -337,8 +336,6 @@ def _file_episodes(data: dict, where: str, limits: ProtocolLimits, base_dir: Pat
 def find_episode_file(name: str, base_dir: Path | None) -> Path:
     """`name` as given (from the working directory, as `eval --episode-file`), else next to the
     study file, else the bundled episode sets (`episodes/objectnav_v1.json`)."""
-    from vlmnav_app.evaluation.runner import bundled_episodes_dir
-
     given = Path(name)
     candidates = [given]
     if base_dir is not None and not given.is_absolute():

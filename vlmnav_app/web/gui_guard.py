@@ -41,6 +41,7 @@ from . import viser_internals as vi
 from .access import Refusal
 from .limits import GuardLimits, UploadLimits
 from .viser_internals import messages
+from .uploads import UploadError, check_declared_size
 
 log = logging.getLogger(__name__)
 
@@ -171,8 +172,6 @@ class GuiGuard:
     # -- uploads ---------------------------------------------------------------------------
 
     def _checked_upload_start(self, client_id: int, message) -> None:
-        from .uploads import UploadError, check_declared_size
-
         uuid = getattr(message, "source_component_uuid", None)
         handle = vi.gui_input_handle(self._gui, uuid) if isinstance(uuid, str) else None
         if not isinstance(handle, viser.GuiUploadButtonHandle):

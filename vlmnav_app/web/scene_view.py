@@ -17,6 +17,7 @@ import viser
 import viser.transforms as vtf
 
 from vlmnav_app.scenes.schema import Scene
+from vlmnav_app.scenes.meshes import scene_mesh
 
 from .images import fit_width
 from .scene_glb import shaded_glb
@@ -100,8 +101,6 @@ def _floor_segment(pose: tuple[float, float, float], candidate: CandidateView) -
 def scene_glb(scene: Scene) -> bytes:
     """The scene's parts (the same ones the simulator uses) as one pre-shaded, unlit GLB.
     Cached: scenes are immutable and building it takes ~0.5 s."""
-    from vlmnav_app.scenes.meshes import scene_mesh
-
     return shaded_glb(scene_mesh(scene, cut_ceiling=True))  # a mesh home's ceiling hides the view
 
 

@@ -22,6 +22,7 @@ from .layout import HomeFiles, home_files, split_up
 from .limits import MESH_LIMITS, MeshLimits
 from .semantic import SemanticObject, read_table, semantic_ids, transfer_ids
 from .soup import MeshSoup, check_soup
+from .instances import build_soup
 
 LOADER_VERSION = "1"  # part of the digest: a changed reading of the same files is another home
 # Raw categories that are the building, not things in it: they join the floor or the structure.
@@ -86,8 +87,6 @@ def _load(files: HomeFiles, up: str | None, limits: MeshLimits, digest: str, pla
 def _read_scene_instance(plan: ScenePlan, up: str | None, limits: MeshLimits):
     """A habitat scene instance: the stage and every object instance in one soup, in habitat's
     Y-up world frame, converted as any Y-up file (`--up z` overrides: the world taken as Z-up)."""
-    from .instances import build_soup
-
     source = str(plan.source)
     soup, owned = build_soup(plan, limits)
     rotation, chosen, floor = frame_to_sim(soup.positions, up or "y", source, limits.min_floor_area_m2)
