@@ -15,9 +15,9 @@ import statistics
 import tempfile
 from pathlib import Path
 
-from vlmnav_app.plugins import METHODS
 from vlmnav_app.core.build import build_agent, build_env
 from vlmnav_app.core.settings import EpisodeSettings
+from vlmnav_app.plugins import METHODS
 from vlmnav_app.runner.episode import run_episode
 from vlmnav_app.runner.records import read_steps
 from vlmnav_app.scenes import catalog

@@ -17,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from vlmnav_app.replay.exports import EXPORT_FORMATS, export_episode
-from vlmnav_app.replay.reader import ReplayRun, open_run
 from vlmnav_app.console.recording import Recorder
 from vlmnav_app.console.session import EpisodeSession
 from vlmnav_app.console.settings import console_settings
 from vlmnav_app.replay import app as app_module
+from vlmnav_app.replay.exports import EXPORT_FORMATS, export_episode
+from vlmnav_app.replay.reader import ReplayRun, open_run
 from vlmnav_app.replay.settings import ReplaySettings
 from vlmnav_app.testing.browser import headless_chromium, wait_connected
 from vlmnav_app.vlm.images import decode_jpeg

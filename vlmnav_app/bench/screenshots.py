@@ -15,11 +15,11 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-from vlmnav_app.testing.browser import headless_chromium, wait_connected
-from vlmnav_app.console.settings import console_settings
 from vlmnav_app.console.app import ConsoleApp, quiet_server
 from vlmnav_app.console.goals import static_dir
+from vlmnav_app.console.settings import console_settings
 from vlmnav_app.scenes.goals import object_choices
+from vlmnav_app.testing.browser import headless_chromium, wait_connected
 
 VIEWPORT = (1600, 900)
 

@@ -23,31 +23,31 @@ from typing import Callable
 import viser
 
 from vlmnav_app.errors import UserError
+from vlmnav_app.lab.ui.tabs import LabTabs
 from vlmnav_app.plugins import BACKENDS, METHODS
+from vlmnav_app.scenes.catalog import list_scenes
 from vlmnav_app.scenes.goals import (example_descriptions, goal_for_object, goal_instances, image_goal_for_object,
                                      resolve_goal)
+from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
 from vlmnav_app.types import Goal
-
-from . import goals
 from vlmnav_app.web.access import TokenGuard, install_guards
 from vlmnav_app.web.browser_notes import reword_software_webgl_toast
 from vlmnav_app.web.gui_guard import ConnectionLimit, GuiGuard, quiet_malformed_frames
 from vlmnav_app.web.limits import GuardLimits, UploadLimits
-from vlmnav_app.lab.ui.tabs import LabTabs
 from vlmnav_app.web.origin import SameOriginGuard
-from .goal_feedback import goal_feedback_markdown
-from .panels import MODE_LABELS, Panels, backend_markdown, record_dir_markdown
-from .record_share import RecordShare
 from vlmnav_app.web.safe_text import EMPTY
-from .recording import Recorder
 from vlmnav_app.web.scene_view import SceneView
-from .session import EpisodeSession
-from .settings import MODES, ConsoleSettings, Mode
 from vlmnav_app.web.uploads import check_declared_size, decode_goal_image
 from vlmnav_app.web.widgets import ChoiceOptions
 from vlmnav_app.web.worker import Worker
-from vlmnav_app.scenes.catalog import list_scenes
-from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
+
+from . import goals
+from .goal_feedback import goal_feedback_markdown
+from .panels import MODE_LABELS, Panels, backend_markdown, record_dir_markdown
+from .record_share import RecordShare
+from .recording import Recorder
+from .session import EpisodeSession
+from .settings import MODES, ConsoleSettings, Mode
 
 log = logging.getLogger(__name__)
 

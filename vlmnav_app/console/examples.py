@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from vlmnav_app.types import Pose2D
-from vlmnav_app.vlm.images import jpeg_bytes
 from vlmnav_app.scenes.catalog import list_scenes, load_named
 from vlmnav_app.sim import CameraConfig, NavEnv
+from vlmnav_app.types import Pose2D
+from vlmnav_app.vlm.images import jpeg_bytes
 
 from .goals import static_dir
 

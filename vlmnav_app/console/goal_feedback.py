@@ -7,7 +7,6 @@ for, and how many objects would count."""
 from __future__ import annotations
 
 from vlmnav_app.scenes.goals import Resolution, goal_instances, object_choices
-
 from vlmnav_app.web.safe_text import Markdown, markdown
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.goals import object_choices
 from vlmnav_app.scenes.schema import ObjectInstance, Scene
-
 from vlmnav_app.web.safe_text import Markdown, add_markdown, markdown
 
 NO_CHOICE = "-"

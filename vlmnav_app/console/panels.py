@@ -13,12 +13,13 @@ from typing import Sequence
 import viser
 
 from vlmnav_app.web import safe_text
-from .goal_picker import GoalPicker
 from vlmnav_app.web.images import fit_width, mosaic, placeholder
 from vlmnav_app.web.safe_text import Markdown, add_markdown, code_block, markdown
-from .settings import MODES, ConsoleSettings
 from vlmnav_app.web.view_state import UNLOCATED_ORACLE_NOTE, ViewState
-from vlmnav_app.web.widgets import add_exchange_folders, ChoiceOptions, wrap_lines
+from vlmnav_app.web.widgets import ChoiceOptions, add_exchange_folders, wrap_lines
+
+from .goal_picker import GoalPicker
+from .settings import MODES, ConsoleSettings
 
 MODE_LABELS = {"auto": "Auto (VLM acts)", "suggest": "Suggest (VLM proposes, you decide)",
                "manual": "Manual (you pick)"}

@@ -8,11 +8,11 @@ from pathlib import Path
 
 from vlmnav_app.errors import UserError
 from vlmnav_app.studies.host import start_study
-
 from vlmnav_app.web.access import TOKEN_PARAM, is_loopback
-from .app import ConsoleApp
 from vlmnav_app.web.quiet import import_pybullet_quietly
 from vlmnav_app.web.serving import port_is_free, serve_until_interrupted
+
+from .app import ConsoleApp
 from .sessions import ConsoleSessions
 from .settings import RECORDINGS_ENV, ConsoleSettings
 

@@ -26,7 +26,12 @@ from vlmnav_app.core.build import backend_label, build_episode, resolve_scene
 from vlmnav_app.core.events import StepEvent, finite_or_none
 from vlmnav_app.core.settings import EpisodeSettings
 from vlmnav_app.errors import UserError
+from vlmnav_app.scenes.catalog import list_scenes
+from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
 from vlmnav_app.types import Goal, Observation, PolarAction, Pose2D
+from vlmnav_app.vlm import default_backend_name
+from vlmnav_app.web.step_views import pipeline_images, proposal_prompt
+from vlmnav_app.web.view_state import UNLOCATED_ORACLE_NOTE, CandidateView, Status, ViewState
 
 from .agent_view import agent_view_image
 from .agreement import AgreementTally, angle_difference_deg
@@ -35,11 +40,6 @@ from .map_view import explored_map_image
 from .model_wait import watch_queue
 from .recording import Recorder, RecordingError
 from .settings import MODES, ConsoleSettings, Mode, TeleopSettings
-from vlmnav_app.web.step_views import pipeline_images, proposal_prompt
-from vlmnav_app.web.view_state import UNLOCATED_ORACLE_NOTE, CandidateView, Status, ViewState
-from vlmnav_app.scenes.catalog import list_scenes
-from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
-from vlmnav_app.vlm import default_backend_name
 
 STOP = -1  # = vlmnav_app.method.STOP_CHOICE
 

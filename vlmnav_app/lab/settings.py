@@ -10,10 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any
 
+from vlmnav_app.core.build import camera_config, method_settings
 from vlmnav_app.core.settings import EpisodeSettings
 from vlmnav_app.method.settings import MethodSettings
 from vlmnav_app.sim.camera import CameraConfig
-from vlmnav_app.core.build import camera_config, method_settings
 
 # Arrow colours a teacher can pick (RGB): the paper's red first.
 ARROW_COLOURS: dict[str, tuple[int, int, int]] = {

@@ -21,24 +21,24 @@ from pathlib import Path
 
 import viser
 
+from vlmnav_app.errors import UserError
 from vlmnav_app.web.access import install_guards
-from vlmnav_app.web.images import placeholder
 from vlmnav_app.web.gui_guard import ConnectionLimit, GuiGuard, quiet_malformed_frames
+from vlmnav_app.web.images import placeholder
+from vlmnav_app.web.limits import GuardLimits
 from vlmnav_app.web.origin import SameOriginGuard
 from vlmnav_app.web.safe_text import EMPTY, code_block, join, markdown
 from vlmnav_app.web.scene_view import SceneView
-from vlmnav_app.web.limits import GuardLimits
+from vlmnav_app.web.serving import port_is_free, serve_until_interrupted
 from vlmnav_app.web.view_state import CandidateView
 from vlmnav_app.web.viser_internals import set_image_bytes
 from vlmnav_app.web.widgets import wrap_lines
-from vlmnav_app.errors import UserError
 
 from .panels import REPLAY_WRAP_CHARS, ReplayPanels
 from .reader import ReplayEpisode, ReplayRun
 from .scene_check import SceneCheck, check_scene
 from .settings import ReplaySettings
 from .texts import step_texts, step_title
-from vlmnav_app.web.serving import port_is_free, serve_until_interrupted
 
 TITLE = "VLMnav Replay"
 

@@ -10,8 +10,8 @@ from typing import Sequence
 import viser
 
 from vlmnav_app.web.images import placeholder
-from vlmnav_app.web.widgets import add_exchange_folders, wrap_lines
 from vlmnav_app.web.safe_text import Markdown, add_markdown, code_block, markdown
+from vlmnav_app.web.widgets import add_exchange_folders, wrap_lines
 
 from .settings import ReplaySettings
 

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from vlmnav_app.errors import UserError
 from vlmnav_app.core.build import resolve_scene
+from vlmnav_app.errors import UserError
 from vlmnav_app.sim.scene_maps import scene_content_digest
 
 from .reader import ReplayEpisode, ReplayRun

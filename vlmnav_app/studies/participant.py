@@ -25,14 +25,14 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-from vlmnav_app.web import safe_text
 from vlmnav_app.console.recording import DECISIONS_FILE, EPISODES_FILE, STEPS_FILE, read_jsonl
-from vlmnav_app.web.safe_text import markdown
-from vlmnav_app.web.widgets import ChoiceOptions
 from vlmnav_app.console.session import last_step_text
 from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.goals import resolve_goal
 from vlmnav_app.types import Pose2D
+from vlmnav_app.web import safe_text
+from vlmnav_app.web.safe_text import markdown
+from vlmnav_app.web.widgets import ChoiceOptions
 
 from . import baseline
 from .baseline import StudyRecorder

@@ -38,8 +38,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from vlmnav_app.errors import UserError
 from vlmnav_app.defaults import MAX_STEPS
+from vlmnav_app.errors import UserError
 from vlmnav_app.evaluation.episode_io import load_episode_set
 from vlmnav_app.evaluation.resources import episode_seed
 from vlmnav_app.evaluation.runner import bundled_episodes_dir

@@ -16,8 +16,8 @@ import numpy as np
 import viser
 import viser.transforms as vtf
 
-from vlmnav_app.scenes.schema import Scene
 from vlmnav_app.scenes.meshes import scene_mesh
+from vlmnav_app.scenes.schema import Scene
 
 from .images import fit_width
 from .scene_glb import shaded_glb

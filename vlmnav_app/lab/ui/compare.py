@@ -8,11 +8,11 @@ from vlmnav_app.errors import UserError
 from vlmnav_app.lab.compare import MethodView, ask_all, compare, reveal
 from vlmnav_app.lab.outcomes import PRIVILEGED_NOTE, best_numbers, draw_outcomes
 from vlmnav_app.plugins import METHODS
-
 from vlmnav_app.web.images import fit_width, mosaic, placeholder
-from .stale import stale_note
-from vlmnav_app.web.widgets import wrap_lines
 from vlmnav_app.web.safe_text import EMPTY, add_markdown, code_block, join, markdown
+from vlmnav_app.web.widgets import wrap_lines
+
+from .stale import stale_note
 
 IMAGE_LABEL = "{method}: what it sends"
 GLANCE_LABEL = "All four side by side (each exact image is below)"

@@ -10,12 +10,12 @@ import math
 
 from vlmnav_app.errors import UserError
 from vlmnav_app.lab.explain import STAGES, explain_stages
-
 from vlmnav_app.web.images import fit_width, placeholder
-from .stale import stale_note
-from vlmnav_app.web.widgets import wrap_lines
 from vlmnav_app.web.safe_text import EMPTY, add_markdown, code_block, markdown
 from vlmnav_app.web.step_views import pipeline_images, proposal_prompt
+from vlmnav_app.web.widgets import wrap_lines
+
+from .stale import stale_note
 
 IMAGE_LABEL = "Explain: this stage"
 

@@ -8,10 +8,9 @@ from __future__ import annotations
 from vlmnav_app.errors import UserError
 from vlmnav_app.lab.outcomes import PRIVILEGED_NOTE, draw_outcomes
 from vlmnav_app.lab.quiz import SHARED, QuizClass, QuizSeat, gained_words
-
 from vlmnav_app.web.images import fit_width, placeholder
-from vlmnav_app.web.widgets import wrap_lines
 from vlmnav_app.web.safe_text import EMPTY, add_markdown, code_block, join, markdown
+from vlmnav_app.web.widgets import wrap_lines
 
 IMAGE_LABEL = "Be the VLM: what the model sees"
 

@@ -17,10 +17,9 @@ from vlmnav_app.lab.history import MAX_FRAMES
 from vlmnav_app.lab.settings import ARROW_COLOURS, LABEL_POSITIONS, RESOLUTIONS, WhatIf
 from vlmnav_app.lab.whatif import what_if
 from vlmnav_app.plugins import NAVIGABILITY_MODES
-
 from vlmnav_app.web.images import fit_width, placeholder
-from vlmnav_app.web.widgets import wrap_lines
 from vlmnav_app.web.safe_text import add_markdown, code_block, join, markdown
+from vlmnav_app.web.widgets import wrap_lines
 
 ANNOTATED_LABEL = "What if: what the VLM would see"
 # A slider's typed value applies this long after its last keystroke (a drag settles the same way).
