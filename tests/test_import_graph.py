@@ -236,11 +236,13 @@ FUNCTION_LEVEL_ALLOWED: tuple[tuple[str, str, str], ...] = (
 
 
 def function_level_imports(tree: ast.AST, name: str, is_package: bool, known: set[str]) -> set[str]:
-    """The package's modules that module `name` imports inside a function body."""
+    """The package's modules that module `name` imports inside a function or lambda body."""
     found = set()
     for function in ast.walk(tree):
         if isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef)):
             found |= targets(ast.Module(body=function.body, type_ignores=[]), name, is_package, known)
+        elif isinstance(function, ast.Lambda):
+            found |= targets(function.body, name, is_package, known)
     return found
 
 
@@ -261,8 +263,11 @@ def test_no_function_level_import_of_our_own_modules_but_those_allowed():
 def test_the_function_level_check_can_fail():
     known = {"vlmnav_app.console.app", "vlmnav_app.console.perf", "vlmnav_app.web.images"}
     source = ("from vlmnav_app.web.images import fit_width\n"
-              "def measure():\n    from .app import ConsoleApp\n    import vlmnav_app.web.images\n")
+              "def measure():\n    from .app import ConsoleApp\n    import vlmnav_app.web.images\n"
+              "run = lambda: __import__('vlmnav_app.console.app')\n")
     assert function_level_imports(ast.parse(source), "vlmnav_app.console.perf", False, known) == {
         "vlmnav_app.console.app", "vlmnav_app.web.images"}
+    assert function_level_imports(ast.parse("f = lambda: __import__('vlmnav_app.web.images')\n"),
+                                  "vlmnav_app.console.perf", False, known) == {"vlmnav_app.web.images"}
     assert allowed_inside_a_function("vlmnav_app.replay.cli", "vlmnav_app.replay.app")
     assert not allowed_inside_a_function("vlmnav_app.console.perf", "vlmnav_app.console.app")

@@ -8,9 +8,9 @@ from pathlib import Path
 
 from vlmnav_app.errors import UserError
 
-from vlmnav_app.core.cli_args import add_episode_arguments, add_up_argument, scene_with_up
+from vlmnav_app.core.cli_args import add_episode_arguments, add_up_argument, episode_settings_from_args, scene_with_up
 
-from .settings import ConsoleSettings
+from .settings import ConsoleSettings, SessionSettings
 
 DEFAULTS = ConsoleSettings()
 
@@ -73,8 +73,6 @@ def _add_session_arguments(parser) -> None:
 
 
 def session_settings_from_args(args):
-    from .settings import SessionSettings
-
     kind = "per-client" if args.study else args.sessions
     if not 1 <= args.max_sessions <= 500:
         raise UserError("--max-sessions must be between 1 and 500")
@@ -180,7 +178,6 @@ def _serve(args: argparse.Namespace) -> int:
     if not is_loopback(args.host):
         print(f"warning: --host {args.host} makes the console reachable from other machines; "
               f"only browsers with the access token (--token or {TOKEN_ENV}) get in", file=sys.stderr)
-    from vlmnav_app.core.cli_args import episode_settings_from_args
 
     from .serve import serve_forever
     from vlmnav_app.web.origin import allowed_host_name

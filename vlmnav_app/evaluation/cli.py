@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..defaults import MAX_STEPS
+from ..errors import UserError
 from .settings import EXECUTORS, EvalSettings
 
 EVAL_EPILOG = """\
@@ -84,7 +85,6 @@ def _converted_habitat_file(args: argparse.Namespace) -> str:
     for the same input, so the run resumes); eval then reads that like any episode set."""
     import sys
 
-    from ..errors import UserError
     from .habitat_episodes import convert_for_run
 
     if not args.episode_file:
@@ -125,7 +125,6 @@ def _validate(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
-    from ..errors import UserError
     from .episode_io import load_episode_set
     from .generate import check_against_scenes
 
@@ -163,7 +162,6 @@ def _validate_habitat(args: argparse.Namespace) -> int:
     """`episodes validate FILE... --scene-dir DIR [--deep]`: habitat files as eval would read them."""
     import sys
 
-    from ..errors import UserError
     from .habitat_episodes import read_habitat_episodes
     from .habitat_goals import start_notes
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from ..errors import SceneError, UserError
 from .variety_settings import LAYOUTS
 
 
@@ -90,7 +91,6 @@ def _list(args) -> int:
 def _validate(args) -> int:
     import time
 
-    from ..errors import SceneError
     from . import validation  # noqa: F401  (import scipy before timing)
     from ..sim.mesh_check import check_mesh_home
     from .loader import load_scene
@@ -119,7 +119,6 @@ def _validate(args) -> int:
 
 
 def _generate(args) -> int:
-    from ..errors import UserError
     from .generate import GeneratorSettings, generate_scene_json
 
     if args.out.exists() and not args.force:
@@ -142,7 +141,6 @@ def _plan(args) -> int:
 
 
 def _gallery(args) -> int:
-    from ..errors import UserError
     from .catalog import bundled_dir, list_scenes
     from .categories import CATEGORIES
     from .gallery import write_gallery
