@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from vlmnav_app.console.browser import chromium_path, headless_chromium
+from vlmnav_app.testing.browser import chromium_path, headless_chromium
 from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
 
 from tests.conftest import run_cli, wait_until
@@ -263,7 +263,7 @@ def test_an_example_image_of_another_scene_refits_the_open_tabs_camera(make_app)
 
 def test_prompt_text_is_wrapped_to_the_panel_and_loses_nothing():
     """Item 9: viser's code blocks do not wrap; the console wraps prompts and answers itself."""
-    from vlmnav_app.console.panels import CODE_WRAP_CHARS, wrap_lines
+    from vlmnav_app.web.widgets import CODE_WRAP_CHARS, wrap_lines
 
     prompt = "TASK: NAVIGATE TO the nearest SOFA, " * 8 + "\n\n" + "x" * 150
     wrapped = wrap_lines(prompt)
@@ -448,7 +448,7 @@ def test_viser_software_webgl_toast_is_said_once_in_the_consoles_words(make_app)
     load (never closing). Headless Chromium renders WebGL in software (SwiftShader), so viser
     shows it here: the first load gets the console's own words, closing by itself; a reload
     in the same browser gets nothing over the 3D view."""
-    from vlmnav_app.console.browser_notes import TITLE, VISER_TITLE
+    from vlmnav_app.web.browser_notes import TITLE, VISER_TITLE
 
     app = make_app()
     toasts = '[class*="Notification-root"]'

@@ -15,8 +15,8 @@ import time
 
 import pytest
 
-from vlmnav_app.console.settings import GuardLimits
-from vlmnav_app.console.testing import console_app
+from vlmnav_app.web.limits import GuardLimits
+from vlmnav_app.testing.console import console_app
 
 from tests.conftest import wait_until
 

@@ -23,27 +23,31 @@ from typing import Callable
 import viser
 
 from vlmnav_app.errors import UserError
+from vlmnav_app.lab.ui.tabs import LabTabs
 from vlmnav_app.plugins import BACKENDS, METHODS
+from vlmnav_app.scenes.catalog import list_scenes
 from vlmnav_app.scenes.goals import (example_descriptions, goal_for_object, goal_instances, image_goal_for_object,
                                      resolve_goal)
+from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
 from vlmnav_app.types import Goal
+from vlmnav_app.web.access import TokenGuard, install_guards
+from vlmnav_app.web.browser_notes import reword_software_webgl_toast
+from vlmnav_app.web.gui_guard import ConnectionLimit, GuiGuard, quiet_malformed_frames
+from vlmnav_app.web.limits import GuardLimits, UploadLimits
+from vlmnav_app.web.origin import SameOriginGuard
+from vlmnav_app.web.safe_text import EMPTY
+from vlmnav_app.web.scene_view import SceneView
+from vlmnav_app.web.uploads import check_declared_size, decode_goal_image
+from vlmnav_app.web.widgets import ChoiceOptions
+from vlmnav_app.web.worker import Worker
 
 from . import goals
-from .access import TokenGuard, install_guards
-from .browser_notes import reword_software_webgl_toast
-from .gui_guard import ConnectionLimit, GuiGuard, quiet_malformed_frames
-from .lab_tabs import LabTabs
-from .origin import SameOriginGuard
 from .goal_feedback import goal_feedback_markdown
-from .panels import MODE_LABELS, ChoiceOptions, Panels, backend_markdown, record_dir_markdown
+from .panels import MODE_LABELS, Panels, backend_markdown, record_dir_markdown
 from .record_share import RecordShare
-from .safe_text import EMPTY
 from .recording import Recorder
-from .scene_view import SceneView
 from .session import EpisodeSession
-from .settings import MODES, ConsoleSettings, GuardLimits, Mode, UploadLimits
-from .uploads import check_declared_size, decode_goal_image
-from .worker import Worker
+from .settings import MODES, ConsoleSettings, Mode
 
 log = logging.getLogger(__name__)
 
@@ -116,7 +120,7 @@ class ConsoleApp:
         self.record_share = RecordShare(self)  # the Record tab's Download / Open in replay
         self._refresh_goal()  # the goal box, the category and description choices
         self._register_hotkeys()
-        # The teaching lab's tabs (console/lab_tabs.py); never in a study: Ask all, Explain and
+        # The teaching lab's tabs (lab/ui/tabs.py); never in a study: Ask all, Explain and
         # Reveal outcomes would show a participant the VLM's answer and the ground truth.
         self.lab = LabTabs(self) if with_lab else None
         self.publish()
@@ -605,8 +609,6 @@ def configure_theme(server: viser.ViserServer) -> None:
 
 def goal_category_labels(scene) -> tuple[str, ...]:
     """The ObjectNav categories this scene has, as a person would type them."""
-    from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
-
     present = {o.category for o in scene.objects}
     return tuple(c.replace("_", " ") for c in OBJECTNAV_CATEGORIES if c in present)
 
@@ -619,8 +621,6 @@ def _mode_from_label(label: str) -> Mode:
 
 
 def _scene_names(current: str) -> list[str]:
-    from vlmnav_app.scenes.catalog import list_scenes
-
     names = list(list_scenes())
     return names if current in names else [current, *names]
 

@@ -8,9 +8,9 @@ from pathlib import Path
 
 from vlmnav_app.errors import UserError
 
-from vlmnav_app.core.cli_args import add_episode_arguments, add_up_argument, scene_with_up
+from vlmnav_app.core.cli_args import add_episode_arguments, add_up_argument, episode_settings_from_args, scene_with_up
 
-from .settings import ConsoleSettings
+from .settings import ConsoleSettings, SessionSettings
 
 DEFAULTS = ConsoleSettings()
 
@@ -73,8 +73,6 @@ def _add_session_arguments(parser) -> None:
 
 
 def session_settings_from_args(args):
-    from .settings import SessionSettings
-
     kind = "per-client" if args.study else args.sessions
     if not 1 <= args.max_sessions <= 500:
         raise UserError("--max-sessions must be between 1 and 500")
@@ -125,7 +123,7 @@ def _register_sessions_perf(subparsers) -> None:
 
 
 def _sessions_perf(args: argparse.Namespace) -> int:
-    from .sessions_perf import main as perf_main
+    from vlmnav_app.bench.sessions_perf import main as perf_main
 
     try:
         counts = [int(n) for n in args.participants.split(",")]
@@ -166,7 +164,7 @@ def _register_perf(subparsers) -> None:
                      choices=["fov", "navigability", "colour"], help="which controls to change (default: all)")
     lab.add_argument("--scene", help="scene (default: the first bundled scene)")
     lab.add_argument("--json", type=Path, metavar="FILE", help="also write the figures as JSON")
-    lab.set_defaults(handler=lambda args: __import__("vlmnav_app.console.lab_perf", fromlist=["main"]).main(
+    lab.set_defaults(handler=lambda args: __import__("vlmnav_app.bench.lab_perf", fromlist=["main"]).main(
         args.changes, tuple(args.control), args.json, args.scene))
 
 
@@ -174,16 +172,15 @@ def _serve(args: argparse.Namespace) -> int:
     import os
     import sys
 
-    from .access import TOKEN_ENV, is_loopback, resolve_token
+    from vlmnav_app.web.access import TOKEN_ENV, is_loopback, resolve_token
 
     token = resolve_token(args.host, args.token, os.environ)  # a missing one: exit 2 before any import
     if not is_loopback(args.host):
         print(f"warning: --host {args.host} makes the console reachable from other machines; "
               f"only browsers with the access token (--token or {TOKEN_ENV}) get in", file=sys.stderr)
-    from vlmnav_app.core.cli_args import episode_settings_from_args
 
     from .serve import serve_forever
-    from .origin import allowed_host_name
+    from vlmnav_app.web.origin import allowed_host_name
 
     episode = episode_settings_from_args(args)  # a bad value: one line, before the server starts
 
@@ -224,7 +221,7 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _perf(args: argparse.Namespace) -> int:
-    from .perf import main as perf_main
+    from vlmnav_app.bench.console_perf import main as perf_main
 
     if args.scene_after_panels is not None and not 0 <= args.scene_after_panels <= 1:
         raise UserError("--scene-after-panels must be between 0 and 1 second")

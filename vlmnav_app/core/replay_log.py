@@ -23,6 +23,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import UserError
+from ..sim.scene_maps import scene_content_digest
 from ..vlm.images import jpeg_bytes  # the model's images' encoder: the same bytes for the same image
 from .run_format import IMAGES_DIR, step_line
 
@@ -127,8 +128,6 @@ def step_images(result: Any) -> dict[str, np.ndarray | None]:
 
 def scene_digest(env: Any) -> tuple[str, str]:
     """The scene's name and content digest, from the env (what a replay compares)."""
-    from ..sim.scene_maps import scene_content_digest
-
     scene = getattr(env, "scene", None)
     if scene is None:
         return "", ""

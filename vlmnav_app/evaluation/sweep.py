@@ -34,6 +34,10 @@ from typing import Any
 
 from ..errors import UserError
 from .settings import FLAT_FIELDS, EvalSettings
+from .plots import plot_sweep
+from .runner import evaluate, run_fingerprint
+from .store import RunDirectory
+from .tables import details_table, results_table
 
 # Friendlier names accepted in sweep files (the CLI's flag names).
 ALIASES = {
@@ -187,10 +191,6 @@ def plot_axis(config: SweepConfig) -> str | None:
 
 def run_sweep(config: SweepConfig, out_dir: str | Path, *, progress: bool = True, retry_failed: bool = False) -> dict[str, Any]:
     """Run (or resume) every run of the sweep; write the combined summary, table and plot."""
-    from .runner import evaluate, run_fingerprint
-    from .store import RunDirectory
-    from .tables import details_table, results_table
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results: list[dict[str, Any]] = []
@@ -214,8 +214,6 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, *, progress: bool = True
     (out / "results.md").write_text(markdown + "\n", encoding="utf-8")
     axis = plot_axis(config)
     if axis:
-        from .plots import plot_sweep
-
         points = []
         for run, done in zip(config.runs, results):
             x = run.settings.to_json()[axis]
