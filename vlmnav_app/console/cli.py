@@ -10,7 +10,7 @@ from vlmnav_app.errors import UserError
 
 from vlmnav_app.core.cli_args import add_episode_arguments, add_up_argument, episode_settings_from_args, scene_with_up
 
-from .settings import ConsoleSettings, SessionSettings
+from .settings import SESSION_KINDS, ConsoleSettings, SessionSettings
 
 DEFAULTS = ConsoleSettings()
 
@@ -58,7 +58,7 @@ def _register_serve(subparsers) -> None:
 
 def _add_session_arguments(parser) -> None:
     limits = DEFAULTS.sessions
-    parser.add_argument("--sessions", default=limits.kind, choices=("shared", "per-client"),
+    parser.add_argument("--sessions", default=limits.kind, choices=SESSION_KINDS,
                         help="shared: every tab drives one episode (a presenter's screen); per-client: "
                         "each browser gets its own world, episode, mode and recording (a class, a study). "
                         "Default %(default)s")

@@ -32,7 +32,6 @@ PIPELINE_STAGES = (
     ("confirmation", "5 after a first yes: confirmation moves"),  # the choice green, as in 4
 )
 PIPELINE_TILE_WIDTH = 320
-MAX_CANDIDATE_BUTTONS = 10
 RECORD_LABEL = "Record (every step and decision)"
 OPEN_REPLAY_HINT = ("Starts a read-only replay of the recording as it is now and puts its link below; "
                     "the link opens it in a new tab")

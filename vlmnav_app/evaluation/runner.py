@@ -37,7 +37,7 @@ from .settings import EXECUTORS, EvalSettings, file_digest, fingerprint
 from .shares import scene_shares, share_concurrency
 from .ray_executor import require_ray, run_on_ray
 from .resources import code_digest
-from .store import RunDirectory
+from .store import SUMMARY, RunDirectory
 from .summary import summarize
 from .tables import details_table, results_table
 from .worker import EpisodeWorker, crash_record
@@ -221,7 +221,7 @@ def _evaluate_open(settings, run, episode_set, selected_ids, path, notes, worker
         run.append_episode(record)
         records[record["episode_id"]] = record
         summary = summary_now()
-        run.write_json("summary.json", summary)
+        run.write_json(SUMMARY, summary)
         bar.update(summary)
 
     interrupted = False
@@ -254,7 +254,7 @@ def _evaluate_open(settings, run, episode_set, selected_ids, path, notes, worker
         notes.append(f"these episodes ran with {len(summary['code_versions'])} different versions of the code "
                      "(the run was resumed after a change); rerun into a new --out for comparable numbers")
         print(f"note: {notes[-1]}", file=sys.stderr)
-    run.write_json("summary.json", summary)
+    run.write_json(SUMMARY, summary)
     table = results_table(settings.task, [(label, summary)])
     if print_table:
         print(f"{table}\n\n{details_table([(label, summary)])}")

@@ -36,7 +36,7 @@ from ..errors import UserError
 from .settings import FLAT_FIELDS, EvalSettings
 from .plots import plot_sweep
 from .runner import evaluate, run_fingerprint
-from .store import RunDirectory
+from .store import SUMMARY, RunDirectory
 from .tables import details_table, results_table
 
 # Friendlier names accepted in sweep files (the CLI's flag names).
@@ -210,7 +210,7 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, *, progress: bool = True
     markdown = "\n".join(sections)
     combined = {"name": config.name, "source": config.source, "runs": results}
     store = RunDirectory(out)
-    store.write_json("summary.json", combined)
+    store.write_json(SUMMARY, combined)
     (out / "results.md").write_text(markdown + "\n", encoding="utf-8")
     axis = plot_axis(config)
     if axis:
@@ -223,6 +223,6 @@ def run_sweep(config: SweepConfig, out_dir: str | Path, *, progress: bool = True
             points.append((group, float(x), done["summary"]))
         if points:
             combined["plot"] = str(plot_sweep(points, axis, out / f"{axis}.png", title=config.name).relative_to(out))
-            store.write_json("summary.json", combined)
+            store.write_json(SUMMARY, combined)
     combined["markdown"] = markdown
     return combined

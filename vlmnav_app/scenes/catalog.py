@@ -68,4 +68,4 @@ def _load_bundled_cached(name: str, mtime_ns: int) -> Scene:
 
 # Names other parts use for the same calls.
 scene_names = bundled_names = list_scenes
-load_bundled = load_named_scene = load_named
+load_bundled = load_named

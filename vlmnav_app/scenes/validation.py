@@ -27,12 +27,6 @@ from .schema import ROOM_TYPES, Scene
 from .spatial import SpatialHash, bounding_box
 
 _ID = re.compile(r"^[A-Za-z0-9_.-]+$")
-# The limits live in limits.py; these names stay for code that imported them from here.
-MIN_ROOM_SIDE_M = SCENE_LIMITS.min_room_side_m
-MAX_SCENE_SIDE_M = SCENE_LIMITS.max_scene_side_m
-WALL_MARGIN_M = SCENE_LIMITS.wall_margin_m
-MAX_WALL_THICKNESS_M = SCENE_LIMITS.max_wall_thickness_m
-MAX_HEIGHT_M = SCENE_LIMITS.max_height_m
 HASH_CELL_M = 1.0  # the spatial hash's cell: about one piece of furniture
 
 

@@ -41,7 +41,6 @@ from .regions import RegionConfig, SuccessRegions
 from .scene_maps import MapKey, SceneMaps
 from .world import PybulletWorld
 
-MAX_START_TRIES = 500
 MIN_START_DISTANCE_M = 1.0  # sampled starts are at least this far (geodesic) from the goal
 MAX_MOVE_M = 10.0  # the action space's bound on r (a move is clipped by collisions long before)
 

@@ -119,11 +119,6 @@ class SessionHost:
 
     # -- sessions ----------------------------------------------------------------------------
 
-    def app_for(self, client_id: int):
-        """The front end now showing on connection `client_id` (tests drive it)."""
-        with self.lock:
-            return next((cs.app for cs in self.sessions.values() if cs.client_id == client_id), None)
-
     def _connect(self, client: viser.ClientHandle) -> None:
         sid = self._session_id(client.client_id)
         reserved = self._reserve(client, sid)
