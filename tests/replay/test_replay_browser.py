@@ -134,3 +134,17 @@ def test_picking_another_episode_shows_its_first_step(eval_run, replay):
 def test_replay_of_a_directory_that_is_no_run_is_one_line(tmp_path):
     done = run_cli("replay", str(tmp_path), "--port", "0")
     assert done.returncode == 2 and done.stderr.strip().count("\n") == 0 and "not a run to replay" in done.stderr
+
+
+def test_the_replay_says_the_software_webgl_note_in_its_own_words(eval_run, replay):
+    """The web shell's reworded toast (web/browser_notes.py) reached the console only: the replay
+    showed viser's "check that hardware acceleration is enabled" over its 3D view."""
+    from vlmnav_app.web.browser_notes import TITLE, VISER_TITLE
+
+    app = replay(eval_run)
+    toasts = '[class*="Notification-root"]'
+    with headless_chromium() as page:
+        page.goto(f"http://127.0.0.1:{app.server.get_port()}")
+        wait_connected(page)
+        page.locator(toasts, has_text=TITLE).first.wait_for(timeout=30_000)
+        assert page.locator(toasts, has_text=VISER_TITLE).count() == 0

@@ -23,6 +23,7 @@ import viser
 
 from vlmnav_app.errors import UserError
 from vlmnav_app.web.access import install_guards
+from vlmnav_app.web.browser_notes import reword_software_webgl_toast
 from vlmnav_app.web.gui_guard import ConnectionLimit, GuiGuard, quiet_malformed_frames
 from vlmnav_app.web.images import placeholder
 from vlmnav_app.web.limits import GuardLimits
@@ -74,6 +75,7 @@ class ReplayApp:
         quiet_malformed_frames(self.server)
         self.gui_guard = GuiGuard(self.server, limits=limits).install()
         self.server.gui.configure_theme(control_width="large", show_share_button=False, show_logo=False)
+        reword_software_webgl_toast(self.server)  # viser's toast sat over the 3D view on every load
         self.scene_view = SceneView(self.server)
         self.panels = ReplayPanels(self.server, settings, [e.id for e in run.episodes])
         self.lock = threading.RLock()

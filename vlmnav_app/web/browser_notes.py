@@ -1,9 +1,9 @@
-"""viser's own browser warnings, in the console's words.
+"""viser's own browser warnings, in the product's words (the console and the replay send it).
 
 viser 1.1.1's client (client/src/BrowserWarning.tsx) shows "Software WebGL rendering detected"
 on every page load in a browser without a GPU (SwiftShader, llvmpipe), with autoClose off: it
 sat over the 3D view until closed by hand. It is a client-side toast with no server setting,
-so the console sends a small script (viser's RunJavascriptMessage, the way viser itself ships
+so the front end sends a small script (viser's RunJavascriptMessage, the way viser itself ships
 plotly.js) that watches for that toast: the first time in a browser it is reworded and closes
 by itself; after that (localStorage) it is closed at once. The same script makes every
 notification's text wrap (viser clips it to one line).
