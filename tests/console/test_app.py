@@ -274,7 +274,7 @@ def test_recording_toggle_starts_a_recorder(make_app, tmp_path, monkeypatch):
 
 
 def test_gemini_is_the_default_with_a_key_and_the_key_never_reaches_the_page(make_app, monkeypatch):
-    from vlmnav_app.vlm.testing import FakeVLMServer, Reply
+    from vlmnav_app.testing.fake_vlm import FakeVLMServer, Reply
 
     key = "AIza-test-key-must-not-leak-123"
     monkeypatch.setenv("GEMINI_API_KEY", key)

@@ -9,7 +9,7 @@ import threading
 from dataclasses import replace
 
 from vlmnav_app.console.session import EpisodeSession
-from vlmnav_app.vlm.testing import FakeVLMServer, Reply, prompt_following
+from vlmnav_app.testing.fake_vlm import FakeVLMServer, Reply, prompt_following
 
 from tests.console.conftest import console_settings
 

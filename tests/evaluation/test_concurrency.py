@@ -11,7 +11,7 @@ from vlmnav_app.evaluation.generate import GenerateSettings, generate_to_file
 from vlmnav_app.evaluation.runner import evaluate
 from vlmnav_app.evaluation.settings import EvalSettings
 from vlmnav_app.evaluation.store import read_lines
-from vlmnav_app.vlm.testing import FakeVLMServer, Reply, prompt_following
+from vlmnav_app.testing.fake_vlm import FakeVLMServer, Reply, prompt_following
 
 from tests.evaluation.test_runner import without_timing
 

@@ -9,7 +9,7 @@ import pytest
 from vlmnav_app.evaluation.runner import evaluate
 from vlmnav_app.evaluation.settings import EvalSettings
 from vlmnav_app.evaluation.store import read_lines
-from vlmnav_app.vlm.testing import FakeVLMServer, Reply
+from vlmnav_app.testing.fake_vlm import FakeVLMServer, Reply
 
 pytestmark = pytest.mark.slow
 STEPS = 3

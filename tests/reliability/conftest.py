@@ -11,7 +11,7 @@ from collections import deque
 import pytest
 
 from vlmnav_app.vlm.retry import RetryPolicy
-from vlmnav_app.vlm.testing import FakeVLMServer, Reply, is_stop_question, valid_actions
+from vlmnav_app.testing.fake_vlm import FakeVLMServer, Reply, is_stop_question, valid_actions
 
 # Must never appear in any output. Key-shaped ("sk-" + 20 characters), so that both the exact
 # secret replacement and the key-shaped patterns of vlm.redact are in play. TAIL is a piece that

@@ -20,7 +20,7 @@ import pytest
 from vlmnav_app.web import safe_text
 from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
 from vlmnav_app.testing.console import console_app
-from vlmnav_app.vlm.testing import FakeVLMServer, Reply
+from vlmnav_app.testing.fake_vlm import FakeVLMServer, Reply
 
 from tests.conftest import REPO
 

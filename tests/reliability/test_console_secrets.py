@@ -18,7 +18,7 @@ import pytest
 from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
 from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
 from vlmnav_app.testing.console import ConsoleProcess
-from vlmnav_app.vlm.testing import FakeVLMServer, Reply
+from vlmnav_app.testing.fake_vlm import FakeVLMServer, Reply
 
 from .conftest import CANARY, CANARY_TAIL, clean_env, first_valid_action, is_stop_question
 

@@ -6,7 +6,7 @@ are not part of the run's fingerprint), other results-changing settings still ar
 from __future__ import annotations
 
 from vlmnav_app.evaluation.store import read_lines
-from vlmnav_app.vlm.testing import FakeVLMServer, Reply
+from vlmnav_app.testing.fake_vlm import FakeVLMServer, Reply
 
 from tests.conftest import run_cli
 

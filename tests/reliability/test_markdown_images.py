@@ -27,7 +27,7 @@ from PIL import Image
 from vlmnav_app.web import safe_text
 from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
 from vlmnav_app.testing.console import console_app
-from vlmnav_app.vlm.testing import FakeVLMServer, Reply
+from vlmnav_app.testing.fake_vlm import FakeVLMServer, Reply
 
 from .conftest import first_valid_action, is_stop_question
 from .test_console_markup import type_into

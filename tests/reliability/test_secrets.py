@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from vlmnav_app.vlm.testing import FakeVLMServer, Reply, is_stop_question
+from vlmnav_app.testing.fake_vlm import FakeVLMServer, Reply, is_stop_question
 
 from tests.conftest import run_cli
 

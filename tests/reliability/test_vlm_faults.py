@@ -28,7 +28,7 @@ from vlmnav_app.scenes.goals import located_goal
 from vlmnav_app.vlm.gemini import GeminiBackend, GeminiSettings
 from vlmnav_app.vlm.openai_compat import OpenAIBackend, OpenAISettings
 from vlmnav_app.vlm.protocol import ERROR_KINDS
-from vlmnav_app.vlm.testing import Reply
+from vlmnav_app.testing.fake_vlm import Reply
 
 from tests.conftest import RaisingBackend
 

@@ -17,7 +17,7 @@ from vlmnav_app.runner import run_episode
 from vlmnav_app.scenes.goals import located_goal
 from vlmnav_app.vlm.gemini import GeminiBackend, GeminiSettings
 from vlmnav_app.vlm.retry import RetryPolicy
-from vlmnav_app.vlm.testing import FakeVLMServer, prompt_following
+from vlmnav_app.testing.fake_vlm import FakeVLMServer, prompt_following
 
 from tests.conftest import wait_until
 

@@ -1,8 +1,8 @@
 import pytest
 
 from vlmnav_app.scenes import catalog
-from vlmnav_app.vlm.testing import FakeVLMServer, Reply
-from vlmnav_app.vlm.testing import prompt_following as shared_prompt_following
+from vlmnav_app.testing.fake_vlm import FakeVLMServer, Reply
+from vlmnav_app.testing.fake_vlm import prompt_following as shared_prompt_following
 
 # Episodes that the oracle finishes in a handful of steps (seed 0), to keep the suite fast.
 QUICK = [("compact_flat", "plant"), ("family_flat", "toilet"), ("loft_office", "chair")]

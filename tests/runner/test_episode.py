@@ -13,7 +13,7 @@ from vlmnav_app.runner.records import read_steps
 from vlmnav_app.vlm.gemini import GeminiBackend, GeminiSettings
 from vlmnav_app.vlm.oracle import ORACLE_LABEL, OracleBackend
 from vlmnav_app.vlm.retry import RetryPolicy
-from vlmnav_app.vlm.testing import Reply, is_stop_question
+from vlmnav_app.testing.fake_vlm import Reply, is_stop_question
 
 from .conftest import QUICK, prompt_following
 

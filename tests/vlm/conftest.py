@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from vlmnav_app.vlm.retry import RetryPolicy
-from vlmnav_app.vlm.testing import FakeVLMServer
+from vlmnav_app.testing.fake_vlm import FakeVLMServer
 
 SECRET = "test-key-Zq8SECRET31415"  # must never show up in errors, reprs, records or logs
 

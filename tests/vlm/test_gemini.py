@@ -10,7 +10,7 @@ from vlmnav_app.vlm.gemini import DEFAULT_GEMINI_MODEL, GeminiBackend, GeminiSet
 from vlmnav_app.vlm.images import JPEG_MAGIC, JpegSettings, decode_jpeg
 from vlmnav_app.vlm.remote import GenerationSettings
 from vlmnav_app.vlm.retry import RetryPolicy
-from vlmnav_app.vlm.testing import FAKE_MODEL_VERSION, FakeVLMServer, Reply
+from vlmnav_app.testing.fake_vlm import FAKE_MODEL_VERSION, FakeVLMServer, Reply
 
 from .conftest import FAST_RETRY, SECRET
 

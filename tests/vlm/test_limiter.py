@@ -9,7 +9,7 @@ import numpy as np
 from vlmnav_app.vlm.gemini import GeminiBackend, GeminiSettings
 from vlmnav_app.vlm.limiter import CallLimits, shared_limiter
 from vlmnav_app.vlm.retry import RetryPolicy
-from vlmnav_app.vlm.testing import FakeVLMServer, Reply
+from vlmnav_app.testing.fake_vlm import FakeVLMServer, Reply
 
 from tests.conftest import wait_until
 

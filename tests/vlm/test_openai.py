@@ -8,7 +8,7 @@ import pytest
 from vlmnav_app.vlm.images import JPEG_MAGIC, decode_jpeg
 from vlmnav_app.vlm.openai_compat import LOCAL_SERVER_KEY, OpenAIBackend, OpenAISettings
 from vlmnav_app.vlm.retry import RetryPolicy
-from vlmnav_app.vlm.testing import Reply
+from vlmnav_app.testing.fake_vlm import Reply
 
 from .conftest import FAST_RETRY, SECRET
 

@@ -5,7 +5,7 @@ import pytest
 from vlmnav_app.vlm.gemini import GeminiBackend, GeminiSettings
 from vlmnav_app.vlm.openai_compat import OpenAIBackend, OpenAISettings
 from vlmnav_app.vlm.retry import RetryPolicy
-from vlmnav_app.vlm.testing import Reply
+from vlmnav_app.testing.fake_vlm import Reply
 
 RETRY = RetryPolicy(max_attempts=2, initial_delay_s=0.01)
 DROPPED = Reply(raw=b'{"candidates": [', content_length=500)

@@ -25,7 +25,7 @@ from vlmnav_app.scenes.goals import located_goal
 from vlmnav_app.vlm.gemini import GeminiBackend, GeminiSettings
 from vlmnav_app.vlm.images import JpegSettings
 from vlmnav_app.vlm.retry import RetryPolicy
-from vlmnav_app.vlm.testing import FakeVLMServer, prompt_following
+from vlmnav_app.testing.fake_vlm import FakeVLMServer, prompt_following
 
 
 def measure(scenes, steps, width, height, max_side, methods=METHODS.names()):

@@ -5,7 +5,7 @@
         [--episodes 64] [--max-steps 5] [--width 512 --height 288]
         [--baseline-code DIR] [--repeat 3] [--no-replay-images]
 
-A loopback fake Gemini server (`vlm/testing.py`, through the real google-genai SDK) answers
+A loopback fake Gemini server (`testing/fake_vlm.py`, through the real google-genai SDK) answers
 every request after `--latency` seconds in the method's format (first valid action, never done),
 so every episode runs exactly `--max-steps` steps of two concurrent calls: a step takes at least
 one latency, and the latency-bound ideal is (episodes in flight) / latency steps per second.
@@ -39,8 +39,8 @@ from typing import Callable
 
 
 from vlmnav_app.evaluation.generate import GenerateSettings, generate_to_file
-from vlmnav_app.vlm.testing import FakeVLMServer
-from vlmnav_app.vlm.testing import prompt_following
+from vlmnav_app.testing.fake_vlm import FakeVLMServer
+from vlmnav_app.testing.fake_vlm import prompt_following
 
 from .roofline import roofline
 

@@ -43,7 +43,7 @@ def register(subparsers) -> None:
 
 
 def _parse_resolutions(text: str | None):
-    from .perf import ALL_RESOLUTIONS, RESOLUTIONS
+    from vlmnav_app.bench.sim_perf import ALL_RESOLUTIONS, RESOLUTIONS
 
     if not text:
         return RESOLUTIONS
@@ -72,7 +72,7 @@ def _perf_sim(args: argparse.Namespace) -> int:
     import os
     from datetime import date
 
-    from .perf import machine_line, run_by_resolution
+    from vlmnav_app.bench.sim_perf import machine_line, run_by_resolution
     from vlmnav_app.scenes.catalog import load_named
 
     if args.repeats < 1:

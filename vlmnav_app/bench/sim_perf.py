@@ -20,10 +20,10 @@ from typing import Callable, Iterator, Sequence
 import numpy as np
 
 from vlmnav_app.scenes.schema import Scene
+from vlmnav_app.sim.camera import CameraConfig
+from vlmnav_app.sim.env import NavEnv
 from vlmnav_app.types import PolarAction
 
-from .camera import CameraConfig
-from .env import NavEnv
 
 RESOLUTIONS = ((512, 288), (1920, 1080))
 ALL_RESOLUTIONS = ((320, 240), (512, 288), (640, 360), (640, 480), (960, 540), (1280, 720), (1920, 1080))
