@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .clients import key_digest, shared_client
+from .gemini_wire import GeminiWire
 from .images import EncodedImage
 from .remote import Answer, RemoteBackend, RemoteSettings, classify_transport_error, short
 from .retry import RETRYABLE_STATUS, Failure, parse_retry_after, status_kind
@@ -52,6 +53,9 @@ class GeminiBackend(RemoteBackend):
         # api_key always explicit: without one the auth library may probe a metadata server.
         self._client = shared_client(_client_key(settings, api_key), lambda: self._new_client(settings, api_key))
         self._config = self._generation_config(settings)
+        # generate_content's request, converted once per system prompt (gemini_wire.py); None:
+        # the SDK's generate_content for every call
+        self._wire = GeminiWire.build(self._client, self.model, self._config)
 
     def _new_client(self, settings: GeminiSettings, api_key: str) -> Any:
         types = self._types
@@ -85,14 +89,19 @@ class GeminiBackend(RemoteBackend):
         )
 
     def _request(self, images: list[EncodedImage], prompt: str, system: str) -> Answer:
+        if self._wire is not None:
+            return _answer_from(self._wire.generate(images, prompt, system or None))
+        return _answer_from(self._sdk_generate(images, prompt, system or None))
+
+    def _sdk_generate(self, images: list[EncodedImage], prompt: str, system: str | None) -> Any:
+        """The SDK's public call (what the fast path sends the same bytes as)."""
         types = self._types
         parts = [types.Part.from_bytes(data=image.data, mime_type="image/jpeg") for image in images]
         parts.append(types.Part.from_text(text=prompt))
-        config = types.GenerateContentConfig(system_instruction=system or None, **self._config)
-        response = self._client.models.generate_content(
+        config = types.GenerateContentConfig(system_instruction=system, **self._config)
+        return self._client.models.generate_content(
             model=self.model, contents=[types.Content(role="user", parts=parts)], config=config
         )
-        return _answer_from(response)
 
     def _classify(self, error: BaseException) -> Failure:
         errors = importlib.import_module("google.genai.errors")

@@ -75,6 +75,7 @@ class RecordedRequest:
     headers: dict[str, str]
     body: dict
     peer: tuple[str, int] = ("", 0)  # the client's (host, port): one per TCP connection
+    raw: bytes = b""  # the body's bytes as they arrived
 
     @property
     def protocol(self) -> str:
@@ -242,7 +243,7 @@ def _make_handler(server: FakeVLMServer) -> type[BaseHTTPRequestHandler]:
             except json.JSONDecodeError:
                 body = {"_unparsed": raw.decode("utf-8", "replace")}
             request = RecordedRequest("POST", self.path, {k.lower(): v for k, v in self.headers.items()}, body,
-                                      tuple(self.client_address[:2]))
+                                      tuple(self.client_address[:2]), raw)
             reply = server._next_reply(request)
             if reply.delay_s:
                 time.sleep(reply.delay_s)
