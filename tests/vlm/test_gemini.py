@@ -211,3 +211,28 @@ def test_episodes_starting_at_once_build_one_client(server, image, monkeypatch):
         backends = list(pool.map(lambda _: backend_for(server, timeout_s=11.0), range(16)))
     assert len(built) == WAYS and len({id(b._client) for b in backends}) == WAYS
     assert backends[5].generate([image], "q").ok
+
+
+def test_the_sdk_clients_share_one_tls_context(server, image, monkeypatch):
+    # Each client made its own SSL contexts (sync, async, websocket: 80-110 ms of CPU a client);
+    # the process's clients now get the one the SDK makes, made once.
+    import ssl
+
+    from vlmnav_app.vlm import gemini
+    from vlmnav_app.vlm.clients import forget_shared_clients
+
+    made = []
+    real = ssl.SSLContext.__new__
+
+    def counting(cls, *args, **kwargs):
+        made.append(1)
+        return real(cls, *args, **kwargs)
+
+    monkeypatch.setattr(gemini, "_TLS", [])
+    monkeypatch.setattr(ssl.SSLContext, "__new__", counting)
+    forget_shared_clients()
+    backends = [backend_for(server, timeout_s=13.0) for _ in range(WAYS)]
+    assert len({id(b._client) for b in backends}) == WAYS
+    assert len(made) == 1
+    assert backends[3].generate([image], "q").ok
+    forget_shared_clients()

@@ -11,6 +11,8 @@ so results stay attributable after the alias moves.
 from __future__ import annotations
 
 import importlib
+import ssl
+import threading
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -70,6 +72,11 @@ class GeminiBackend(RemoteBackend):
         pool = _unbounded_pool()
         if pool is not None and "client_args" in types.HttpOptions.model_fields:
             options["client_args"] = pool
+            tls = _shared_tls_context()
+            if tls is not None and "async_client_args" in types.HttpOptions.model_fields:
+                # the context the SDK would build for itself, built once for all clients
+                options["client_args"] = {**pool, "verify": tls}
+                options["async_client_args"] = {"verify": tls, "ssl": tls}
         return self._genai.Client(api_key=api_key, http_options=types.HttpOptions(**options))
 
     def _generation_config(self, settings: GeminiSettings) -> Any:
@@ -116,6 +123,31 @@ def _client_key(settings: GeminiSettings, api_key: str) -> tuple:
     """Everything the client is built from (the key as a digest)."""
     return ("gemini", key_digest(api_key), settings.base_url, settings.api_version, settings.timeout_s,
             tuple(sorted(settings.extra_headers.items())))
+
+
+_TLS: list[Any] = []  # the process's one SSL context for the SDK clients, once made
+_TLS_LOCK = threading.Lock()
+
+
+def _shared_tls_context() -> Any:
+    """The SSL context a google-genai client makes for its HTTP clients (the SDK's own function,
+    from the same environment: SSL_CERT_FILE / SSL_CERT_DIR, else the system's trust store),
+    made once and handed to every client: each client made its own for its sync, async and
+    websocket connections, 80-110 ms of CPU a client (8 clients a process, `clients.py`),
+    against ~1 ms with the context given. None where the SDK offers no such function (each
+    client then makes its own, as before)."""
+    with _TLS_LOCK:
+        if not _TLS:
+            context = None
+            try:
+                api_client = importlib.import_module("google.genai._api_client")
+                types = importlib.import_module("google.genai.types")
+                args, _ = api_client.BaseApiClient._ensure_httpx_ssl_ctx(types.HttpOptions())
+                context = args.get("verify")
+            except Exception:  # noqa: BLE001 - an SDK without it: its clients make their own
+                context = None
+            _TLS.append(context if isinstance(context, ssl.SSLContext) else None)
+        return _TLS[0]
 
 
 def _unbounded_pool() -> dict[str, Any] | None:
