@@ -12,8 +12,8 @@ Each front end keeps its own line format and adds `replay_fields(...)` to it:
     "scene": name, "scene_digest": the scene's content digest (a replay says when it changed)
 
 Images are JPEG, written to a temporary name then renamed (and fsync'ed) before the line that
-names them, under names built here from counters only (never from outside text), always inside
-the run directory.
+names them (eval's: before its episode's line, `ReplayImageWriter.defer_sync`), under names
+built here from counters only (never from outside text), always inside the run directory.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import threading
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -44,6 +45,9 @@ class ReplayImageWriter:
     def __init__(self, directory: Path | str, jpeg_quality: int = DEFAULT_JPEG_QUALITY):
         self.directory = Path(directory).resolve()
         self.jpeg_quality = jpeg_quality
+        self._unsynced: list[Path] | None = None  # deferred fsyncs (`defer_sync`), else None
+        self._unsynced_lock = threading.Lock()
+        self._sync_lock = threading.Lock()
         try:
             (self.directory / IMAGES_DIR).mkdir(parents=True, exist_ok=True)
         except OSError as error:
@@ -76,13 +80,40 @@ class ReplayImageWriter:
             with open(temporary, "wb") as handle:
                 handle.write(data)
                 handle.flush()
-                os.fsync(handle.fileno())
+                if self._unsynced is None:
+                    os.fsync(handle.fileno())
             os.replace(temporary, path)
         except OSError:
             with contextlib.suppress(OSError):
                 temporary.unlink()  # a half-written image would only take space
             raise
+        if self._unsynced is not None:
+            with self._unsynced_lock:
+                self._unsynced.append(path)
         return name
+
+    def defer_sync(self) -> None:
+        """From now on an image is fsynced by `sync()`, not before its line: for eval, whose
+        source of truth is the episode's line (written after `sync()`); a step line without its
+        episode's is dropped on resume. fsyncs in a row after an episode took about half the CPU
+        of one after each image (docs/BENCHMARKS.md, issue 30)."""
+        with self._unsynced_lock:
+            if self._unsynced is None:
+                self._unsynced = []
+
+    def sync(self) -> None:
+        """fsync every image written since the last `sync` (with `defer_sync`; else none waits)."""
+        # One sync at a time: a sync that finds the list empty while another thread is still
+        # fsyncing its images (its own among them) must not return before those are done.
+        with self._sync_lock:
+            with self._unsynced_lock:
+                paths, self._unsynced = (self._unsynced, []) if self._unsynced is not None else ([], None)
+            for path in paths:
+                descriptor = os.open(path, os.O_RDONLY)
+                try:
+                    os.fsync(descriptor)
+                finally:
+                    os.close(descriptor)
 
     def write(self, prefix: str, images: Mapping[str, np.ndarray | None]) -> dict[str, str]:
         """Every image that is not None, as `images/<prefix>_<kind>.jpg`."""

@@ -1,7 +1,9 @@
 """The run directory: config.json, episodes.jsonl (the source of truth), steps.jsonl, summary.json.
 
 Durability rules, so that an interrupt (Ctrl-C, kill -9, a crash) never loses or mixes results:
-- Every line is written with one `write` call on an O_APPEND descriptor, then flushed and fsynced.
+- Every line is written with one `write` call on an O_APPEND descriptor. An episode's line is
+  fsynced at once; its step lines (and replay images) are fsynced before it is written, once
+  for the episode (`sync_file`, `ReplayImageWriter.sync`), not after each step.
 - An episode counts as done only when its line is in episodes.jsonl. Its step lines are written
   before it, so after a crash steps.jsonl may hold steps of an unfinished episode: `open` drops
   them (and any partly written last line) before the run goes on.
@@ -35,12 +37,26 @@ def dumps_line(record: dict[str, Any]) -> str:
     return json.dumps(json_safe(record), separators=(",", ":"), allow_nan=False) + "\n"
 
 
-def append_lines(path: Path, lines: Iterable[str]) -> None:
-    """Append whole lines durably (one write per line, then fsync)."""
+def append_lines(path: Path, lines: Iterable[str], sync: bool = True) -> None:
+    """Append whole lines (one write per line), then fsync; with `sync=False` the caller fsyncs
+    (`sync_file`) before anything that depends on them is written."""
     fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     try:
         for line in lines:
             os.write(fd, line.encode("utf-8"))
+        if sync:
+            os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def sync_file(path: Path) -> None:
+    """fsync a file written earlier (nothing to do when it does not exist)."""
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND)
+    except FileNotFoundError:
+        return
+    try:
         os.fsync(fd)
     finally:
         os.close(fd)

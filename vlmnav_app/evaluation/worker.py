@@ -16,7 +16,7 @@ from .episode_loop import failed_subtasks, run_episode
 from .episode_set import EpisodeSet
 from .resources import WorkerResources
 from .settings import EvalSettings
-from .store import append_lines, dumps_line
+from .store import append_lines, dumps_line, sync_file
 
 
 class EpisodeWorker:
@@ -32,6 +32,8 @@ class EpisodeWorker:
         # The step images go beside steps.jsonl, or (a Ray actor: no run directory here) into
         # `replay_dir`, from where the actor hands them back with the episode.
         self.replay = StepReplayLog(replay_dir or steps_path.parent, images=settings.replay_images)
+        if self.replay.images is not None:
+            self.replay.images.defer_sync()  # fsynced with the steps, before the episode's line (`run`)
         self.parent = os.getppid()
         # Episodes in flight in threads work in turns (cpu_turns.py); one at a time holds its
         # turn unchallenged.
@@ -49,7 +51,7 @@ class EpisodeWorker:
         with self._gate:
             if self._closed:
                 raise Cancelled()
-            append_lines(self.steps_path, [dumps_line(s) for s in steps])
+            append_lines(self.steps_path, [dumps_line(s) for s in steps], sync=False)  # see `run`
 
     def close_gate(self) -> None:
         with self._gate:
@@ -60,7 +62,17 @@ class EpisodeWorker:
         where the runner writes them itself (a Ray actor on another machine)."""
         index, episode = self.by_id[episode_id]
         on_steps = sink or (lambda steps: self._write_steps(steps, in_subprocess))
-        return run_episode(episode, index, self.settings, self.resources, on_steps, self.replay, self.turns)
+        record = run_episode(episode, index, self.settings, self.resources, on_steps, self.replay, self.turns)
+        self.sync()
+        return record
+
+    def sync(self) -> None:
+        """Make the steps and images written so far durable: before an episode's line is
+        written, its steps and images are (an fsync a step cost about twice the CPU)."""
+        if self.replay.images is not None:
+            self.replay.images.sync()
+        if self.steps_path is not None:
+            sync_file(self.steps_path)
 
 
 class Cancelled(BaseException):
