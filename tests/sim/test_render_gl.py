@@ -98,6 +98,26 @@ def test_colours_match_per_instance(worlds):
         assert close[same].mean() > 0.98
 
 
+def test_the_welded_flat_list_draws_the_same_pixels(worlds):
+    """An index buffer over the flat list's equal corners: the same triangles in the same order
+    from the same numbers, so every RGB, depth and mask value is the same."""
+    from vlmnav_app.sim.render_gl import GLRenderer
+
+    _tiny, gl, poses = worlds
+    welded = gl._gl
+    every_corner = GLRenderer(gl.parts, gl.body_of_owner, gl.lighting, welded=False)
+    try:
+        assert len(welded._buffers) == 3 and len(every_corner._buffers) == 2  # the index buffer
+        assert welded._buffers[0].size < every_corner._buffers[0].size / 2  # fewer vertices to shade
+        for camera in CAMERAS:
+            for pose in poses:
+                matrix = camera.cam_to_world(pose)
+                for a, b in zip(every_corner.render(camera, matrix), welded.render(camera, matrix)):
+                    assert np.array_equal(a, b)
+    finally:
+        every_corner.close()
+
+
 def test_resolution_can_change_between_renders(worlds):
     _tiny, gl, poses = worlds
     small = gl.render(poses[0], CameraConfig(width=64, height=48, hfov_deg=90))

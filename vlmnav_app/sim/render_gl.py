@@ -20,7 +20,8 @@ Same image as TinyRenderer, by construction:
 
 A mesh home (every part a mesh) is drawn from an index buffer over welded vertices, each
 triangle's normal read by gl_PrimitiveID (`gl_indexed.py`: the same numbers, the same pixels),
-in 0.5 m cubes culled by the frustum, and kept in the disk cache; other scenes from the flat list.
+in 0.5 m cubes culled by the frustum, and kept in the disk cache; other scenes from the flat list
+over its welded corners (`welded_corners`: an index buffer, the same pixels).
 
 One EGL context serves every renderer of a process (contexts are costly: threads and memory
 in llvmpipe); each render makes it current under a lock, so renders from several threads
@@ -39,8 +40,8 @@ import numpy as np
 from vlmnav_app.scenes.parts import Part
 
 from .camera import CameraConfig
-from .gl_indexed import (FACE_TEXTURE_WIDTH, IndexedMesh, entry_name, face_arrays, face_texture, read_entry_mesh,
-                         save_entry, weld)
+from .gl_indexed import (FACE_TEXTURE_WIDTH, IndexedMesh, _groups, entry_name, face_arrays, face_texture,
+                         read_entry_mesh, save_entry, weld)
 from .gl_meshes import SceneMesh, scene_mesh
 from .textures import part_texture_key, texture_pixels
 
@@ -241,9 +242,11 @@ class GLRenderer:
     """The scene's parts on the GPU (or llvmpipe); `render` returns (rgb, depth, mask)."""
 
     def __init__(self, parts: Sequence[Part], body_of_owner: dict[str, int], lighting, textures: bool = True,
-                 indexed: bool = True):
+                 indexed: bool = True, welded: bool = True):
         """`indexed`: draw a mesh home (every part a mesh) from an index buffer (the same pixels;
-        False: the flat triangle list, for comparison)."""
+        False: the flat triangle list, for comparison). `welded`: draw any other scene's flat
+        list from an index buffer over its equal corners (`welded_corners`: the same pixels;
+        False: every corner, for comparison)."""
         self.ctx = _SharedContext.get()
         self._targets: dict[tuple[int, int], _Target] = {}
         # Scans and artists' meshes are not reliably wound: draw both sides of a mesh home.
@@ -265,7 +268,10 @@ class GLRenderer:
                 self._program = self.ctx.program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
             self.triangles = mesh.triangles
             self._textures = self._upload_textures(layers, [image for image, _ in images.values()])
-            self._buffers, self._vao = self._upload_indexed(mesh) if self.indexed else self._upload_mesh(mesh)
+            if self.indexed:
+                self._buffers, self._vao = self._upload_indexed(mesh)
+            else:  # a mesh home's chunks are drawn by corner ranges: its flat list stays as it is
+                self._buffers, self._vao = self._upload_mesh(mesh, welded and self._chunks is None)
             self._set_lighting(lighting)
 
     # ------------------------------------------------------------------ setup
@@ -288,17 +294,22 @@ class GLRenderer:
         self._program["textures"].value = 0
         return texture
 
-    def _upload_mesh(self, mesh: SceneMesh):
-        floats = self.ctx.buffer(np.ascontiguousarray(mesh.floats).tobytes() or b"\0" * 44)
-        ints = self.ctx.buffer(np.ascontiguousarray(mesh.ints).tobytes() or b"\0" * 12)
+    def _upload_mesh(self, mesh: SceneMesh, welded: bool):
+        vertices, index = (mesh.floats, mesh.ints), None
+        if welded and len(mesh.floats):
+            *vertices, index = welded_corners(mesh)
+        floats = self.ctx.buffer(np.ascontiguousarray(vertices[0]).tobytes() or b"\0" * 44)
+        ints = self.ctx.buffer(np.ascontiguousarray(vertices[1]).tobytes() or b"\0" * 12)
+        indices = self.ctx.buffer(index.tobytes()) if index is not None else None
         vao = self.ctx.vertex_array(
             self._program,
             [
                 (floats, "3f 3f 2f 3f", "in_position", "in_normal", "in_uv", "in_colour"),
                 (ints, "3i", "in_ids"),
             ],
+            index_buffer=indices, index_element_size=4,
         )
-        return (floats, ints), vao
+        return tuple(b for b in (floats, ints, indices) if b is not None), vao
 
     def _upload_indexed(self, mesh: IndexedMesh):
         floats = self.ctx.buffer(mesh.floats.tobytes())
@@ -397,6 +408,20 @@ class GLRenderer:
             self._program.release()
         self._targets.clear()
         self.ctx = None
+
+
+def welded_corners(mesh: SceneMesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(floats, ints, indices): the flat list's corners that carry the same bits in every
+    attribute (position, normal, uv, colour, body, layer, tie rank) as one vertex, numbered by
+    first use, and the index buffer that draws the same triangles in the same order. The vertex
+    stage shades each vertex once (a bundled apartment: 41k corners, 13k vertices; 9.6 -> 8.3 ms
+    a 512x288 frame on llvmpipe, docs/BENCHMARKS.md); every triangle gets the same numbers, so
+    the pixels are the same (tests/sim/test_render_gl.py)."""
+    floats, ints = np.ascontiguousarray(mesh.floats), np.ascontiguousarray(mesh.ints)
+    words = [floats[:, k].view(np.uint32) for k in range(floats.shape[1])]
+    words += [ints[:, k].view(np.uint32) for k in range(ints.shape[1])]
+    vertex, first = _groups(words)
+    return floats[first], ints[first], vertex.astype(np.uint32)
 
 
 def _indexed_mesh(parts: Sequence[Part], body_of_owner: dict[str, int], image_layer) -> tuple[IndexedMesh, "Chunks"]:
