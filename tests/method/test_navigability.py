@@ -117,3 +117,32 @@ def test_outputs_for_the_pipeline_view():
     grid = nav.grid.image()
     assert grid.ndim == 3 and grid.dtype == np.uint8
     assert len(nav.usable_actions()) == int(nav.usable.sum())
+
+
+SCENES = {"open floor": S.open_floor, "corridor": S.corridor, "room corner": S.room_corner, "demo room": S.demo_room}
+VARIANTS = [{}, {"window": 1}, {"window": 9, "min_free_samples": 30}, {"max_floor_in_window": 0}, {"num_directions": 7},
+            {"depth_dropout": 0.3, "depth_noise_std": 0.05}]
+
+
+@pytest.mark.parametrize("scene", SCENES.values(), ids=SCENES.keys())
+def test_the_rays_at_once_give_the_one_by_one_distances_bit_for_bit(scene):
+    from dataclasses import replace
+
+    from vlmnav_app.method import navigability as N
+
+    compared = 0
+    for pose in (Pose2D(0, 0, 0), Pose2D(0.4, -0.3, 0.7), Pose2D(1.0, 0.5, -2.5)):
+        obs = S.render(scene(), pose)
+        for variant in VARIANTS:
+            settings = NavigabilitySettings(mode="ray", **variant)
+            depth = N.corrupt_depth(obs.depth, settings, seed=(settings.depth_noise_seed, 3))
+            thetas = N.direction_thetas(obs.intrinsics.hfov_rad, settings)
+            probes, usable = N.probe_directions(obs, thetas, settings)
+            floor = N.floor_mask_from_depth(depth, obs, settings)
+            start = N.geometry.foot_pixel(obs.pose, obs.intrinsics, obs.cam_to_world)
+            one, at_once = usable.copy(), usable.copy()
+            a = N._ray_distances_one_by_one(obs, depth, floor, start, probes, one, replace(settings))
+            b = N._ray_distances_at_once(obs, depth, floor, start, probes, at_once, settings)
+            assert np.array_equal(a, b, equal_nan=True) and np.array_equal(one, at_once)
+            compared += int(np.isfinite(a).sum())
+    assert compared > 200

@@ -180,6 +180,16 @@ def ray_distances(
     usable: np.ndarray,
     settings: NavigabilitySettings,
 ) -> np.ndarray:
+    """r of every usable direction ("ray": all directions at once, `_ray_distances_at_once`;
+    "floor-seg": one by one). A direction whose ray misses the image becomes unusable."""
+    if settings.mode == "ray":
+        return _ray_distances_at_once(obs, depth, floor, start, probe_pixels, usable, settings)
+    return _ray_distances_one_by_one(obs, depth, floor, start, probe_pixels, usable, settings)
+
+
+def _ray_distances_one_by_one(obs, depth, floor, start, probe_pixels, usable, settings) -> np.ndarray:
+    """The ray of each usable direction in turn: `line_samples`, `first_obstacle_sample`,
+    `sample_distance`."""
     height, width = floor.shape
     r = np.full(len(probe_pixels), np.nan)
     for index in np.flatnonzero(usable):
@@ -192,6 +202,76 @@ def ray_distances(
             r[index] = 0.0
             continue
         r[index] = sample_distance(obs, depth, samples, stop, settings)
+    return r
+
+
+def _ray_distances_at_once(obs, depth, floor, start, probe_pixels, usable, settings) -> np.ndarray:
+    """`_ray_distances_one_by_one` for the depth rays of all usable directions in one pass over
+    a (directions, samples) array: the same samples from the same float operations, the same
+    window counts (integers) and the same point arithmetic, so the same r, bit for bit
+    (tests/method/test_navigability.py); 4 -> ~1 ms a step at 512x288."""
+    height, width = floor.shape
+    r = np.full(len(probe_pixels), np.nan)
+    indices = np.flatnonzero(usable)
+    if not len(indices):
+        return r
+    start = np.asarray(start, float)
+    direction = np.asarray(probe_pixels, float)[indices] - start  # line_samples' `through - start`
+    if (np.abs(direction) < 1e-12).any():  # an axis-parallel ray: the one-by-one way decides
+        return _ray_distances_one_by_one(obs, depth, floor, start, probe_pixels, usable, settings)
+    # line_samples: where each ray enters and leaves the image
+    s_enter, s_exit = np.zeros(len(indices)), np.full(len(indices), np.inf)
+    for axis, size in ((0, width), (1, height)):
+        d, p = direction[:, axis], start[axis]
+        s0, s1 = (0.0 - p) / d, (size - 1 - p) / d
+        s_enter, s_exit = np.maximum(s_enter, np.minimum(s0, s1)), np.minimum(s_exit, np.maximum(s0, s1))
+    misses = s_enter > s_exit
+    usable[indices[misses]] = False
+    keep = ~misses
+    indices, direction, s_enter, s_exit = indices[keep], direction[keep], s_enter[keep], s_exit[keep]
+    if not len(indices):
+        return r
+    per_pixel = 1.0 / np.maximum(np.abs(direction[:, 0]), np.abs(direction[:, 1]))
+    count = ((s_exit - s_enter) / per_pixel).astype(np.int64) + 1  # int() of a positive float
+    steps = np.arange(int(count.max()))
+    valid = steps[None, :] < count[:, None]
+    s = s_enter[:, None] + per_pixel[:, None] * steps[None, :]
+    u = np.rint(start[0] + s * direction[:, 0:1]).astype(np.int64)
+    v = np.rint(start[1] + s * direction[:, 1:2]).astype(np.int64)
+    np.clip(u, 0, width - 1, out=u)
+    np.clip(v, 0, height - 1, out=v)
+    u[~valid], v[~valid] = 0, 0  # past a ray's end: never read as samples
+    # first_obstacle_sample: windows of `window` samples holding at most max_floor_in_window floor pixels
+    is_floor = floor[v, u] & valid
+    w = settings.window
+    sums = np.zeros((len(indices), is_floor.shape[1] + 1), np.int64)
+    np.cumsum(is_floor, axis=1, out=sums[:, 1:])
+    window_count = sums[:, w:] - sums[:, :-w]  # (n, samples - w + 1): the window starting at each sample
+    window_ok = steps[None, : window_count.shape[1]] < (count - w + 1)[:, None]
+    hit = (window_count <= settings.max_floor_in_window) & window_ok
+    any_hit = hit.any(axis=1)
+    first_hit = np.where(any_hit, hit.argmax(axis=1), count - 1) if hit.shape[1] else count - 1
+    stop = np.where(count < w, count - 1, first_hit)
+    zero = ~is_floor[:, 0] | (any_hit & (count >= w) & (first_hit < settings.min_free_samples))
+    # sample_distance: back from the stop to the nearest sample with a finite, positive depth
+    z = depth[v, u]
+    with np.errstate(invalid="ignore"):
+        good = np.isfinite(z) & (z > 0.0) & (steps[None, :] <= stop[:, None])
+    last_good = np.where(good.any(axis=1), good.shape[1] - 1 - good[:, ::-1].argmax(axis=1), -1)
+    k, pose = obs.intrinsics, obs.pose
+    rotation, translation = obs.cam_to_world[:3, :3], obs.cam_to_world[:3, 3]
+    for row, index in enumerate(indices):
+        if zero[row]:
+            r[index] = 0.0
+            continue
+        at = last_good[row]
+        if at < 0:
+            r[index] = 0.0
+            continue
+        pu, pv, pz = u[row, at], v[row, at], float(z[row, at])
+        ray = np.array([(pu - k.cx) / k.fx, (pv - k.cy) / k.fy, 1.0])
+        point = rotation @ (ray * pz) + translation
+        r[index] = float(math.hypot(point[0] - pose.x, point[1] - pose.y))
     return r
 
 
