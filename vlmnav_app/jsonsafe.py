@@ -20,8 +20,16 @@ def json_safe(value: Any) -> Any:
     instances -> dicts of their fields (recursively). For a dataclass, the same as
     `json_safe(dataclasses.asdict(value))` in one walk: asdict deep-copies every field first
     (a step's record: 0.7 against 0.3 ms)."""
-    if type(value) in _PLAIN:  # most of a line's values: done before the checks below
+    kind = type(value)
+    if kind in _PLAIN:  # most of a line's values: done before the checks below
         return value
+    # the plain containers and floats by their exact type (the ABC check of Mapping is slow)
+    if kind is float:
+        return value if math.isfinite(value) else None
+    if kind is dict:
+        return {(k if type(k) is str else str(k)): json_safe(v) for k, v in value.items()}
+    if kind is list or kind is tuple:
+        return [json_safe(v) for v in value]
     if isinstance(value, Mapping):
         return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
