@@ -21,3 +21,14 @@ def test_the_measured_console_renders_at_the_given_size():
     result = run_cli("console-perf", "--steps", "2", "--width", "320", "--height", "180", timeout=300)
     assert result.returncode == 0, result.stderr
     assert "camera 320x180" in result.stdout, result.stdout
+    assert "click -> images in parts" in result.stdout and "browser decode + paint" in result.stdout
+
+
+def test_the_parts_of_click_to_images_add_up_to_it():
+    from vlmnav_app.console.perf import PARTS, _parts
+
+    marks = {"job_start": 100.010, "view": 100.060, "action_end": 100.055, "panels_drawn": 100.090, "panels_sent": 100.091}
+    parts = _parts([100_000.0, 100_120.0, 100_150.0], marks)  # click, new src, painted (ms)
+    assert list(parts) == list(PARTS)
+    assert sum(parts.values()) == pytest.approx(150.0)
+    assert parts["server step"] == pytest.approx(45.0) and parts["browser decode + paint"] == pytest.approx(30.0)

@@ -100,6 +100,10 @@ class ConsoleApp:
         self.reveal_goal = False
         self._mode_requested: Mode = settings.mode
         self.job_times_ms: list[tuple[float, float]] = []
+        # The last 100 jobs' moments (time.time(): the browser's clock is the same one), for the
+        # parts of console-perf's click-to-images: job start, action done, panels drawn, sent.
+        self.job_marks: list[dict[str, float]] = []
+        self._marks: dict[str, float] | None = None
         self.scene_view = SceneView(self.server)
         self.scene_view.cast_rays = lambda starts, ends: self.session.stepper.env.world.cast_rays(starts, ends)
         self.scene_view.show_scene(self.session.scene)
@@ -467,6 +471,7 @@ class ConsoleApp:
         def job() -> bool:
             ok = True
             started, cpu_started = time.perf_counter(), time.thread_time()
+            self._marks = {"job_start": time.time()}
             try:
                 action()
             except UserError as error:
@@ -476,10 +481,14 @@ class ConsoleApp:
                 ok = False
                 log.error("console job failed:\n%s", traceback.format_exc())
                 self.notify_all("Internal error", f"{type(error).__name__}: {error}".splitlines()[0], color="red")
+            self._marks["action_end"] = time.time()
             self.publish()
             # The last 100 jobs' wall and worker-thread CPU times, for `vlmnav-app console-perf`.
             self.job_times_ms.append((1000 * (time.perf_counter() - started), 1000 * (time.thread_time() - cpu_started)))
             del self.job_times_ms[:-100]
+            self.job_marks.append(self._marks)
+            del self.job_marks[:-100]
+            self._marks = None
             return ok
 
         # None when busy: the caller says so (_from_ui tells the clicking tab only; telling every
@@ -533,9 +542,13 @@ class ConsoleApp:
         and the 3D view follows `scene_after_panels_s` later, after the browser has painted
         them (docs/BENCHMARKS.md, "Console")."""
         view = replace(self.session.view(), running=self.running)
+        marks = self._marks if self._marks is not None else {}
+        marks["view"] = time.time()
         with self.server.atomic():
             self.panels.draw(view)
+        marks["panels_drawn"] = time.time()
         self.server.flush()
+        marks["panels_sent"] = time.time()
         if self.settings.scene_after_panels_s > 0:
             time.sleep(self.settings.scene_after_panels_s)
         with self.server.atomic():

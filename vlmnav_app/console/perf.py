@@ -89,14 +89,17 @@ def measure(steps: int = 20, scene: str | None = None, scene_after_panels_s: flo
                         const click = window.__clicks.slice(c).find(k => k.label === 'Step').t;
                         const images = labels.map(l => window.__imgChanges.slice(n).find(x => x.label === l));
                         const scene = window.__sceneChanges.slice(s)[0];
+                        const o = performance.timeOrigin;
                         return {src: Math.max(...images.map(x => x.t)) - click,
                                 images: Math.max(...images.map(x => x.painted)) - click,
-                                scene: scene.drawn - click};
+                                scene: scene.drawn - click, epoch: [o + click, o + Math.max(...images.map(x => x.t)),
+                                                                    o + Math.max(...images.map(x => x.painted))]};
                     }""",
                     [marks, [ANNOTATED_LABEL, MAP_LABEL]],
                 )
                 wall_ms, cpu_ms = app.job_times_ms[-1]
                 row.update(server_ms=wall_ms, server_cpu_ms=cpu_ms, bytes=sum(received[bytes_before:]))
+                row.update(_parts(row.pop("epoch"), app.job_marks[-1]))
                 rows.append(row)
     finally:
         app.close()
@@ -114,9 +117,21 @@ def measure(steps: int = 20, scene: str | None = None, scene_after_panels_s: flo
         "click_to_scene_ms_median": statistics.median(column("scene")),
         "server_job_ms_median": statistics.median(column("server_ms")),
         "server_job_cpu_ms_median": statistics.median(column("server_cpu_ms")),
+        "parts_ms_median": {part: statistics.median(column(part)) for part in PARTS},
         "bytes_per_step_median": statistics.median(column("bytes")),
         "bytes_per_step_all": column("bytes"),
     }
+
+
+# Click-to-images in parts, on the one clock (the page's timeOrigin + now against time.time()).
+PARTS = {"to the server": ("click", "job_start"), "server step": ("job_start", "action_end"),
+         "view + encode": ("action_end", "panels_drawn"), "send": ("panels_drawn", "panels_sent"),
+         "websocket + page": ("panels_sent", "src"), "browser decode + paint": ("src", "painted")}
+
+
+def _parts(epoch_ms: list[float], marks: dict[str, float]) -> dict[str, float]:
+    moments = {"click": epoch_ms[0] / 1000, "src": epoch_ms[1] / 1000, "painted": epoch_ms[2] / 1000, **marks}
+    return {part: 1000 * (moments[b] - moments[a]) for part, (a, b) in PARTS.items()}
 
 
 def _wait_idle(app, timeout_s: float = 60.0) -> None:
@@ -167,6 +182,7 @@ def main(steps: int = 20, scene: str | None = None, json_path: Path | None = Non
     print(f"  Step click -> 3D view redrawn: median {figures['click_to_scene_ms_median']:.0f} ms")
     print(f"  of which the server's step job (sim + method + drawing): median {figures['server_job_ms_median']:.0f} ms"
           f" wall, {figures['server_job_cpu_ms_median']:.0f} ms CPU of the worker thread")
+    print("  click -> images in parts (medians): " + ", ".join(f"{part} {ms:.0f} ms" for part, ms in figures["parts_ms_median"].items()))
     print(f"  websocket bytes received per step: median {figures['bytes_per_step_median'] / 1024:.1f} KiB")
     if json_path:
         json_path.write_text(json.dumps(figures, indent=2))
