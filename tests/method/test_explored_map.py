@@ -141,3 +141,14 @@ def test_the_default_map_render_is_the_cells_coloured_and_shrunk():
     i0, j0 = math.floor((2.2 - 4.0) / m.cell), math.floor((1.1 - 4.0) / m.cell)
     turned = cv2.flip(cv2.transpose(m.window(i0, j0, n, n, patch)), 0)
     assert turned.any() and np.array_equal(image, _coloured_then_shrunk(turned, 400))
+
+
+def test_the_probes_of_all_directions_at_once_are_the_probe_points_bit_for_bit():
+    rng = np.random.default_rng(4)
+    explored_map = ExploredMap()
+    for _ in range(20):
+        pose = Pose2D(*rng.uniform(-9, 9, 2), float(rng.uniform(-np.pi, np.pi)))
+        thetas, r = rng.uniform(-1.5, 1.5, 30), rng.uniform(0.0, 4.0, 30)
+        expected = np.stack([explored_map.probe_points(pose, float(t), float(d)) for t, d in zip(thetas, r)])
+        assert np.array_equal(explored_map._probes(pose, thetas, r), expected)
+    assert explored_map._probes(Pose2D(0, 0, 0), [], []).shape == (0, 8, 2)

@@ -185,6 +185,22 @@ class ExploredMap:
         points = [(cx + o, cy) for o in offsets] + [(cx, cy + o) for o in offsets]
         return np.array(points)
 
+    def _probes(self, pose: Pose2D, thetas: Sequence[float], r: Sequence[float]) -> np.ndarray:
+        """`probe_points` of every (theta, r) as one (n, 8, 2) array: the centres from the same
+        float expressions, the offsets added by numpy (the same sums), without an array a probe."""
+        s = self.settings
+        centres = np.array([(pose.x + s.probe_fraction * float(d) * math.cos(pose.yaw + float(t)),
+                             pose.y + s.probe_fraction * float(d) * math.sin(pose.yaw + float(t)))
+                            for t, d in zip(thetas, r)], float).reshape(-1, 2)
+        offsets = np.array([o for d in s.probe_offsets_m for o in (d, -d)], float)
+        k = len(offsets)
+        points = np.empty((len(centres), 2 * k, 2))
+        points[:, :k, 0] = centres[:, :1] + offsets  # (cx + o, cy)
+        points[:, :k, 1] = centres[:, 1:]
+        points[:, k:, 0] = centres[:, :1]  # (cx, cy + o)
+        points[:, k:, 1] = centres[:, 1:] + offsets
+        return points
+
     def is_unexplored(self, pose: Pose2D, theta: float, r: float, patch: MapPatch | None = None) -> bool:
         """e_i = 1: fewer than probe_min_explored of the probe's samples are explored."""
         hits = int(self.explored(self.probe_points(pose, theta, r), patch).sum())
@@ -194,7 +210,7 @@ class ExploredMap:
         """`is_unexplored` of each (theta, r), with one map lookup for all their probes."""
         if len(thetas) == 0:
             return []
-        points = np.stack([self.probe_points(pose, float(t), float(d)) for t, d in zip(thetas, r)])
+        points = self._probes(pose, thetas, r)
         hits = self.explored(points, patch).sum(axis=1)
         return [bool(h < self.settings.probe_min_explored) for h in hits]
 
