@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from vlmnav_app.vlm import gemini_wire
+from vlmnav_app.vlm.clients import WAYS
 from vlmnav_app.vlm.gemini import GeminiBackend, GeminiSettings, _answer_from
 from vlmnav_app.vlm.images import encode_jpeg
 from vlmnav_app.vlm.remote import GenerationSettings
@@ -31,7 +32,7 @@ CALLS = [  # (images, prompt, system)
 
 
 def backend_for(server, **changes):
-    settings = GeminiSettings(base_url=server.url, timeout_s=5.0, retry=FAST_RETRY, **changes)
+    settings = GeminiSettings(**{"base_url": server.url, "timeout_s": 5.0, "retry": FAST_RETRY, **changes})
     return GeminiBackend(settings, api_key=SECRET)
 
 
@@ -118,3 +119,15 @@ def test_where_the_sdk_writes_contents_otherwise_the_public_call_is_used(server,
     server.script(Reply(text="{'action': 2}"))
     assert backend.generate([image], "q").text == "{'action': 2}"
     assert len(server.requests[0].images()) == 1
+
+
+def test_backends_of_one_client_share_its_templates(server, image, monkeypatch):
+    made = []
+    real = gemini_wire.GeminiWire._make_template
+    monkeypatch.setattr(gemini_wire.GeminiWire, "_make_template",
+                        lambda self, system: made.append(system) or real(self, system))
+    backends = [backend_for(server, timeout_s=17.0) for _ in range(3 * WAYS)]  # a client in WAYS slots, in turn
+    for backend in backends:
+        backend._request(encoded(1, image), "q", "s")
+    assert made.count(None) == made.count("s") == WAYS and len(made) == 2 * WAYS  # once a client and system prompt
+    assert server.requests[0].raw == server.requests[-1].raw

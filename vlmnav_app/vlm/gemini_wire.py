@@ -32,6 +32,8 @@ from .images import EncodedImage
 log = logging.getLogger(__name__)
 
 _PROBE_JPEG = b"\xff\xd8\xff\xe0probe"
+_SHARED_TEMPLATES: dict[tuple, tuple[Any, "_Template"]] = {}  # key -> (the API client, its template)
+_MAX_SHARED_TEMPLATES = 256
 
 
 class GeminiWire:
@@ -85,7 +87,15 @@ class GeminiWire:
     def _template(self, system: str | None) -> "_Template":
         template = self._templates.get(system)
         if template is None:
-            template = self._templates[system] = self._make_template(system)
+            # The backends of an eval (one an episode) share a few SDK clients: their templates
+            # are made once a client, model, configuration and system prompt.
+            key = (id(self._api), self._model, repr(sorted(self._config_fields.items())), system)
+            shared = _SHARED_TEMPLATES.get(key)
+            if shared is None or shared[0] is not self._api:
+                if len(_SHARED_TEMPLATES) >= _MAX_SHARED_TEMPLATES:
+                    _SHARED_TEMPLATES.clear()
+                shared = _SHARED_TEMPLATES[key] = (self._api, self._make_template(system))
+            template = self._templates[system] = shared[1]
         return template
 
     def _make_template(self, system: str | None) -> "_Template":
