@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 import pytest
 
 from vlmnav_app.scenes.parts import scene_parts
@@ -161,3 +163,25 @@ def test_custom_radius():
     body = AgentBody(scene_parts(box_room(6.0, 5.0)), AgentConfig(radius_m=0.3))
     result = body.move(Pose2D(3.0, 2.5, 0.0), 0.0, 5.0)
     assert abs((6.0 - WALL_HALF - result.pose.x) - 0.3) < 0.01
+
+
+def test_the_nearest_rectangle_gives_the_all_pairs_numbers_bit_for_bit():
+    """`_nearest_rect` works out the gradient for each point's nearest rectangle only: the same
+    distance and gradient as `_rect_sdf` over every pair, then the nearest."""
+    from vlmnav_app.sim import footprint as F
+
+    rng = np.random.default_rng(0)
+    for trial in range(200):
+        k, n = int(rng.integers(1, 40)), int(rng.integers(1, 80))
+        points, centres = rng.uniform(-5, 5, (k, 2)), rng.uniform(-5, 5, (n, 2))
+        halves, angles = rng.uniform(0.05, 2, (n, 2)), rng.uniform(-np.pi, np.pi, n)
+        axes = np.stack([np.cos(angles), np.sin(angles)], 1)
+        if trial % 5 == 0:  # axis-aligned, some points on centres and edges (the gradient's ties)
+            axes[:] = (1.0, 0.0)
+            m = min(k, n)
+            points[:m] = centres[:m] + (halves[:m] if trial % 10 == 0 else 0.0)
+        d, g = F._rect_sdf(points, centres, halves, axes)
+        nearest = np.argmin(d, axis=1)
+        rows = np.arange(k)
+        distance, gradient = F._nearest_rect(points, centres, halves, axes)
+        assert np.array_equal(distance, d[rows, nearest]) and np.array_equal(gradient, g[rows, nearest])

@@ -127,10 +127,7 @@ class Footprints:
         best = np.full(len(points), np.inf)
         grad = np.zeros((len(points), 2))
         if len(self.rect_center):
-            d, g = _rect_sdf(points, self.rect_center, self.rect_half, self.rect_axis)
-            i = np.argmin(d, axis=1)
-            rows = np.arange(len(points))
-            best, grad = d[rows, i], g[rows, i]
+            best, grad = _nearest_rect(points, self.rect_center, self.rect_half, self.rect_axis)
         if len(self.circle_center):
             offset = points[:, None, :] - self.circle_center[None]
             norm = np.linalg.norm(offset, axis=2)
@@ -154,10 +151,8 @@ class Footprints:
         points = np.asarray(points, float).reshape(-1, 2)
         depth, grad = np.full(len(points), -np.inf), np.zeros((len(points), 2))
         if len(self.floor_center):
-            d, g = _rect_sdf(points, self.floor_center, self.floor_half, self.floor_axis)
-            i = np.argmin(d, axis=1)  # the floor the point is deepest in
-            rows = np.arange(len(points))
-            depth, grad = -d[rows, i], -g[rows, i]
+            d, g = _nearest_rect(points, self.floor_center, self.floor_half, self.floor_axis)  # the floor it is deepest in
+            depth, grad = -d, -g
         if self.raster is not None:
             d, g = self.raster.floor_depth(points)
             deeper = d > depth
@@ -236,6 +231,24 @@ def _circle_meets_box(center: np.ndarray, radius: np.ndarray, lo: np.ndarray, hi
 
 def _rect_sdf(points: np.ndarray, center: np.ndarray, half: np.ndarray, axis: np.ndarray):
     """Signed distance (K, N) from points (K, 2) to rotated rectangles, and its gradient (K, N, 2)."""
+    distance, local, q, outside, outside_norm = _rect_distance(points, center, half, axis)
+    return distance, _rect_gradient(local, q, outside, outside_norm, axis[None, :, 0], axis[None, :, 1])
+
+
+def _nearest_rect(points: np.ndarray, center: np.ndarray, half: np.ndarray, axis: np.ndarray):
+    """`_rect_sdf`'s distance (K,) to each point's nearest rectangle and the gradient (K, 2)
+    there: the same numbers, the gradient worked out for that rectangle only (it was two
+    thirds of a collision-checked move's CPU, for all K x N pairs)."""
+    distance, local, q, outside, outside_norm = _rect_distance(points, center, half, axis)
+    i = np.argmin(distance, axis=1)
+    rows = np.arange(len(points))
+    grad = _rect_gradient(local[rows, i], q[rows, i], outside[rows, i], outside_norm[rows, i], axis[i, 0], axis[i, 1])
+    return distance[rows, i], grad
+
+
+def _rect_distance(points: np.ndarray, center: np.ndarray, half: np.ndarray, axis: np.ndarray):
+    """Signed distance (K, N) from points (K, 2) to rotated rectangles, with the pieces of its
+    gradient: the points in each rectangle's frame and their excess over its half sizes."""
     offset = points[:, None, :] - center[None]  # (K, N, 2)
     ux, uy = axis[None, :, 0], axis[None, :, 1]
     local = np.stack([offset[..., 0] * ux + offset[..., 1] * uy, -offset[..., 0] * uy + offset[..., 1] * ux], -1)
@@ -243,7 +256,12 @@ def _rect_sdf(points: np.ndarray, center: np.ndarray, half: np.ndarray, axis: np
     outside = np.maximum(q, 0.0)
     outside_norm = np.linalg.norm(outside, axis=-1)
     inside = np.minimum(np.max(q, axis=-1), 0.0)
-    distance = outside_norm + inside
+    return outside_norm + inside, local, q, outside, outside_norm
+
+
+def _rect_gradient(local, q, outside, outside_norm, ux, uy):
+    """The distance's unit gradient in the world frame, element by element (any leading shape;
+    ux, uy: the rectangles' axes broadcast to it)."""
     sign = np.where(local >= 0, 1.0, -1.0)
     grad_out = outside / np.maximum(outside_norm, 1e-12)[..., None]
     along_x = (q[..., 0] >= q[..., 1])[..., None]
@@ -252,4 +270,4 @@ def _rect_sdf(points: np.ndarray, center: np.ndarray, half: np.ndarray, axis: np
     world_grad = np.stack(
         [local_grad[..., 0] * ux - local_grad[..., 1] * uy, local_grad[..., 0] * uy + local_grad[..., 1] * ux], -1
     )
-    return distance, world_grad
+    return world_grad
