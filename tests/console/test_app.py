@@ -310,3 +310,33 @@ def test_an_upload_while_a_job_runs_waits_for_it_instead_of_being_lost(make_app,
     release.set()
     assert future.result(timeout=60) is True
     assert app.session.goal.kind == "image"
+
+
+def test_the_sidebar_images_go_out_before_the_pipeline_tabs(make_app):
+    """A step's annotated view and map are sent in a batch of their own, before the Pipeline
+    tab's stage images are made (session.LazyImages) and sent."""
+    app = make_app()
+    events = []
+    server, panels = app.server, app.panels
+    names = {id(getattr(panels, name)): name for name in ("annotated", "map", "pipeline")}
+    handle_type = type(panels.annotated)
+    original = handle_type.image
+
+    def record(self, value):
+        if id(self) in names:
+            events.append(names[id(self)])
+        original.fset(self, value)
+
+    real_flush, real_draw = server.flush, panels.draw_pipeline
+    handle_type.image = property(original.fget, record)
+    try:
+        server.flush = lambda: (events.append("flush"), real_flush())[1]
+        panels.draw_pipeline = lambda view: (events.append("made" if view.pipeline_images._images is None else "early"),
+                                             real_draw(view))[1]
+        events.clear()
+        app.step().result()
+    finally:
+        handle_type.image = original
+    first_flush = events.index("flush")
+    assert {"annotated", "map"} <= set(events[:first_flush]) and "pipeline" not in events[:first_flush]
+    assert events[first_flush + 1:first_flush + 3] == ["made", "pipeline"]

@@ -540,15 +540,19 @@ class ConsoleApp:
         touches the 3D scene for its next frame, and a browser without a GPU spends 70-150 ms
         drawing that frame. So the panels (what the VLM sees, the map, the status) go first,
         and the 3D view follows `scene_after_panels_s` later, after the browser has painted
-        them (docs/BENCHMARKS.md, "Console")."""
+        them (docs/BENCHMARKS.md, "Console"). The Pipeline tab's images are made and sent
+        right after the other panels, not before them (13 ms a step at 512x288)."""
         view = replace(self.session.view(), running=self.running)
         marks = self._marks if self._marks is not None else {}
         marks["view"] = time.time()
         with self.server.atomic():
-            self.panels.draw(view)
+            self.panels.draw(view, pipeline=False)
         marks["panels_drawn"] = time.time()
         self.server.flush()
         marks["panels_sent"] = time.time()
+        with self.server.atomic():  # the Pipeline tab's images after the sidebar's (LazyImages)
+            self.panels.draw_pipeline(view)
+        self.server.flush()
         if self.settings.scene_after_panels_s > 0:
             time.sleep(self.settings.scene_after_panels_s)
         with self.server.atomic():

@@ -187,8 +187,9 @@ class Panels:
         if self._last_view is not None:
             self.status.content = status_markdown(replace(self._last_view, status=status, message=message))
 
-    def draw(self, view: ViewState) -> None:
-        """Everything that changes per step. Call inside `server.atomic()`."""
+    def draw(self, view: ViewState, pipeline: bool = True) -> None:
+        """Everything that changes per step (`pipeline=False`: all but the Pipeline tab's
+        images, which `draw_pipeline` then draws). Call inside `server.atomic()`."""
         width = self.settings.sidebar_image_width
         self._last_view = view
         self.status.content = status_markdown(view)
@@ -198,12 +199,8 @@ class Panels:
             self.annotated.image = fit_width(view.annotated_image, width)
         if view.map_image is not None:
             self.map.image = fit_width(view.map_image, width)
-        tiles = [(text, view.pipeline_images[key]) for key, text in PIPELINE_STAGES if key in view.pipeline_images]
-        self.pipeline.image = mosaic(tiles, columns=2, tile_width=PIPELINE_TILE_WIDTH)
-        grid = view.pipeline_images.get("grid")
-        self.grid.visible = grid is not None  # only the footprint navigability has a grid
-        if grid is not None:
-            self.grid.image = fit_width(grid, width)
+        if pipeline:
+            self.draw_pipeline(view)
         self.pipeline_facts.content = pipeline_markdown(view)
         self.prompt.content = code_block(wrap_lines(view.prompt or "(no prompt yet)"))
         self.answer.content = code_block(wrap_lines(view.answer or "(no answer yet)"))
@@ -216,6 +213,17 @@ class Panels:
         self.agreement.content = markdown(
             "**Record directory:** {recorded}  \n**This session (recorded or not):** {all}",
             recorded=view.recorded_agreement or "not recording", all=view.agreement or "no decisions yet")
+
+
+    def draw_pipeline(self, view: ViewState) -> None:
+        """The Pipeline tab's stage mosaic and top-down grid. Call inside `server.atomic()`."""
+        images = view.pipeline_images
+        tiles = [(text, images[key]) for key, text in PIPELINE_STAGES if key in images]
+        self.pipeline.image = mosaic(tiles, columns=2, tile_width=PIPELINE_TILE_WIDTH)
+        grid = images.get("grid")
+        self.grid.visible = grid is not None  # only the footprint navigability has a grid
+        if grid is not None:
+            self.grid.image = fit_width(grid, self.settings.sidebar_image_width)
 
 
 def wrap_lines(text: str, width: int = CODE_WRAP_CHARS) -> str:

@@ -19,7 +19,8 @@ from __future__ import annotations
 import math
 import threading
 import time
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -538,7 +539,9 @@ class EpisodeSession:
                 annotated_image=annotated,
                 map_image=explored_map_image(self.agent, pending.proposal if pending.candidates else None,
                                              ended_at=observation.pose if counters.done else None),
-                pipeline_images=pipeline_images(pending, with_choice=not hide_answer),
+                # made when the Pipeline tab is drawn, after the sidebar images have gone (publish)
+                pipeline_images=LazyImages(lambda snapshot=replace(pending), choice=not hide_answer:
+                                           pipeline_images(snapshot, with_choice=choice)),
                 prompt=last.prompt or proposal_prompt(pending.proposal),
                 answer=last.answer,
                 parsed=last.parsed,
@@ -661,6 +664,31 @@ def _suggestion(pending: Pending) -> str:
         return (f"the VLM chose a point of its own final samples (heading "
                 f"{math.degrees(pending.vlm_action.theta):+.0f} deg): Enter / Y accepts it")
     return f"the VLM suggests {choice}: Enter / Y accepts, or pick another number"
+
+
+class LazyImages(Mapping):
+    """Images made on first use, once: the Pipeline tab's (13 ms of stage images and mosaic a
+    step at 512x288) are made after the sidebar's annotated view and map have been sent, so those
+    reach the browser first. Made from a copy of the step's `Pending` taken by `view`."""
+
+    def __init__(self, make: Callable[[], dict[str, np.ndarray]]):
+        self._make: Callable[[], dict[str, np.ndarray]] | None = make
+        self._images: dict[str, np.ndarray] | None = None
+
+    def _made(self) -> dict[str, np.ndarray]:
+        if self._images is None:
+            self._images = self._make()
+            self._make = None
+        return self._images
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self._made()[key]
+
+    def __iter__(self):
+        return iter(self._made())
+
+    def __len__(self) -> int:
+        return len(self._made())
 
 
 def pipeline_images(pending: Pending, with_choice: bool = True) -> dict[str, np.ndarray]:
