@@ -70,3 +70,17 @@ def test_steps_and_images_are_fsynced_before_their_episodes_line(episode_file, t
     assert sorted(path for kind, path in events if kind == "fsync" and path.endswith(".jpg")) == sorted(images)
     assert [e for e in events if e == ("fsync", steps_file)] == [("fsync", steps_file)] * EPISODES
     assert sum(e[0] == "steps" for e in events) > EPISODES
+
+
+def test_a_deferred_sync_skips_images_given_back(tmp_path):
+    """An image given back by `remove` (its line was not written) is not there to fsync."""
+    import numpy as np
+
+    from vlmnav_app.core.replay_log import ReplayImageWriter
+
+    writer = ReplayImageWriter(tmp_path)
+    writer.defer_sync()
+    written = writer.write("e00001_t00_s0000", {"raw": np.zeros((8, 8, 3), np.uint8), "map": np.zeros((8, 8, 3), np.uint8)})
+    writer.remove({"raw": written["raw"]})
+    writer.sync()
+    assert (tmp_path / written["map"]).is_file() and not (tmp_path / written["raw"]).exists()

@@ -109,7 +109,10 @@ class ReplayImageWriter:
             with self._unsynced_lock:
                 paths, self._unsynced = (self._unsynced, []) if self._unsynced is not None else ([], None)
             for path in paths:
-                descriptor = os.open(path, os.O_RDONLY)
+                try:
+                    descriptor = os.open(path, os.O_RDONLY)
+                except FileNotFoundError:
+                    continue  # given back by `remove` (its line was not written): nothing to keep
                 try:
                     os.fsync(descriptor)
                 finally:
