@@ -439,3 +439,32 @@ def test_every_function_has_a_test_and_a_docstring():
     for name in functions:
         assert getattr(vi, name).__doc__, f"{name} has no docstring"
         assert f"vi.{name}(" in source, f"{name} is not exercised here"
+
+
+def test_a_push_from_another_thread_sets_the_message_event_on_its_loop(served):
+    """viser's push set its asyncio.Event on the pushing thread while the loop added or removed a
+    waiter ("deque mutated during iteration": a console step lost with five tabs open). After
+    make_message_events_thread_safe a push from the worker's thread leaves the event alone until
+    the loop itself sets it: held here by keeping the loop busy."""
+    import threading
+
+    from vlmnav_app.web import viser_internals as vi
+
+    server, _, _ = served
+    vi.make_message_events_thread_safe()
+    loop, websock = vi.event_loop(server), vi.websock_server(server)
+    release, busy = threading.Event(), threading.Event()
+
+    def hold_the_loop() -> None:
+        busy.set()
+        release.wait(WAIT_S)
+
+    loop.call_soon_threadsafe(hold_the_loop)
+    assert busy.wait(WAIT_S)
+    try:
+        vi.message_event(websock).clear()
+        server.gui.add_markdown("pushed from the test's thread")  # a push, on this thread
+        assert not vi.message_event(websock).is_set()  # not set here, off the loop
+    finally:
+        release.set()
+    wait_until(lambda: vi.message_event(websock).is_set(), "the loop to set the event")

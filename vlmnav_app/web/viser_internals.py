@@ -23,11 +23,13 @@ calls each one against a real server, so a broken one fails by name):
   keeps in a local variable of its background worker (found by its port), the wire format of an
   outgoing frame (`_message_producer`) and the client subprotocol `viser-v{version}`;
 - `viser/infra/_async_message_buffer.py`: `AsyncMessageBuffer.buffer_lock`,
-  `id_from_redundancy_key`, `pop_message_locked`, `remove_from_buffer`.
+  `id_from_redundancy_key`, `pop_message_locked`, `remove_from_buffer`, `push`, `message_event`
+  and `event_loop` (`make_message_events_thread_safe`).
 """
 
 from __future__ import annotations
 
+import asyncio
 import gc
 from typing import Any, Callable
 
@@ -40,7 +42,7 @@ __all__ = [
     "event_loop", "websockets_server_on_port", "incoming_handlers", "viser_gui_handler", "gui_input_handle",
     "upload_state", "drop_upload_state", "gui_uuid", "gui_update_message", "queue_to_client",
     "drop_buffered_by_key", "drop_buffered_where", "run_javascript", "set_image_bytes", "client_subprotocol",
-    "decode_frame",
+    "decode_frame", "make_message_events_thread_safe", "message_event",
 ]
 
 _MISSING: Any = object()
@@ -214,3 +216,56 @@ def decode_frame(payload: bytes) -> list[dict]:
     compressed = int.from_bytes(payload[8:16], "little")
     inner = zstandard.ZstdDecompressor().decompress(payload[16:16 + compressed], max_output_size=size)
     return msgspec.msgpack.decode(inner)["messages"]
+
+
+class _LoopEvent:
+    """An asyncio.Event whose `set()` from another thread is handed to its own loop.
+
+    viser 1.1.1's `AsyncMessageBuffer.push` calls `message_event.set()` on the caller's thread
+    (and again through `call_soon_threadsafe`). asyncio.Event is not thread-safe: `set()` walks
+    the event's waiters while the loop thread adds or removes one, and with several tabs open a
+    step's status update raised "RuntimeError: deque mutated during iteration" in the console's
+    worker (the step was lost, the tabs saw "Internal error"). Only the loop awaits the event,
+    so setting it on the loop loses nothing."""
+
+    def __init__(self, event: asyncio.Event, loop: asyncio.AbstractEventLoop):
+        self._event, self._loop = event, loop
+
+    def set(self) -> None:
+        try:
+            running = asyncio.get_running_loop()
+        except RuntimeError:
+            running = None
+        if running is self._loop:
+            self._event.set()
+            return
+        try:
+            self._loop.call_soon_threadsafe(self._event.set)
+        except RuntimeError:
+            pass  # the loop is closed: no consumer is left to wake (viser tolerates this too)
+
+    def __getattr__(self, name: str) -> Any:  # wait, clear, is_set: the loop's own calls
+        return getattr(self._event, name)
+
+
+def make_message_events_thread_safe() -> None:
+    """Once per process: every message buffer's `message_event` becomes a `_LoopEvent` on the
+    first push (see its docstring; docs/upstream/viser-1.1.1-message-event.md)."""
+    from viser.infra._async_message_buffer import AsyncMessageBuffer
+
+    if getattr(AsyncMessageBuffer, "_vlmnav_thread_safe", False):
+        return
+    original = AsyncMessageBuffer.push
+
+    def push(self, message) -> None:
+        if not isinstance(self.message_event, _LoopEvent):
+            self.message_event = _LoopEvent(self.message_event, self.event_loop)
+        original(self, message)
+
+    AsyncMessageBuffer.push = push
+    AsyncMessageBuffer._vlmnav_thread_safe = True
+
+
+def message_event(websock) -> Any:
+    """The server-wide message buffer's event (what `make_message_events_thread_safe` wraps)."""
+    return websock.get_message_buffer().message_event
