@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from vlmnav_app.method import BaseAgent, Decision, Proposal
 from vlmnav_app.plugins import METHODS
 
 from .agents import calls_per_step, lab_agent
@@ -19,10 +20,10 @@ from .outcomes import CandidateOutcome, candidate_outcomes
 class MethodView:
     method: str
     summary: str
-    agent: object
-    proposal: object  # the method's own Proposal for the observation
+    agent: BaseAgent
+    proposal: Proposal  # the method's own Proposal for the observation
     calls: str  # VLM calls per step, in words
-    decision: object = None  # after Ask all
+    decision: Decision | None = None  # after Ask all
     outcomes: list[CandidateOutcome] = field(default_factory=list)  # after Reveal outcomes
 
     @property
