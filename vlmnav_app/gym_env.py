@@ -51,7 +51,7 @@ from .defaults import MAX_STEPS, SUCCESS_DISTANCE_M
 from .errors import UserError
 from .scenes.goals import MAX_GOAL_TEXT, goal_for_object, goal_instances, located_goal
 from .scenes.schema import OBJECTNAV_CATEGORIES, Scene
-from .types import Goal, PolarAction, Pose2D
+from .types import Goal, Observation, PolarAction, Pose2D
 
 ENV_IDS = {"objectnav": "vlmnav/ObjectNav-v0", "goat": "vlmnav/GOAT-v0"}
 GOAT_SUBTASKS = 5  # the shortest GOAT episode of the bundled set (episodes/goat_v1.json: 5-10)
@@ -102,9 +102,9 @@ class NavigationEnv(gym.Env):
         self._goals: list[Goal] = []
         self._subtask = 0
         self._measures = MeasureSet()
-        self._field = None
+        self._field: Any = None  # the subtask's GeodesicField
         self._pose: Pose2D | None = None
-        self._last = None
+        self._last: Observation | None = None
         self._reachable: list | None = None
 
     # -- Gymnasium API ---------------------------------------------------------------------
@@ -158,17 +158,25 @@ class NavigationEnv(gym.Env):
         values = np.asarray(action, dtype=float).ravel()
         if values.shape != (3,) or not np.isfinite(values).all():
             raise UserError(f"an action is three finite numbers (turn, forward, stop), got {action!r}")
-        turn, forward, stop = np.clip(values, self.action_space.low, self.action_space.high)
+        box = self.action_space
+        assert isinstance(box, spaces.Box)  # set in __init__
+        turn, forward, stop = np.clip(values, box.low, box.high)
         return PolarAction(theta=math.pi * float(turn), r=self.max_forward_m * float(forward), stop=bool(stop > 0.5))
 
     # -- subtasks and the core's measures ----------------------------------------------------
+
+    @property
+    def _here(self) -> Pose2D:
+        """Where the body stands (set by reset(): a step or subtask before it is refused)."""
+        assert self._pose is not None, "reset() first"
+        return self._pose
 
     def _begin_subtask(self) -> None:
         self._subtask += 1
         goal = self._goals[self._subtask]
         self._field = self.sim.goal_field(goal)
         self._measures = MeasureSet()
-        self._measures.reset(SubtaskStart(start=self._pose, shortest_path_m=_distance(self._field, self._pose),
+        self._measures.reset(SubtaskStart(start=self._here, shortest_path_m=_distance(self._field, self._here),
                                           max_steps=self.max_steps, goal_kind=goal.kind))
 
     def _next_subtask(self) -> None:
@@ -178,13 +186,13 @@ class NavigationEnv(gym.Env):
     def _event(self, polar, before: Pose2D, collided: bool, travelled: float) -> StepEvent:
         """The step as the core's measures read it (no proposal or decision: the policy is the
         caller's)."""
-        distance = _distance(self._field, self._pose)
+        distance = _distance(self._field, self._here)
         return StepEvent(
             subtask=self._subtask, index=self._measures.value("steps"), goal_kind=self._goals[self._subtask].kind,
             pose_seen=before, proposal=None, decision=None,
             executed=ExecutedAction(polar.theta, polar.r, polar.stop, None, CHOOSER),
-            outcome=Outcome(pose_before=before, pose=self._pose, collided=collided, distance_travelled_m=travelled,
-                            in_region=bool(self._field.in_region(self._pose.x, self._pose.y)),
+            outcome=Outcome(pose_before=before, pose=self._here, collided=collided, distance_travelled_m=travelled,
+                            in_region=bool(self._field.in_region(self._here.x, self._here.y)),
                             distance_to_goal_m=distance),
             usage=Usage(), wall_time_s=0.0,
         )
@@ -192,7 +200,8 @@ class NavigationEnv(gym.Env):
     # -- what the policy sees --------------------------------------------------------------
 
     def _observation(self) -> dict[str, np.ndarray | str]:
-        obs, pose = self._last, self._pose
+        obs, pose = self._last, self._here
+        assert obs is not None  # reset() rendered the first one
         yaw = math.atan2(math.sin(pose.yaw), math.cos(pose.yaw))
         return {  # copies: a stop returns the same frame again, and a caller may keep both
             "rgb": obs.rgb.copy(),
@@ -203,7 +212,7 @@ class NavigationEnv(gym.Env):
         }
 
     def _info(self, collided: bool) -> dict[str, Any]:
-        pose = self._pose
+        pose = self._here
         return {
             "subtask": self._subtask,
             "goal_kind": self._goals[self._subtask].kind,
