@@ -169,10 +169,15 @@ def scene_digest(env: Any) -> tuple[str, str]:
 
 
 class StepReplayLog:
-    """The three front ends' common use: one image writer, and the step's line in the run format."""
+    """The three front ends' common use: one image writer, and the step's line in the run format.
+    Without images (`images=False`, `--no-images`, or no run directory: `directory` None) the
+    lines are the same, naming no image."""
 
-    def __init__(self, directory: Path | str, *, images: bool = True, jpeg_quality: int = DEFAULT_JPEG_QUALITY):
-        self.images = ReplayImageWriter(directory, jpeg_quality) if images else None
+    def __init__(self, directory: Path | str | None, *, images: bool = True,
+                 jpeg_quality: int = DEFAULT_JPEG_QUALITY):
+        if images and directory is None:
+            raise ValueError("replay images need a run directory")
+        self.images = ReplayImageWriter(directory, jpeg_quality) if images and directory is not None else None
         self._scenes: dict[int, tuple[Any, tuple[str, str]]] = {}  # id -> (scene kept alive, digest)
 
     def step_line(self, env: Any, result: Any, episode_id: str, prefix: str,

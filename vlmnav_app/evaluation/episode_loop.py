@@ -20,7 +20,6 @@ from typing import Any, Callable
 from ..core.build import build_agent, build_backend
 from ..core.events import pose_json
 from ..core.replay_log import StepReplayLog
-from ..core.run_format import step_line
 from ..core.stepper import EpisodeStepper, StepResult
 from ..errors import UserError
 from .cpu_turns import CpuTurns
@@ -62,13 +61,11 @@ def run_episode(
 def _with_replay(on_steps: StepSink, replay: StepReplayLog | None, index: int):
     """The step sink the loop calls: (env, episode id, result) -> the step's line in the run
     format, with its replay images written first (when `replay` is given)."""
+    log = replay if replay is not None else StepReplayLog(None, images=False)
+
     def sink(env: Any, episode_id: str, result: StepResult) -> None:
         event = result.event
-        if replay is not None:
-            line = replay.step_line(env, result, episode_id, f"e{index:05d}_t{event.subtask:02d}_s{event.index:04d}")
-        else:
-            line = step_line(episode_id, event, result.measures, {})
-        on_steps([line])
+        on_steps([log.step_line(env, result, episode_id, f"e{index:05d}_t{event.subtask:02d}_s{event.index:04d}")])
     return sink
 
 

@@ -19,7 +19,6 @@ from ..core.build import backend_label
 from ..core.events import pose_json
 from ..core.replay_log import StepReplayLog
 from ..core.run_format import episode_line, manifest
-from ..core.run_format import step_line as run_step_line
 from ..core.stepper import EpisodeStepper, StepResult
 from ..defaults import MAX_STEPS_OBJECTNAV
 from ..types import Goal, Pose2D
@@ -82,7 +81,7 @@ def run_episode(
 ) -> EpisodeResult:
     """Run one episode from `env.reset(seed, start, goal)`; write records to `out_dir` if given."""
     writer = EpisodeWriter(out_dir) if out_dir is not None else None
-    replay = StepReplayLog(writer.dir, images=save_images) if writer is not None else None
+    replay = StepReplayLog(writer.dir if writer is not None else None, images=save_images and writer is not None)
     try:
         stepper = EpisodeStepper(env, agent, backend, max_steps=max_steps)
         started = time.monotonic()
@@ -125,21 +124,13 @@ def _manifest(metadata: dict[str, Any], agent: Any, backend: Any) -> dict[str, A
                     **{k: metadata.get(k) for k in ("scene", "goal", "seed", "start", "allow_slide")})
 
 
-def _emit(env: Any, result: StepResult, writer, replay: StepReplayLog | None, on_step) -> None:
+def _emit(env: Any, result: StepResult, writer, replay: StepReplayLog, on_step) -> None:
     """The step's line in the run format (images first, then the line naming them)."""
-    if replay is not None:
-        line = replay.step_line(env, result, EPISODE_ID, f"s{result.event.index:04d}")
-    else:
-        line = step_line(result)
+    line = replay.step_line(env, result, EPISODE_ID, f"s{result.event.index:04d}")
     if writer is not None:
         writer.write_line(line)
     if on_step is not None:
         on_step(line)
-
-
-def step_line(result: StepResult) -> dict[str, Any]:
-    """A step's line without images or scene (no output directory)."""
-    return run_step_line(EPISODE_ID, result.event, result.measures, {})
 
 
 def _result(stepper: EpisodeStepper, backend, error, writer, metadata, wall_time_s) -> EpisodeResult:
