@@ -11,7 +11,8 @@
 
 Every step returns one `StepResult`: the `StepEvent` (built once, after the move), the proposal
 and decision it was made from, the observation it arrived at and the subtask's measures after it.
-A writer (the run format, `core/run_log.py`) needs nothing else: it never reads the live stepper.
+A writer (`core/replay_log.py`, in the format of `core/run_format.py`) needs nothing else: it never
+reads the live stepper.
 The measures (`MeasureSet`, one per subtask) are updated here and nowhere else. A stop does not step the simulator (it does not move; no extra render). A
 subtask is over at a stop or when its step budget is used up; `done` says so.
 
