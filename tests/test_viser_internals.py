@@ -446,6 +446,7 @@ def test_a_push_from_another_thread_sets_the_message_event_on_its_loop(served):
     waiter ("deque mutated during iteration": a console step lost with five tabs open). After
     make_message_events_thread_safe a push from the worker's thread leaves the event alone until
     the loop itself sets it: held here by keeping the loop busy."""
+    import asyncio
     import threading
 
     from vlmnav_app.web import viser_internals as vi
@@ -459,6 +460,12 @@ def test_a_push_from_another_thread_sets_the_message_event_on_its_loop(served):
         busy.set()
         release.wait(WAIT_S)
 
+    async def woken_by_the_event() -> bool:
+        return await vi.message_event(websock).wait()
+
+    # The waiter is queued before the hold, so it starts waiting before the push's set runs: the
+    # client's sender clears the event as soon as it wakes, so polling is_set() could miss it.
+    woken = asyncio.run_coroutine_threadsafe(woken_by_the_event(), loop)
     loop.call_soon_threadsafe(hold_the_loop)
     assert busy.wait(WAIT_S)
     try:
@@ -467,4 +474,4 @@ def test_a_push_from_another_thread_sets_the_message_event_on_its_loop(served):
         assert not vi.message_event(websock).is_set()  # not set here, off the loop
     finally:
         release.set()
-    wait_until(lambda: vi.message_event(websock).is_set(), "the loop to set the event")
+    assert woken.result(WAIT_S) is True  # the loop set it
