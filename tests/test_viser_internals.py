@@ -475,3 +475,31 @@ def test_a_push_from_another_thread_sets_the_message_event_on_its_loop(served):
     finally:
         release.set()
     assert woken.result(WAIT_S) is True  # the loop set it
+
+
+def test_a_lone_surrogate_in_a_message_leaves_every_tab_served():
+    """viser's sender encodes the buffer with msgpack: one string UTF-8 cannot carry raised there,
+    closed the tab and stayed buffered for each tab that connected later. After
+    make_message_text_utf8_safe it goes out with U+FFFD instead."""
+    import viser
+
+    from vlmnav_app.web import viser_internals as vi
+
+    vi.make_message_text_utf8_safe()
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    tabs = []
+    try:
+        tabs.append(Tab(server.get_port()))
+        wait_until(lambda: server.get_clients(), "the first tab to connect")
+        shown = server.gui.add_markdown("answer \ud800 from a model")
+        server.gui.add_markdown("the next message")
+        wait_until(lambda: any("the next message" in str(m) for m in tabs[0].messages), "the first tab to go on")
+        assert any("answer \ufffd from a model" in str(m) for m in tabs[0].messages)
+        shown.content = "a later answer"  # viser updates the buffered message in place: kept so
+        tabs.append(Tab(server.get_port()))  # the buffer is sent to a tab that connects later
+        wait_until(lambda: any("the next message" in str(m) for m in tabs[1].messages), "a later tab to be served")
+        assert any("a later answer" in str(m) for m in tabs[1].messages)
+    finally:
+        for tab in tabs:
+            tab.close()
+        server.stop()

@@ -158,6 +158,7 @@ def install_guards(viser_server, guards: Sequence[HandshakeGuard]) -> None:
     from . import viser_internals as vi  # here: importing access.py alone imports no viser, as before
 
     vi.make_message_events_thread_safe()  # every front end's server: viser's push races otherwise
+    vi.make_message_text_utf8_safe()  # and one lone surrogate in a message closed every tab
     websock = vi.websock_server(viser_server)
     live = vi.live_connections(viser_server, default=None)
     if live is None or not hasattr(websock, "on_client_connect"):

@@ -24,7 +24,9 @@ calls each one against a real server, so a broken one fails by name):
   outgoing frame (`_message_producer`) and the client subprotocol `viser-v{version}`;
 - `viser/infra/_async_message_buffer.py`: `AsyncMessageBuffer.buffer_lock`,
   `id_from_redundancy_key`, `pop_message_locked`, `remove_from_buffer`, `push`, `message_event`
-  and `event_loop` (`make_message_events_thread_safe`).
+  and `event_loop` (`make_message_events_thread_safe`);
+- `viser/infra/_messages.py`: `Message.as_serializable_dict`, the dict the sender encodes
+  (`make_message_text_utf8_safe`).
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ from typing import Any, Callable
 
 from viser import _messages as messages  # noqa: F401 - re-exported: the message classes
 
+from vlmnav_app.utf8_text import utf8_safe
+
 WRITTEN_FOR = "viser 1.1.1"
 
 __all__ = [
@@ -42,7 +46,7 @@ __all__ = [
     "event_loop", "websockets_server_on_port", "incoming_handlers", "viser_gui_handler", "gui_input_handle",
     "upload_state", "drop_upload_state", "gui_uuid", "gui_update_message", "queue_to_client",
     "drop_buffered_by_key", "drop_buffered_where", "run_javascript", "set_image_bytes", "client_subprotocol",
-    "decode_frame", "make_message_events_thread_safe", "message_event",
+    "decode_frame", "make_message_events_thread_safe", "make_message_text_utf8_safe", "message_event",
 ]
 
 _MISSING: Any = object()
@@ -264,6 +268,26 @@ def make_message_events_thread_safe() -> None:
 
     AsyncMessageBuffer.push = push
     AsyncMessageBuffer._vlmnav_thread_safe = True
+
+
+def make_message_text_utf8_safe() -> None:
+    """Once per process: every message goes out with its lone surrogates replaced
+    (`utf8_text.utf8_safe` on `Message.as_serializable_dict`, what viser's sender msgpack-encodes).
+    One string that UTF-8 cannot carry (a model's answer `"\\ud800"`, a name from a file) raised
+    in the sender, closed every tab, and stayed in the buffer for every tab that connected
+    later. Cleaned on the way out, not on push: viser keeps the handle's props object inside the
+    buffered message and updates it in place, so a copy made on push would go stale."""
+    from viser.infra._messages import Message
+
+    if getattr(Message, "_vlmnav_utf8_safe", False):
+        return
+    original = Message.as_serializable_dict
+
+    def as_serializable_dict(self, binary_buffers=None):
+        return utf8_safe(original(self, binary_buffers))
+
+    Message.as_serializable_dict = as_serializable_dict
+    Message._vlmnav_utf8_safe = True
 
 
 def message_event(websock) -> Any:
