@@ -1,4 +1,5 @@
-"""Reading JSON-lines files that come from outside (a copied recording, a run directory): every
+"""Writing JSON-lines files (`dumps_line`, the one encoder of every line the product writes) and
+reading the ones that come from outside (a copied recording, a run directory): every
 damaged line is skipped and counted, what is read is bounded, and a file that cannot be read at
 all is one `UserError` line.
 
@@ -22,6 +23,8 @@ from pathlib import Path
 from typing import Any, BinaryIO, Iterator
 
 from .errors import UserError
+from .jsonsafe import json_safe
+from .utf8_text import has_surrogates
 
 
 @dataclass(frozen=True)
@@ -39,6 +42,18 @@ class JsonlContent:
     rows: list[dict[str, Any]]
     bad_lines: int = 0  # lines that were not one JSON object (torn, garbled, too long, ...)
     torn_tail: bool = False  # the last line had no newline (a write cut short)
+
+
+def dumps_line(record: Any) -> str:
+    """One JSON line (strict JSON, compact, ending in a newline) of `record` through `json_safe`:
+    what eval's store, the episode writer and the console recorder append. UTF-8 as it reads;
+    a line with a lone surrogate (outside text can hold one, see utf8_text.py) is written with
+    escapes instead, which UTF-8 can carry and which read back to the same string."""
+    safe = json_safe(record)
+    line = json.dumps(safe, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+    if has_surrogates(line):
+        line = json.dumps(safe, separators=(",", ":"), allow_nan=False)
+    return line + "\n"
 
 
 def check_readable(path: Path, limits: JsonlLimits = DEFAULT_LIMITS) -> bool:

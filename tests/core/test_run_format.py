@@ -21,7 +21,8 @@ from vlmnav_app.evaluation.episode_loop import run_episode as eval_episode
 from vlmnav_app.evaluation.episode_set import Episode, GoalSpec
 from vlmnav_app.evaluation.resources import WorkerResources
 from vlmnav_app.evaluation.settings import EvalSettings
-from vlmnav_app.evaluation.store import append_lines, dumps_line
+from vlmnav_app.evaluation.store import append_lines
+from vlmnav_app.jsonl import dumps_line
 from vlmnav_app.replay.reader import open_run
 from vlmnav_app.runner import run_episode as runner_episode
 from vlmnav_app.types import Goal

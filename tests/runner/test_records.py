@@ -6,7 +6,8 @@ import pytest
 
 from vlmnav_app.core.replay_log import ReplayImageWriter
 from vlmnav_app.errors import UserError
-from vlmnav_app.runner.records import EpisodeWriter, json_safe, read_steps
+from vlmnav_app.jsonsafe import json_safe
+from vlmnav_app.runner.records import EpisodeWriter, read_steps
 from vlmnav_app.vlm.images import decode_jpeg
 
 

@@ -27,7 +27,6 @@ anything a user typed or uploaded; every path is checked to stay inside the dire
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import secrets
 import threading
@@ -40,8 +39,7 @@ import numpy as np
 from vlmnav_app.core.replay_log import ReplayImageWriter, StepReplayLog
 from vlmnav_app.core.run_format import EPISODES_FILE, IMAGES_DIR, STEPS_FILE, episode_line, manifest, write_manifest
 from vlmnav_app.errors import UserError
-from vlmnav_app.jsonl import read_jsonl_objects
-from vlmnav_app.jsonsafe import json_safe
+from vlmnav_app.jsonl import dumps_line, read_jsonl_objects
 
 DECISIONS_FILE = "decisions.jsonl"
 SCHEMA = "vlmnav-console-decision/1"
@@ -166,7 +164,7 @@ class Recorder:
         by a killed session may end in a torn line: it is closed with a newline first, so
         the torn piece stays one unreadable line (skipped by the report) instead of gluing
         itself to this session's first line."""
-        data = (json.dumps(json_safe(line), ensure_ascii=False, allow_nan=False) + "\n").encode()
+        data = dumps_line(line).encode("utf-8")
         try:
             descriptor = os.open(self._inside(file_name), os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o644)
         except OSError as error:

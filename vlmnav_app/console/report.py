@@ -4,7 +4,6 @@ docs/CONSOLE.md)."""
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,6 +11,7 @@ from typing import Any, Iterable, Mapping
 
 from vlmnav_app.csv_cells import write_csv
 from vlmnav_app.errors import UserError
+from vlmnav_app.jsonl import dumps_line
 from vlmnav_app.terminal import for_terminal
 
 from .agreement import AgreementTally, choice_theta
@@ -242,7 +242,7 @@ def export(recording: Recording, path: Path | str) -> int:
         elif suffix in (".jsonl", ".ndjson"):
             with open(path, "w", encoding="utf-8") as handle:
                 for row in rows:
-                    handle.write(json.dumps(row, ensure_ascii=False) + "\n")
+                    handle.write(dumps_line(row))
         else:
             raise UserError(f"{path}: export format is chosen by extension: use .csv or .jsonl")
     except OSError as error:

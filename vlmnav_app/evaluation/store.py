@@ -26,17 +26,13 @@ from typing import Any, Iterable
 
 from ..core.run_format import episode_line
 from ..errors import UserError
-from ..jsonl import read_jsonl_objects
+from ..jsonl import dumps_line, read_jsonl_objects
 from ..jsonsafe import json_safe
 
 CONFIG = "config.json"
 EPISODES = "episodes.jsonl"
 STEPS = "steps.jsonl"
 SUMMARY = "summary.json"
-
-
-def dumps_line(record: dict[str, Any]) -> str:
-    return json.dumps(json_safe(record), separators=(",", ":"), allow_nan=False) + "\n"
 
 
 def append_lines(path: Path, lines: Iterable[str], sync: bool = True) -> None:

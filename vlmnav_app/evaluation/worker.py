@@ -16,7 +16,8 @@ from .episode_loop import failed_subtasks, run_episode
 from .episode_set import EpisodeSet
 from .resources import WorkerResources
 from .settings import EvalSettings
-from .store import append_lines, dumps_line, sync_file
+from ..jsonl import dumps_line
+from .store import append_lines, sync_file
 
 
 class EpisodeWorker:

@@ -20,7 +20,7 @@ from typing import Any, Mapping
 
 from ..core.run_format import EPISODES_FILE, RUN_FILE, STEPS_FILE, write_manifest
 from ..errors import UserError
-from ..jsonsafe import json_safe
+from ..jsonl import dumps_line
 
 
 def check_out_dir(out_dir: str | os.PathLike) -> None:
@@ -69,7 +69,7 @@ class EpisodeWriter:
 
 
 def _write_synced(handle, record: Mapping[str, Any]) -> None:
-    handle.write(json.dumps(json_safe(dict(record)), allow_nan=False) + "\n")
+    handle.write(dumps_line(dict(record)))
     handle.flush()
     os.fsync(handle.fileno())
 
