@@ -9,7 +9,7 @@ of the four signs are treated the same (some spreadsheets normalise them).
 
 Numbers stay numbers: an int or float (a negative angle, -1 for STOP) is written as it is, and
 so is a text cell that is just a decimal number ("-0.5", "+3", "1e-3"), which no spreadsheet
-reads as anything but that number.
+reads as anything but that number. A lone surrogate, which UTF-8 cannot hold, becomes U+FFFD.
 """
 
 from __future__ import annotations
@@ -18,6 +18,8 @@ import csv
 import re
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
+
+from .utf8_text import utf8_text
 
 FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r", "\uff1d", "\uff0b", "\uff0d", "\uff20")
 _PLAIN_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
@@ -28,8 +30,10 @@ def safe_cell(value: Any) -> Any:
     anything else (numbers, booleans, other text) unchanged."""
     if value is None:
         return ""
-    if isinstance(value, str) and value.startswith(FORMULA_STARTS) and not _PLAIN_NUMBER.fullmatch(value):
-        return "'" + value
+    if isinstance(value, str):
+        value = utf8_text(value)  # a lone surrogate cannot be written in UTF-8 (utf8_text.py)
+        if value.startswith(FORMULA_STARTS) and not _PLAIN_NUMBER.fullmatch(value):
+            return "'" + value
     return value
 
 

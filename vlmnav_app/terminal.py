@@ -9,7 +9,9 @@ the shell. So every control character of outside text is shown as a visible esca
 - `for_terminal(value)`: one piece of outside text, for a line of output. Every C0 control
   (newline and tab included: one value stays on its line and in its column), DEL, every C1
   control and the Unicode bidi overrides (which reorder what a line appears to say) become
-  ``\\x1b``, ``\\n``, ``\\u202e`` ...; everything else, non-ASCII letters included, is kept.
+  ``\\x1b``, ``\\n``, ``\\u202e`` ...; so does a lone surrogate (``\\udcff``: a file name that
+  is not UTF-8 has them, and printing one raised UnicodeEncodeError); everything else,
+  non-ASCII letters included, is kept.
 - `TerminalStream` / `guarded_streams()`: the CLI (cli.main) writes all of its output through
   this, so a print that forgot `for_terminal` still cannot send an escape: there every control
   character but newline and tab (the line structure) is escaped, and a carriage return too
@@ -26,8 +28,9 @@ import sys
 from typing import Iterator, TextIO
 
 _BIDI = "\u061c\u200e\u200f\u202a-\u202e\u2066-\u2069"
-_ALL_CONTROLS = re.compile(f"[\x00-\x1f\x7f-\x9f{_BIDI}]")
-_STREAM_CONTROLS = re.compile(f"[\x00-\x08\x0b-\x1f\x7f-\x9f{_BIDI}]")
+_SURROGATES = "\ud800-\udfff"  # lone ones: a terminal's UTF-8 stream cannot carry them (utf8_text.py)
+_ALL_CONTROLS = re.compile(f"[\x00-\x1f\x7f-\x9f{_BIDI}{_SURROGATES}]")
+_STREAM_CONTROLS = re.compile(f"[\x00-\x08\x0b-\x1f\x7f-\x9f{_BIDI}{_SURROGATES}]")
 _NAMED = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
 
 

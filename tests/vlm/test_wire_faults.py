@@ -36,3 +36,13 @@ def test_connection_dropped_every_time_is_an_error(server, image, kind):
     server.script(DROPPED, DROPPED)
     response = make(kind, server).generate([image], "q")
     assert response.error.startswith("connection error: RemoteProtocolError") and "gave up after 2" in response.error
+
+
+@pytest.mark.parametrize("kind", ["gemini", "openai"])
+def test_a_lone_surrogate_in_an_answer_arrives_as_a_replacement_character(server, image, kind):
+    """A JSON answer may escape a lone surrogate ("\\ud800"); the SDK hands it on as a str UTF-8
+    cannot encode, which broke every writer and viser's sender downstream."""
+    server.script(Reply(text="{'action': 2} \ud800 done"))
+    response = make(kind, server).generate([image], "q")
+    assert response.ok and response.text == "{'action': 2} \ufffd done"
+    response.text.encode("utf-8")  # raised UnicodeEncodeError before

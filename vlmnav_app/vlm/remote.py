@@ -20,6 +20,7 @@ from .images import EncodedImage, JpegSettings, encode_jpeg
 from .limiter import CallLimits, shared_limiter
 from .pricing import DEFAULT_PRICES, Price, estimate_cost, price_for
 from .protocol import CallContext, SentImage, Usage, VLMResponse
+from ..utf8_text import utf8_text
 from .redact import redact
 from .retry import Failure, RetryPolicy, call_with_retries
 
@@ -124,7 +125,7 @@ class RemoteBackend:
 
     def _judge(self, answer: Answer, common: dict) -> VLMResponse:
         """Usable text, or the same fields with `error` saying why it is not."""
-        model = answer.model_version or self.model
+        model = self._scrub(answer.model_version) or self.model
         # Price by the version the server reports; fall back to the configured id (an alias).
         priced = model if price_for(model, self.settings.prices) else self.model
         usage = Usage(
@@ -144,7 +145,7 @@ class RemoteBackend:
             model=model,
             error=self._scrub(error) if error else None,
             error_kind=kind,
-            finish_reason=answer.finish_reason,
+            finish_reason=self._scrub(answer.finish_reason),
             **common,
         )
 
@@ -165,7 +166,8 @@ class RemoteBackend:
         return Failure(self._scrub(failure.message), failure.retryable, failure.retry_after_s, failure.kind)
 
     def _scrub(self, text: str) -> str:
-        return redact(text, [self._secret])
+        """No key, and nothing UTF-8 cannot carry (a JSON answer's "\\ud800": utf8_text.py)."""
+        return utf8_text(redact(text, [self._secret]))
 
 
 def short(text: str, limit: int = 300) -> str:
