@@ -44,7 +44,8 @@ def save_npz_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
         with os.fdopen(fd, "wb") as handle:
-            np.savez(handle, **arrays)
+            # numpy's stub lets **kwds fill allow_pickle (a bool) too; these keys are array names
+            np.savez(handle, **arrays)  # type: ignore[arg-type]
         os.replace(tmp, path)
     except OSError:
         pass  # a read-only or full disk: the cache is an optimisation, never a failure

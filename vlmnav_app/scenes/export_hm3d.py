@@ -17,6 +17,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import trimesh
@@ -104,7 +105,10 @@ def _wall_region(scene: Scene, index: int) -> int:
 
 def _y_up(mesh: trimesh.Trimesh, rgba: np.ndarray | None = None) -> trimesh.Trimesh:
     """A copy in glTF's frame; `rgba` repaints every vertex (the semantic mesh)."""
-    colors = mesh.visual.vertex_colors if rgba is None else np.tile(rgba, (len(mesh.vertices), 1))
+    if rgba is None:  # owner_meshes' meshes are coloured per vertex (meshes.part_mesh)
+        colors = cast(trimesh.visual.ColorVisuals, mesh.visual).vertex_colors
+    else:
+        colors = np.tile(rgba, (len(mesh.vertices), 1))
     return trimesh.Trimesh(vertices=points_to_habitat(mesh.vertices), faces=mesh.faces.copy(),
                            vertex_colors=colors, process=False)
 

@@ -95,8 +95,8 @@ def build_walls(
                 break
     walls = []
     for i, (axis, coordinate, lo, hi) in enumerate(segments):
-        start, end = ([coordinate, lo], [coordinate, hi]) if axis == "x" else ([lo, coordinate], [hi, coordinate])
-        wall: dict[str, Any] = {"start": start, "end": end, "thickness": thickness, "height": height}
+        ends = ([coordinate, lo], [coordinate, hi]) if axis == "x" else ([lo, coordinate], [hi, coordinate])
+        wall: dict[str, Any] = {"start": ends[0], "end": ends[1], "thickness": thickness, "height": height}
         if material is not None:
             wall["material"] = material
         wall["doors"] = sorted(openings[i], key=lambda d: d["offset"])

@@ -7,12 +7,15 @@ parts); a mesh home's triangles are coloured per face, as the camera draws them.
 from __future__ import annotations
 
 from collections import defaultdict
-from typing import Iterable
+from typing import TYPE_CHECKING, Iterable, cast
 
 import numpy as np
 
 from .parts import Part, scene_parts
 from .schema import Scene
+
+if TYPE_CHECKING:  # trimesh is imported where a mesh is made: the simulator does without it
+    import trimesh
 
 CYLINDER_SECTIONS = 20
 SPHERE_SUBDIVISIONS = 2
@@ -54,21 +57,23 @@ def mesh_part_mesh(part: Part, cut_above: float | None = None):
     vertices = soup.positions.reshape(-1, 3).astype(np.float64)
     mesh = trimesh.Trimesh(vertices, np.arange(len(vertices)).reshape(-1, 3), process=False)
     rgb = np.clip(np.rint(face_colours(soup) * 255), 0, 255).astype(np.uint8)
-    mesh.visual.face_colors = np.column_stack([rgb, np.full(len(rgb), 255, np.uint8)])
+    visual = cast(trimesh.visual.ColorVisuals, mesh.visual)  # a mesh made without a texture has colours
+    visual.face_colors = np.column_stack([rgb, np.full(len(rgb), 255, np.uint8)])
     return mesh
 
 
-def owner_meshes(parts: Iterable[Part], cut_above: float | None = None) -> dict[str, object]:
+def owner_meshes(parts: Iterable[Part], cut_above: float | None = None) -> dict[str, trimesh.Trimesh]:
     """One mesh per owner ("sofa_1", "wall:3", "floor:kitchen"), in the order owners appear."""
     import trimesh
 
     grouped: dict[str, list] = defaultdict(list)
     for part in parts:
         grouped[part.owner].append(part_mesh(part, cut_above))
-    return {owner: trimesh.util.concatenate(meshes) for owner, meshes in grouped.items()}
+    # concatenate is typed for any geometry: of Trimeshes it makes a Trimesh
+    return {owner: cast(trimesh.Trimesh, trimesh.util.concatenate(meshes)) for owner, meshes in grouped.items()}
 
 
-def scene_meshes(scene: Scene) -> dict[str, object]:
+def scene_meshes(scene: Scene) -> dict[str, trimesh.Trimesh]:
     return owner_meshes(scene_parts(scene))
 
 

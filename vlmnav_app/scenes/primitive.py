@@ -4,7 +4,9 @@ furniture.py's pieces, a mesh home's meshes), below both so that neither imports
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Iterable, Literal, TypeVar
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -35,3 +37,10 @@ class Part:
 
 def rgb01(color: tuple[int, int, int]) -> tuple[float, float, float]:
     return (color[0] / 255.0, color[1] / 255.0, color[2] / 255.0)
+
+
+def triple(values: Iterable[T]) -> tuple[T, T, T]:
+    """Three values (a size, a position, a colour) as the 3-tuple the type says, each as it
+    is (no conversion); any other count raises ValueError."""
+    a, b, c = values
+    return a, b, c

@@ -11,6 +11,8 @@ import difflib
 import math
 import re
 
+import numpy as np
+
 from ..errors import SceneError
 from .categories import CATEGORIES
 from .geometry import inside_bounds, object_footprint, part_footprint, penetration, OVERLAP_TOLERANCE
@@ -172,7 +174,7 @@ def _check_objects(scene: Scene, source: str, limits: SceneLimits) -> None:
     for k, (_, _, wall_footprint) in enumerate(walls):
         wall_hash.add(k, bounding_box(wall_footprint))
     seen: dict[str, int] = {}
-    footprints = []
+    footprints: list[np.ndarray] = []
     placed = SpatialHash(HASH_CELL_M)  # the objects before this one
     for i, obj in enumerate(scene.objects):
         field = f"objects[{i}]"

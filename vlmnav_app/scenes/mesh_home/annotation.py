@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import SceneError
+from ..primitive import triple
 from .axis import UP_CHOICES
 from .boxes import OrientedBox
 
@@ -93,7 +94,7 @@ def _object(item: Any, where: str, source: str) -> AnnotatedObject:
     if min(size) <= 0:
         raise SceneError(source, f"{where}.size", "every side must be positive")
     yaw = _numbers([item.get("yaw_deg", 0.0)], 1, f"{where}.yaw_deg", source)[0]
-    box = OrientedBox(tuple(center), tuple(size), math.radians(yaw))
+    box = OrientedBox(triple(center), triple(size), math.radians(yaw))
     return AnnotatedObject(text["id"], " ".join(text["category"].split())[:80], box,
                            " ".join(text["description"].split())[:500], " ".join(text["room"].split())[:80])
 

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from ..primitive import triple
+
 MIN_SIDE_M = 0.05  # scenes' smallest object side (scenes/limits.py)
 
 
@@ -39,12 +41,13 @@ def oriented_box(points: np.ndarray) -> OrientedBox:
         area = (u.max() - u.min()) * (v.max() - v.min())
         if best is None or area < best[0] - 1e-9:
             best = (area, angle, u.min(), u.max(), v.min(), v.max())
+    assert best is not None  # _candidate_angles gives at least one angle
     _, angle, u0, u1, v0, v1 = best
     cu, cv = (u0 + u1) / 2, (v0 + v1) / 2
     c, s = math.cos(angle), math.sin(angle)
     center = (cu * c - cv * s, cu * s + cv * c, (z0 + z1) / 2)
-    size = tuple(max(MIN_SIDE_M, float(v)) for v in (u1 - u0, v1 - v0, z1 - z0))
-    return OrientedBox(tuple(float(v) for v in center), size, _wrap_half_turn(angle))
+    size = triple(max(MIN_SIDE_M, float(v)) for v in (u1 - u0, v1 - v0, z1 - z0))
+    return OrientedBox(triple(float(v) for v in center), size, _wrap_half_turn(angle))
 
 
 def _hull(xy: np.ndarray) -> np.ndarray:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..cache_folder import read_entry, write_entry
+from ..primitive import triple
 from .boxes import OrientedBox
 from .home import Measures, OwnerSpec
 from .soup import MeshSoup
@@ -44,7 +45,7 @@ def load_home(digest: str):
     if data is None:
         return None
     try:
-        textures = []
+        textures: list[np.ndarray] = []
         while f"image_{len(textures)}" in data:
             textures.append(data[f"image_{len(textures)}"])
         soup = MeshSoup(data["positions"], data["colours"], data["uvs"], data["texture"], tuple(textures))
@@ -53,11 +54,11 @@ def load_home(digest: str):
         for n in range(len(data["sizes"])):
             box = data["boxes"][n]
             specs.append(OwnerSpec(faces=data["faces"][offsets[n]:offsets[n + 1]],
-                                   box=OrientedBox(tuple(box[:3]), tuple(box[3:6]), float(box[6])),
-                                   colour=tuple(int(c) for c in data["object_colours"][n]),
+                                   box=OrientedBox(triple(box[:3]), triple(box[3:6]), float(box[6])),
+                                   colour=triple(int(c) for c in data["object_colours"][n]),
                                    **{key: str(data[f"text_{key}"][n]) for key in TEXTS}))
         ceiling = float(data["ceiling"])
-        floor_colour, structure_colour = (tuple(int(c) for c in row) for row in data["mean_colours"])
+        floor_colour, structure_colour = (triple(int(c) for c in row) for row in data["mean_colours"])
         measures = Measures(data["floor_faces"].astype(bool), None if np.isnan(ceiling) else ceiling,
                             floor_colour, structure_colour)
         notes = tuple(str(n) for n in data["notes"] if str(n))

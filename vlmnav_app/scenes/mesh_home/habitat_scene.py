@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import SceneError
+from ..primitive import triple
 from .limits import MeshLimits
 
 SCENE_INSTANCE_SUFFIX = ".scene_instance.json"
@@ -359,7 +360,8 @@ class _Semantics:
         for key in (stem, stem.split("_part_")[0]):
             if key in self.table:
                 return self.table[key]
-        for holder in (config, config.get("user_defined") if isinstance(config.get("user_defined"), dict) else {}):
+        user_defined = config.get("user_defined")
+        for holder in (config, user_defined if isinstance(user_defined, dict) else {}):
             for key in ("category", "semantic_class", "class_name", "object_category"):
                 value = holder.get(key)
                 if isinstance(value, str) and value.strip():
@@ -447,8 +449,8 @@ def _placement(index: int, item: dict, where: str, configs: _Index, source: str,
         semantic_id = item.get("semantic_id", config.get("semantic_id"))
         semantic_id = semantic_id if isinstance(semantic_id, int) and not isinstance(semantic_id, bool) else None
         raw = semantics.category(template, semantic_id, config)
-    return Placement(index, template, mesh, tuple(frame.ravel().tolist()), tuple(float(v) for v in scale), rotation,
-                     tuple(translation), origin, com, raw)
+    return Placement(index, template, mesh, tuple(frame.ravel().tolist()), triple(float(v) for v in scale), rotation,
+                     triple(translation), origin, com, raw)
 
 
 def _frame(config: dict, source: str) -> np.ndarray:

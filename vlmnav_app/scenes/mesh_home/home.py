@@ -20,6 +20,7 @@ import numpy as np
 
 from ..describe import describe
 from ..parts import Part
+from ..primitive import rgb01, triple
 from ..schema import ObjectInstance, Scene
 from .boxes import OrientedBox, oriented_box
 from .rooms import region_rooms
@@ -110,12 +111,14 @@ def build_scene(name: str, soup: MeshSoup, objects: Sequence[OwnerSpec], measure
                 digest: str, source: str, up: str, notes: Sequence[str] = ()) -> Scene:
     """The scene from measured objects (`measure`): rooms, descriptions, one mesh part per owner."""
     owned = np.zeros(soup.triangles, bool)
-    instances, boxes = [], {}
+    instances: list[ObjectInstance] = []
+    boxes: dict[str, OrientedBox] = {}
     for spec in objects:
-        boxes[spec.owner] = spec.box
+        box, colour = _measured(spec)
+        boxes[spec.owner] = box
         owned[spec.faces] = True
-        instances.append(ObjectInstance(spec.owner, spec.category, spec.room, spec.box.center[:2],
-                                        math.degrees(spec.box.yaw), spec.box.size, spec.colour, spec.description))
+        instances.append(ObjectInstance(spec.owner, spec.category, spec.room, box.center[:2],
+                                        math.degrees(box.yaw), box.size, colour, spec.description))
     floor_faces = measures.floor_faces
     rooms = region_rooms(_members(instances, boxes), _floor_bounds(soup, floor_faces))
     room_ids = {room.id for room in rooms}
@@ -131,6 +134,13 @@ def build_scene(name: str, soup: MeshSoup, objects: Sequence[OwnerSpec], measure
     home = MeshHome(digest, source, up, tuple(parts), measures.ceiling_cut_m, soup.triangles, tuple(notes))
     return Scene(name=name, rooms=tuple(rooms), walls=(), objects=tuple(instances),
                  description=f"mesh home {name}", source=source, mesh=home)
+
+
+def _measured(spec: OwnerSpec) -> tuple[OrientedBox, tuple[int, int, int]]:
+    """The box and colour that `measure` (or the cache of its result) set on every spec."""
+    if spec.box is None or spec.colour is None:
+        raise ValueError(f"{spec.owner}: build_scene takes the specs `measure` returns (box and colour set)")
+    return spec.box, spec.colour
 
 
 def floor_faces_of(soup: MeshSoup) -> np.ndarray:
@@ -156,16 +166,16 @@ def ceiling_cut(soup: MeshSoup) -> float | None:
 
 def _part(obj: ObjectInstance, box: OrientedBox, soup: MeshSoup, digest: str) -> Part:
     return Part(shape="mesh", size=box.size, position=box.center, yaw=box.yaw,
-                color=tuple(c / 255.0 for c in obj.color), owner=obj.id, category=obj.category,
+                color=rgb01(obj.color), owner=obj.id, category=obj.category,
                 mesh=MeshGeometry(soup, f"{digest}:{obj.id}"))
 
 
 def _structure_part(owner, category, soup: MeshSoup, rgb, digest: str) -> Part:
     points = soup.positions.reshape(-1, 3)
     lo, hi = points.min(axis=0), points.max(axis=0)
-    return Part(shape="mesh", size=tuple(float(v) for v in np.maximum(hi - lo, 0.01)),
-                position=tuple(float(v) for v in (lo + hi) / 2), yaw=0.0,
-                color=tuple(c / 255.0 for c in rgb), owner=owner, category=category,
+    return Part(shape="mesh", size=triple(float(v) for v in np.maximum(hi - lo, 0.01)),
+                position=triple(float(v) for v in (lo + hi) / 2), yaw=0.0,
+                color=rgb01(rgb), owner=owner, category=category,
                 mesh=MeshGeometry(soup, f"{digest}:{owner}"))
 
 
@@ -190,7 +200,7 @@ def _mean_colour(colours: np.ndarray, areas: np.ndarray) -> tuple[int, int, int]
     if not len(colours):
         return (128, 128, 128)
     mean = np.average(colours, axis=0, weights=areas + 1e-12)
-    return tuple(int(v) for v in np.clip(np.rint(mean * 255), 0, 255))
+    return triple(int(v) for v in np.clip(np.rint(mean * 255), 0, 255))
 
 
 def _with(obj: ObjectInstance, **changes) -> ObjectInstance:

@@ -117,9 +117,11 @@ def _check_extent(soup: MeshSoup, source: str, limits: MeshLimits) -> None:
 def _semantic_specs(files: HomeFiles, soup: MeshSoup, rotation, floor, limits: MeshLimits):
     from .reader import read_soup
 
-    table = read_table(files.semantic_table, limits.max_objects)
-    semantic = _moved(read_soup(files.semantic_mesh, limits), rotation, floor)
-    ids = transfer_ids(soup, semantic, semantic_ids(semantic, table, str(files.semantic_mesh)), str(files.semantic_mesh))
+    mesh_path, table_path = files.semantic_mesh, files.semantic_table
+    assert mesh_path is not None and table_path is not None  # layout.py finds both or refuses the home
+    table = read_table(table_path, limits.max_objects)
+    semantic = _moved(read_soup(mesh_path, limits), rotation, floor)
+    ids = transfer_ids(soup, semantic, semantic_ids(semantic, table, str(mesh_path)), str(mesh_path))
     specs, notes = [], []
     order = np.argsort(ids, kind="stable")
     present, starts = np.unique(ids[order], return_index=True)
@@ -146,7 +148,7 @@ def _spec(obj: SemanticObject, faces: np.ndarray) -> OwnerSpec:
 def _annotated_specs(annotation: Annotation, soup: MeshSoup) -> list[OwnerSpec]:
     centroids = soup.positions.mean(axis=1)
     taken = np.zeros(len(centroids), bool)
-    rooms = {}
+    rooms: dict[str, str] = {}  # the annotation's room name -> room_N
     specs = []
     for obj in annotation.objects:
         faces = faces_in_box(centroids, obj.box)
@@ -182,6 +184,7 @@ def _digest(files: HomeFiles, up: str | None, plan: ScenePlan | None = None) -> 
     """The files' bytes and the options; a scene instance's: every file its plan read and every
     mesh it places, each by its path too (a template resolved to another config is another home)."""
     digest = hashlib.sha256(f"mesh-home:{LOADER_VERSION}:{up}".encode())
+    paths: list[Path | None]
     if plan is not None:
         paths = [files.render, *plan.files, *plan.meshes]
     else:

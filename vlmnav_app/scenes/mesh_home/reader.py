@@ -8,6 +8,7 @@ cache is built without it.
 from __future__ import annotations
 
 import warnings
+from typing import cast
 from pathlib import Path
 
 import numpy as np
@@ -83,10 +84,11 @@ def _piece(mesh: trimesh.Trimesh, transform: np.ndarray):
     image = None
     visual = mesh.visual
     kind = getattr(visual, "kind", None)
+    # kinds "vertex" and "face" are ColorVisuals' (TextureVisuals' kind is "texture")
     if kind == "vertex":
-        colours = (np.asarray(visual.vertex_colors)[:, :3].astype(np.float32) / 255.0)[faces]
+        colours = (np.asarray(cast(trimesh.visual.ColorVisuals, visual).vertex_colors)[:, :3].astype(np.float32) / 255.0)[faces]
     elif kind == "face":
-        colours = np.repeat((np.asarray(visual.face_colors)[:, :3].astype(np.float32) / 255.0)[:, None], 3, axis=1)
+        colours = np.repeat((np.asarray(cast(trimesh.visual.ColorVisuals, visual).face_colors)[:, :3].astype(np.float32) / 255.0)[:, None], 3, axis=1)
     elif isinstance(visual, trimesh.visual.TextureVisuals):
         material = visual.material
         factor = _base_colour_factor(material)
