@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from vlmnav_app.errors import UserError
+
+if TYPE_CHECKING:  # imported where the bar is made: `--help` does not load tqdm
+    from tqdm import tqdm
 
 
 def perf_subparsers(subparsers):
@@ -110,7 +114,7 @@ class _Progress:
 
     def __init__(self, resolutions, repeats: int, renderers) -> None:
         self.resolutions, self.repeats, self.renderers = resolutions, repeats, ", ".join(renderers)
-        self.bar = None
+        self.bar: tqdm | None = None
         self.index = -1
 
     def pose(self, index: int, done: int) -> None:
@@ -124,7 +128,9 @@ class _Progress:
             self.index = index
             self.bar = tqdm(total=self.repeats, desc=f"perf sim {w}x{h} ({self.renderers})", unit="pose",
                             file=sys.stderr, dynamic_ncols=True, mininterval=1.0)
-        self.bar.update(done - self.bar.n)
+        bar = self.bar
+        assert bar is not None  # a resolution's first pose opens it; close() comes after the last pose
+        bar.update(done - bar.n)
 
     def close(self) -> None:
         if self.bar is not None:

@@ -106,11 +106,12 @@ class NavEnv:
     def occupancy(self) -> OccupancyGrid:
         """Navigable cells for the agent's cylinder (obstacles inflated by its radius)."""
         if self._occupancy is None:
-            self._occupancy = self.maps.occupancy(
-                self._map_key,
-                lambda clearance=None: OccupancyGrid(self.parts, self.agent, cell_m=self._cell_m, clearance=clearance),
-            )
+            self._occupancy = self.maps.occupancy(self._map_key, self._build_occupancy)
         return self._occupancy
+
+    def _build_occupancy(self, clearance: np.ndarray | None = None) -> OccupancyGrid:
+        """The grid, from a cached clearance when the scene maps hold one (scene_maps.py)."""
+        return OccupancyGrid(self.parts, self.agent, cell_m=self._cell_m, clearance=clearance)
 
     @property
     def regions(self) -> SuccessRegions:
@@ -174,22 +175,22 @@ class NavEnv:
 
     def set_goal(self, goal: Goal | None) -> dict[str, Any]:
         """Switch to a new goal without moving (GOAT's subtasks)."""
-        self._require_reset()
+        pose = self._require_reset()
         self.goal = goal
         if goal is not None:
             self.goal_field(goal)
-        return self._info(MoveResult(self.pose, False, 0.0))
+        return self._info(MoveResult(pose, False, 0.0))
 
     def step(self, action) -> tuple[Observation, float, bool, bool, dict[str, Any]]:
-        self._require_reset()
+        pose = self._require_reset()
         action = as_polar_action(action)
         if not (math.isfinite(action.theta) and math.isfinite(action.r) and action.r >= 0):
             raise UserError(f"an action needs a finite theta and r >= 0, got theta={action.theta} r={action.r}")
         before = self._distance_to_goal()
         if action.stop:
-            result = MoveResult(self.pose, False, 0.0)
+            result = MoveResult(pose, False, 0.0)
         else:
-            result = self.body.move(self.pose, action.theta, action.r, allow_slide=self.allow_slide)
+            result = self.body.move(pose, action.theta, action.r, allow_slide=self.allow_slide)
             self.pose = result.pose
         obs = self._observe()
         after = self._distance_to_goal()
@@ -222,22 +223,26 @@ class NavEnv:
             self.world.close()
 
     # -------------------------------------------------------------- internals
-    def _require_reset(self) -> None:
+    def _require_reset(self) -> Pose2D:
+        """The agent's pose; reset() sets it, and every internal below runs after reset()."""
         if self.pose is None:
             raise RuntimeError("call reset() before step()")
+        return self.pose
 
     def _observe(self) -> Observation:
-        self.last_observation = self.world.render(self.pose, self.camera)
+        self.last_observation = self.world.render(self._require_reset(), self.camera)
         return self.last_observation
 
     def _distance_to_goal(self) -> float | None:
         if self.goal is None:
             return None
-        return self.goal_field(self.goal).distance(self.pose.x, self.pose.y)
+        pose = self._require_reset()
+        return self.goal_field(self.goal).distance(pose.x, pose.y)
 
     def _info(self, result: MoveResult) -> dict[str, Any]:
         distance = self._distance_to_goal()
-        in_region = None if self.goal is None else self.goal_field(self.goal).in_region(self.pose.x, self.pose.y)
+        pose = self._require_reset()
+        in_region = None if self.goal is None else self.goal_field(self.goal).in_region(pose.x, pose.y)
         return {
             "pose": self.pose,
             "collided": result.collided,

@@ -107,7 +107,7 @@ def _groups(words: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     by their first row, and each group's first row. A 64-bit hash of the words is sorted, then
     every row is compared word for word with its neighbour in that order (a hash collision, never
     seen, is sorted out by sorting the words themselves)."""
-    key = np.zeros(len(words[0]), np.uint64)
+    key: np.ndarray = np.zeros(len(words[0]), np.uint64)  # the hash, then (collision) unique ranks
     for word in words:
         key ^= word
         key *= _PRIME

@@ -114,15 +114,15 @@ def _unit_sphere_points() -> np.ndarray:
         for offset, z in ((0.0, ring_z), (36.0, -ring_z)):
             azimuth = math.radians(offset + 72.0 * k)
             corners.append((ring_r * math.cos(azimuth), ring_r * math.sin(azimuth), z))
-    corners = np.asarray(corners)
-    edge = np.min([np.linalg.norm(a - b) for i, a in enumerate(corners) for b in corners[i + 1 :]])
+    points = np.asarray(corners)
+    edge = np.min([np.linalg.norm(a - b) for i, a in enumerate(points) for b in points[i + 1 :]])
     midpoints = [
         (a + b) / 2
-        for i, a in enumerate(corners)
-        for b in corners[i + 1 :]
+        for i, a in enumerate(points)
+        for b in points[i + 1 :]
         if np.linalg.norm(a - b) < edge * 1.01
     ]
-    return _frozen(np.vstack([corners, _unit_rows(np.asarray(midpoints))]))
+    return _frozen(np.vstack([points, _unit_rows(np.asarray(midpoints))]))
 
 
 @lru_cache(maxsize=256)

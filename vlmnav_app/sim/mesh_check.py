@@ -48,7 +48,8 @@ def check_mesh_home(scene, agent: AgentConfig | None = None) -> MeshReport:
     main = labels == int(np.argmax(sizes))
     xs, ys = grid.cell_centers()
     points = np.stack([xs[main], ys[main]], axis=1)
-    reachable, unreachable = [], []
+    reachable: list[str] = []
+    unreachable: list[str] = []
     by_owner: dict[str, list] = {}
     for part in parts:
         by_owner.setdefault(part.owner, []).append(part)

@@ -185,12 +185,12 @@ def _entry_name(key: tuple) -> str:
 
 
 def _write(name: str, raster: MeshRaster) -> None:
-    arrays = {}
+    arrays: dict[str, np.ndarray] = {}
     for label, field in (("obstacle", raster.obstacle), ("floor", raster.floor)):
         if field is not None:
             arrays[f"{label}_value"] = field.value
             arrays[f"{label}_frame"] = np.array([*field.origin, field.cell, field.outside])
-            if field.nearest is not None:
+            if field.nearest is not None and field.points is not None:  # set together (_obstacle_field)
                 arrays[f"{label}_nearest"], arrays[f"{label}_points"] = field.nearest, field.points
     if raster.floor_bounds is not None:
         arrays["floor_bounds"] = np.asarray(raster.floor_bounds, float)
@@ -208,7 +208,13 @@ def _read(name: str) -> MeshRaster | None:
                                                          data[f"{label}_value"], float(frame[3]),
                                                          data.get(f"{label}_nearest"), data.get(f"{label}_points"))
     bounds = data.get("floor_bounds")
-    return MeshRaster(fields["obstacle"], fields["floor"], None if bounds is None else tuple(float(v) for v in bounds))
+    return MeshRaster(fields["obstacle"], fields["floor"], None if bounds is None else _bounds_tuple(bounds))
+
+
+def _bounds_tuple(bounds: np.ndarray) -> tuple[float, float, float, float]:
+    """The floor bounds read back: the four floats `_bounds` wrote."""
+    x0, y0, x1, y1 = (float(v) for v in bounds)
+    return x0, y0, x1, y1
 
 
 def build_raster(triangles: np.ndarray, z_min: float, z_max: float, cell: float = RASTER_CELL_M) -> MeshRaster:
@@ -218,6 +224,7 @@ def build_raster(triangles: np.ndarray, z_min: float, z_max: float, cell: float 
     origin = lo + cell / 2
     band_lo = max(z_min, STEP_M) if math.isfinite(z_min) else -np.inf
     obstacle, surface = _mark(triangles, origin, cell, shape, band_lo, z_max, keep_points=True)
+    assert surface is not None  # keep_points=True: _mark always returns the points
     floor_tris = triangles[_upward(triangles) & (np.abs(triangles[..., 2]).max(axis=1) < STEP_M)]
     floor = _mark(floor_tris, origin, cell, shape, -np.inf, np.inf)[0] if len(floor_tris) else np.zeros(shape, bool)
     if floor.any():

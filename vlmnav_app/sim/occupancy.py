@@ -47,7 +47,7 @@ def segment_cells(di: int, dj: int) -> list[tuple[int, int]]:
     """Cells (relative to the start cell) whose square the segment from the start cell's centre
     to cell (di, dj)'s centre touches, corners included (no cutting between two diagonal
     neighbours)."""
-    cells = set()
+    cells: set[tuple[int, int]] = set()
     eps = 1e-9
     for t in np.linspace(0.0, 1.0, 64 * max(abs(di), abs(dj)) + 1):
         fi, fj = t * di, t * dj

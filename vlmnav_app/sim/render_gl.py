@@ -33,7 +33,7 @@ from __future__ import annotations
 import os
 import threading
 from dataclasses import dataclass
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
@@ -44,6 +44,11 @@ from .gl_indexed import (FACE_TEXTURE_WIDTH, IndexedMesh, _groups, entry_name, f
                          read_entry_mesh, save_entry, weld)
 from .gl_meshes import SceneMesh, scene_mesh
 from .textures import part_texture_key, texture_pixels
+
+if TYPE_CHECKING:  # moderngl is imported where it is used: a machine without it falls back
+    import moderngl
+
+TextureKey = tuple[str, tuple[int, int, int]]  # part_texture_key's (pattern, colour)
 
 # Where libEGL / libGL are looked up; the override exists so a test (or a user) can point at
 # a library that is not there and see the fallback for real.
@@ -149,8 +154,9 @@ class _Target:
     framebuffer holds one of them, because a clear value goes to every attachment of a
     framebuffer as raw bits (1.0 would land in the integer mask as 1065353216)."""
 
-    framebuffer: object
-    clears: tuple  # (framebuffer, clear colour); the first holds the depth buffer too
+    framebuffer: moderngl.Framebuffer
+    # (framebuffer, clear colour); the first holds the depth buffer too
+    clears: tuple[tuple[moderngl.Framebuffer, tuple[float, float, float, float]], ...]
 
     def release(self) -> None:
         for attachment in (*self.framebuffer.color_attachments, self.framebuffer.depth_attachment):
@@ -257,27 +263,29 @@ class GLRenderer:
             image_layer = lambda image: images.get(id(image), (None, -1))[1]  # noqa: E731
             # a mesh home's own triangles: indexed over welded vertices (gl_indexed.py)
             self.indexed = indexed and bool(parts) and all(part.shape == "mesh" for part in parts)
-            self._face_normals = None
+            self._face_normals: moderngl.Texture | None = None
+            mesh: IndexedMesh | SceneMesh
+            self._chunks: Chunks | None
             if self.indexed:
                 mesh, self._chunks = _indexed_mesh(parts, body_of_owner, image_layer)
                 self._program = self.ctx.program(*_indexed_shaders())
             else:
-                mesh = scene_mesh(parts, body_of_owner, lambda part: layers.get(part_texture_key(part), -1), tie_rank,
+                flat = scene_mesh(parts, body_of_owner, lambda part: _part_layer(layers, part), tie_rank,
                                   image_layer=image_layer)
-                mesh, self._chunks = (chunked(mesh) if not self.cull else (mesh, None))
+                mesh, self._chunks = (chunked(flat) if not self.cull else (flat, None))
                 self._program = self.ctx.program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
             self.triangles = mesh.triangles
             self._textures = self._upload_textures(layers, [image for image, _ in images.values()])
-            if self.indexed:
+            if isinstance(mesh, IndexedMesh):  # self.indexed
                 self._buffers, self._vao = self._upload_indexed(mesh)
             else:  # a mesh home's chunks are drawn by corner ranges: its flat list stays as it is
                 self._buffers, self._vao = self._upload_mesh(mesh, welded and self._chunks is None)
             self._set_lighting(lighting)
 
     # ------------------------------------------------------------------ setup
-    def _upload_textures(self, layers: dict, mesh_images: Sequence[np.ndarray] = ()):
+    def _upload_textures(self, layers: dict[TextureKey, int], mesh_images: Sequence[np.ndarray] = ()):
         ctx = self.ctx
-        images = [texture_pixels(*key) for key in sorted(layers, key=layers.get)]
+        images = [texture_pixels(*key) for key in sorted(layers, key=layers.__getitem__)]
         if mesh_images:  # a mesh home's own textures: one square layer size for all
             images = [_resampled(im, _layer_side(images, mesh_images)) for im in [*images, *mesh_images]]
         if not images:
@@ -295,11 +303,11 @@ class GLRenderer:
         return texture
 
     def _upload_mesh(self, mesh: SceneMesh, welded: bool):
-        vertices, index = (mesh.floats, mesh.ints), None
+        corner_floats, corner_ints, index = mesh.floats, mesh.ints, None
         if welded and len(mesh.floats):
-            *vertices, index = welded_corners(mesh)
-        floats = self.ctx.buffer(np.ascontiguousarray(vertices[0]).tobytes() or b"\0" * 44)
-        ints = self.ctx.buffer(np.ascontiguousarray(vertices[1]).tobytes() or b"\0" * 12)
+            corner_floats, corner_ints, index = welded_corners(mesh)
+        floats = self.ctx.buffer(np.ascontiguousarray(corner_floats).tobytes() or b"\0" * 44)
+        ints = self.ctx.buffer(np.ascontiguousarray(corner_ints).tobytes() or b"\0" * 12)
         indices = self.ctx.buffer(index.tobytes()) if index is not None else None
         vao = self.ctx.vertex_array(
             self._program,
@@ -341,9 +349,9 @@ class GLRenderer:
             ctx = self.ctx
             rgb, depth, body = ctx.renderbuffer(key, 3), ctx.renderbuffer(key, 1, dtype="f4"), ctx.renderbuffer(key, 1, dtype="i4")
             zbuffer = ctx.depth_renderbuffer(key)
-            background = tuple(c / 255.0 for c in BACKGROUND_RGB)
+            red, green, blue = (c / 255.0 for c in BACKGROUND_RGB)
             clears = (
-                (ctx.framebuffer([rgb], zbuffer), (*background, 1.0)),
+                (ctx.framebuffer([rgb], zbuffer), (red, green, blue, 1.0)),
                 (ctx.framebuffer([depth]), (float("inf"), 0.0, 0.0, 0.0)),
                 (ctx.framebuffer([body]), (0.0, 0.0, 0.0, 0.0)),  # body + 1: 0 is background
             )
@@ -376,6 +384,7 @@ class GLRenderer:
             self._program["depth_step"].value = DEPTH_STEP_NDC
             self._textures.use(location=0)
             if self._face_normals is not None:
+                assert self._chunks is not None  # an indexed mesh home is always chunked
                 self._face_normals.use(location=1)
                 first_face = self._program["first_face"]
                 for first, count in self._chunks.visible(matrix):
@@ -460,9 +469,15 @@ def tie_rank(body: int, link: int) -> int:
     return TIE_STEPS_PER_BODY * body + TIE_STEPS_PER_LINK * link
 
 
-def _texture_layers(parts: Sequence[Part]) -> dict:
+def _part_layer(layers: dict[TextureKey, int], part: Part) -> int:
+    """The part's texture-array layer; -1 for a part drawn in its flat colour."""
+    key = part_texture_key(part)
+    return -1 if key is None else layers.get(key, -1)
+
+
+def _texture_layers(parts: Sequence[Part]) -> dict[TextureKey, int]:
     """One texture-array layer per (pattern, colour), in order of first use."""
-    layers: dict = {}
+    layers: dict[TextureKey, int] = {}
     for part in parts:
         key = part_texture_key(part)
         if key is not None and key not in layers:

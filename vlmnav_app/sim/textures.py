@@ -48,7 +48,10 @@ BOX_FACES = (  # (normal, u axis, v axis) of each face, as box_mesh builds them
 def box_mesh(size: tuple[float, float, float], scale: float):
     """Vertices, indices, UVs (metres / scale) and normals of a box of full extents `size`."""
     half = np.asarray(size, float) / 2
-    vertices, indices, uvs, normals = [], [], [], []
+    vertices: list[list[float]] = []
+    uvs: list[list[float]] = []
+    normals: list[list[float]] = []
+    indices: list[int] = []
     for normal, u_axis, v_axis in BOX_FACES:
         n, u, v = (np.asarray(a, float) for a in (normal, u_axis, v_axis))
         base = len(vertices)
@@ -73,9 +76,10 @@ def _smooth(image: np.ndarray, factor: int) -> np.ndarray:
 
 def part_texture_key(part: Part) -> tuple[str, tuple[int, int, int]] | None:
     """(pattern, 0..255 colour) of a textured box; None for a part drawn in its flat colour."""
-    if not TextureCache.supports(part):
+    if part.texture is None or not TextureCache.supports(part):  # supports() already refuses None
         return None
-    return part.texture, tuple(int(round(c * 255)) for c in part.color)
+    r, g, b = (int(round(c * 255)) for c in part.color)
+    return part.texture, (r, g, b)
 
 
 def texture_pixels(texture: str, color: tuple[int, int, int]) -> np.ndarray:
@@ -143,9 +147,9 @@ class TextureCache:
         key = part_texture_key(part)
         if key is None:
             return None
-        color = key[1]
+        texture, color = key  # the part's texture, narrowed to str
         if key not in self._ids:
-            path = texture_png(part.texture, color, self._folder)
+            path = texture_png(texture, color, self._folder)
             self._ids[key] = pb.loadTexture(str(path), physicsClientId=self.client)
         return self._ids[key]
 

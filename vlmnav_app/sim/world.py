@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Iterable, Sequence, cast
 
 import numpy as np
 import pybullet as pb
@@ -208,12 +208,15 @@ class PybulletWorld:
         raise ValueError(f"unknown part shape {part.shape!r}")
 
     def _enable_egl(self) -> None:
+        import importlib.machinery
         import pkgutil
 
         egl = pkgutil.get_loader("eglRenderer")
         plugin = -1
         if egl is not None:
-            plugin = pb.loadPlugin(egl.get_filename(), "_eglRendererPlugin", physicsClientId=self.client)
+            # eglRenderer is a compiled module: its loader is an ExtensionFileLoader, which names its file
+            path = cast(importlib.machinery.ExtensionFileLoader, egl).get_filename()
+            plugin = pb.loadPlugin(path, "_eglRendererPlugin", physicsClientId=self.client)
         if plugin < 0:
             plugin = pb.loadPlugin("eglRendererPlugin", physicsClientId=self.client)
         if plugin < 0:
