@@ -520,3 +520,18 @@ def test_a_steps_model_calls_run_in_threads_kept_for_the_next_steps(name):
     assert all(thread.is_alive() for thread in threads), [t.name for t in threads]  # kept, not ended
     starts = sorted((c["start"], c["end"]) for c in policy.calls[:2])
     assert name != "vlmnav" or starts[1][0] < starts[0][1]  # a step's two calls overlapped
+
+
+def test_a_number_chosen_on_a_redraw_without_moves_is_refused_as_not_offered():
+    """A first yes redrawn where no confirmation move is drawable (a wall ahead, turn-around
+    never offered) leaves the decision no candidates; a person's number on that redraw is
+    refused like any number not offered, not a TypeError from iterating None."""
+    wall = S.Scene([S.wall_x(0.45, -3, 3)])
+    settings = MethodSettings().with_overrides(proposer={"turn_around": "never"})
+    agent = agent_with(ScriptedPolicy(stop_texts=("{'done': 1}",)), settings=settings)
+    proposal = agent.propose(S.render(wall, Pose2D(0, 0, 0)))
+    decision = agent.decide(proposal)
+    assert decision.redraw is not None and not decision.redraw.candidates and decision.candidates is None
+    with pytest.raises(UserError, match="not offered"):
+        agent.commit(proposal, decision, chosen=1, chooser="human", on_redraw=True)
+    assert agent.commit(proposal, decision, chosen=STOP_CHOICE, chooser="human", on_redraw=True).stop

@@ -59,7 +59,8 @@ def coloured(turned: np.ndarray, pixels: int) -> np.ndarray:
     cells into a 1.9 MB image to shrink it (the more when malloc maps that image afresh). Any
     other is coloured, then shrunk or grown."""
     if turned.shape == (2 * pixels, 2 * pixels):
-        bits = cv2.bitwise_and(turned, int(EXPLORED | SEEN))  # a cell's other bits leave its colour
+        # a cell's other bits leave its colour; cv2 takes a number as a Scalar, which its stub leaves out
+        bits = cv2.bitwise_and(turned, int(EXPLORED | SEEN))  # type: ignore[call-overload]
         code = bits[0::2, 0::2] | (bits[0::2, 1::2] << 2) | (bits[1::2, 0::2] << 4) | (bits[1::2, 1::2] << 6)
         return cv2.merge([cv2.LUT(code, channel) for channel in _HALVED_COLOUR_CHANNELS])
     full = cv2.merge([cv2.LUT(turned, channel) for channel in _FLAG_COLOUR_CHANNELS])
@@ -89,11 +90,11 @@ class ExploredMap:
         """The patch that one step's rays paint: explored to min(0.8 r, 1.7 m), seen navigable
         to min(r - 0.5 m, seen_max_m)."""
         s = self.settings
-        thetas, r = np.asarray(thetas, float), np.asarray(r, float)
-        keep = np.isfinite(r)
-        thetas, r = thetas[keep], r[keep]
-        explored_len = np.minimum(s.explore_fraction * r, s.explore_max_m)
-        seen_len = np.clip(r - s.seen_offset_m, 0.0, s.seen_max_m)
+        angles, ranges = np.asarray(thetas, float), np.asarray(r, float)
+        keep = np.isfinite(ranges)
+        angles, ranges = angles[keep], ranges[keep]
+        explored_len = np.minimum(s.explore_fraction * ranges, s.explore_max_m)
+        seen_len = np.clip(ranges - s.seen_offset_m, 0.0, s.seen_max_m)
         reach = max([s.explore_max_m, s.seen_max_m]) + s.brush_m / 2.0 + 2 * self.cell
         i0 = int(math.floor((pose.x - reach) / self.cell))
         j0 = int(math.floor((pose.y - reach) / self.cell))
@@ -102,7 +103,7 @@ class ExploredMap:
         seen = np.zeros_like(flags)
         width = max(1, int(round(s.brush_m / self.cell)))
         origin = self._canvas_point(pose.x, pose.y, i0, j0)
-        for theta, e_len, s_len in zip(thetas, explored_len, seen_len):
+        for theta, e_len, s_len in zip(angles, explored_len, seen_len):
             heading = pose.yaw + theta
             direction = (math.cos(heading), math.sin(heading))
             if s_len > 0:

@@ -282,10 +282,12 @@ class MethodSettings:
 
     def with_overrides(self, **sections: dict[str, Any]) -> "MethodSettings":
         """`settings.with_overrides(navigability={"mode": "ray"})`."""
-        changes = {}
+        changes: dict[str, Any] = {}
         for name, values in sections.items():
             current = getattr(self, name)
-            changes[name] = replace(current, **values) if is_dataclass(current) else values
+            # a section (a dataclass instance, never a class) takes field overrides; `fallback` its value
+            section = is_dataclass(current) and not isinstance(current, type)
+            changes[name] = replace(current, **values) if section else values
         return replace(self, **changes)
 
 

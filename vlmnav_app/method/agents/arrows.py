@@ -21,7 +21,7 @@ class ArrowAgent(BaseAgent):
     def _build(self, obs: Observation, confirm: bool | None = None) -> Proposal:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def _confirmation_proposal(self, obs: Observation) -> Proposal:
+    def _confirmation_proposal(self, obs: Observation) -> Proposal | None:
         return self._build(obs, confirm=True)
 
     def _arrow_proposal(
@@ -43,7 +43,7 @@ class ArrowAgent(BaseAgent):
         shown = projection.drawable(pixels, in_front, k.width, k.height, settings.projection)
         endpoints = geometry.polar_to_world(obs.pose, np.asarray(thetas, float), np.asarray(rs, float)) if moves else np.zeros((0, 2))
         candidates: list[Candidate] = []
-        for index in np.flatnonzero(shown):
+        for index in np.flatnonzero(shown).tolist():  # Python ints: moves is a Sequence
             move = moves[index]
             candidates.append(
                 Candidate(
@@ -79,7 +79,7 @@ class ArrowAgent(BaseAgent):
         has_turn = any(c.kind == "turn_around" for c in candidates)
         side_turns = [(c.number, c.theta) for c in candidates if c.kind == "side_turn"]
         action_prompt = prompts.action_prompt(
-            self.goal,
+            self._require_goal(),
             move_numbers,
             has_turn,
             chain_of_thought=settings.prompt.chain_of_thought,
@@ -95,7 +95,7 @@ class ArrowAgent(BaseAgent):
             step=self.step_index,
             method=self.name,
             obs=obs,
-            goal=self.goal,
+            goal=self._require_goal(),
             phase=phase,
             candidates=tuple(candidates),
             system_prompt=prompts.SYSTEM,

@@ -187,11 +187,16 @@ class BaseAgent:
         self.stop_tracker.consecutive_yes = source.stop_tracker.consecutive_yes
 
     def propose(self, obs: Observation) -> Proposal:
-        if self.goal is None:
-            raise UserError("the agent has no goal: call reset(goal) first")
+        self._require_goal()
         proposal = self._build(obs)
         self.last_proposal = proposal
         return proposal
+
+    def _require_goal(self) -> Goal:
+        """The goal; propose() refuses to build without one, so what it calls may take it from here."""
+        if self.goal is None:
+            raise UserError("the agent has no goal: call reset(goal) first")
+        return self.goal
 
     def decide(self, proposal: Proposal) -> Decision:
         started = time.perf_counter()
@@ -221,13 +226,15 @@ class BaseAgent:
         if proposal.step != self.step_index:
             raise UserError(f"step {proposal.step} was already committed (the agent is at step {self.step_index}); propose again")
         record = decision.record if decision is not None else _copy_record(proposal.record)
-        pool = proposal.candidates
+        pool: Sequence[Candidate] = proposal.candidates
+        decisions_pool = False  # pool is the decision's own (PIVOT's samples, a first-yes redraw's moves)
         if decision is not None and decision.candidates and (chosen is None or chooser == "vlm"):
-            pool = decision.candidates  # PIVOT: the final iteration's samples
+            pool, decisions_pool = decision.candidates, True  # PIVOT: the final iteration's samples
         elif on_redraw:
             if decision is None or decision.redraw is None:
                 raise UserError("there are no confirmation moves to choose from at this step")
-            pool = decision.candidates
+            # a redraw without moves leaves candidates None: its numbers are refused below as not offered
+            pool, decisions_pool = decision.candidates or (), True
         if chosen is None:
             number = decision.action if decision is not None else None
             stop = decision is not None and decision.stop
@@ -253,8 +260,8 @@ class BaseAgent:
             "r": action.r,
             "stop": action.stop,
         }
-        redrawn = decision is not None and decision.redraw is not None and pool is decision.candidates
-        self._advance(proposal, number, action, candidate, view=decision.redraw if redrawn else proposal)
+        redraw = decision.redraw if decision is not None and decisions_pool else None
+        self._advance(proposal, number, action, candidate, view=redraw if redraw is not None else proposal)
         self.last_record = record
         return action
 
@@ -336,6 +343,7 @@ class BaseAgent:
 
     def _finish(self, proposal: Proposal, record: StepRecord, parsed: ParseResult, stop_parsed: ParseResult, candidates=None) -> Decision:
         pool = candidates or proposal.candidates
+        number: int | None  # None: the fallback is no motion
         if parsed.valid:
             number, fallback = int(parsed.value), FALLBACK_NONE
         else:
@@ -389,7 +397,7 @@ class BaseAgent:
 
     def _stop_inputs(self, obs: Observation) -> tuple[str, tuple[np.ndarray, ...], tuple[str, ...]]:
         goal_images, goal_roles = self._goal_inputs()
-        return prompts.stop_prompt(self.goal, self._image_goal_category()), (obs.rgb, *goal_images), ("current-raw", *goal_roles)
+        return prompts.stop_prompt(self._require_goal(), self._image_goal_category()), (obs.rgb, *goal_images), ("current-raw", *goal_roles)
 
     def _image_goal_category(self) -> str | None:
         """The category named beside an image goal (prompt.image_goal_names_object), else None."""
@@ -402,7 +410,7 @@ class BaseAgent:
         return prompts.ImageLayout(history=history, goal_image=bool(goal_images), goal_category=self._image_goal_category())
 
     def _new_record(self, obs: Observation, phase: str, candidates: Sequence[Candidate], nav: Navigability | None, timings: dict) -> StepRecord:
-        goal = self.goal
+        goal = self._require_goal()
         return StepRecord(
             step=self.step_index,
             method=self.name,

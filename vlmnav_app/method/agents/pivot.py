@@ -30,6 +30,12 @@ from .calls import call_pool
 MEAN_NUMBER = 0
 
 
+def _sampled_pixel(candidate: Candidate) -> tuple[float, float]:
+    """A PIVOT candidate's pixel: every one is a sampled pixel (`_candidate`)."""
+    assert candidate.pixel is not None
+    return candidate.pixel
+
+
 class PivotAgent(BaseAgent):
     name = "pivot"
 
@@ -69,7 +75,7 @@ class PivotAgent(BaseAgent):
     def _prompt(self, candidates, pick: int) -> tuple[str, list[np.ndarray], list[str]]:
         goal_images, goal_roles = self._goal_inputs()
         layout = self._layout(0, goal_images)
-        return prompts.pivot_prompt(self.goal, [c.number for c in candidates], pick, layout), goal_images, goal_roles
+        return prompts.pivot_prompt(self._require_goal(), [c.number for c in candidates], pick, layout), goal_images, goal_roles
 
     # ------------------------------------------------------------------ contract
 
@@ -87,7 +93,7 @@ class PivotAgent(BaseAgent):
             step=self.step_index,
             method=self.name,
             obs=obs,
-            goal=self.goal,
+            goal=self._require_goal(),
             phase="confirm" if self.stop_tracker.confirming else "explore",
             candidates=candidates,
             system_prompt=prompts.SYSTEM,
@@ -112,7 +118,9 @@ class PivotAgent(BaseAgent):
         mean, std = proposal.extra["mean"].copy(), proposal.extra["std"].copy()
         candidates, image, prompt = proposal.candidates, proposal.annotated, proposal.action_prompt
         goal_images, goal_roles = self._goal_inputs()
-        iterations, votes, last_parsed = [], Counter(), []
+        iterations: list[dict] = []
+        votes: Counter[int] = Counter()
+        last_parsed: list[ParseResult] = []
         pool = call_pool()
         stop_future = pool.submit(self._call, proposal.stop_images, proposal.stop_prompt, "", proposal.stop_context())
         for iteration in range(pivot.iterations):
@@ -146,7 +154,7 @@ class PivotAgent(BaseAgent):
                 std = np.maximum(picked.std(axis=0), pivot.min_std_px)
             iterations.append(
                 {
-                    "samples": [[c.number, c.pixel[0], c.pixel[1]] for c in candidates],
+                    "samples": [[c.number, *_sampled_pixel(c)] for c in candidates],
                     "votes": dict(votes),
                     "mean": mean.tolist(),
                     "std": std.tolist(),

@@ -36,7 +36,7 @@ class PromptOnlyAgent(BaseAgent):
         goal_images, goal_roles = self._goal_inputs()
         layout = self._layout(len(history_images), goal_images)
         action_prompt = prompts.text_actions_prompt(
-            self.goal,
+            self._require_goal(),
             [c.label for c in candidates],
             [c.number for c in candidates],
             chain_of_thought=self.settings.prompt.chain_of_thought,
@@ -50,7 +50,7 @@ class PromptOnlyAgent(BaseAgent):
             step=self.step_index,
             method=self.name,
             obs=obs,
-            goal=self.goal,
+            goal=self._require_goal(),
             phase=phase,
             candidates=tuple(candidates),
             system_prompt=prompts.SYSTEM,
