@@ -19,7 +19,7 @@ from typing import Any
 from .clients import key_digest, shared_client
 from .gemini_wire import GeminiWire
 from .images import EncodedImage
-from .remote import Answer, RemoteBackend, RemoteSettings, classify_transport_error, short
+from .remote import Answer, AnswerCounts, RemoteBackend, RemoteSettings, classify_transport_error, short
 from .retry import RETRYABLE_STATUS, Failure, parse_retry_after, status_kind
 
 DEFAULT_GEMINI_MODEL = "gemini-flash-latest"
@@ -171,7 +171,7 @@ def _answer_from(response: Any) -> Answer:
     output_tokens = 0
     if usage:
         output_tokens = int(usage.candidates_token_count or 0) + int(usage.thoughts_token_count or 0)
-    common = dict(
+    common = AnswerCounts(
         input_tokens=input_tokens,
         output_tokens=output_tokens,
         model_version=response.model_version or "",

@@ -18,6 +18,7 @@ from .clients import key_digest, shared_client
 from .images import EncodedImage
 from .remote import (
     Answer,
+    AnswerCounts,
     GenerationSettings,
     RemoteBackend,
     RemoteSettings,
@@ -114,7 +115,7 @@ class OpenAIBackend(RemoteBackend):
 
 def _answer_from(response: Any) -> Answer:
     usage = response.usage
-    common = dict(
+    common = AnswerCounts(
         input_tokens=int(getattr(usage, "prompt_tokens", 0) or 0),
         output_tokens=int(getattr(usage, "completion_tokens", 0) or 0),
         model_version=response.model or "",

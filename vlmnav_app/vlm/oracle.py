@@ -211,21 +211,22 @@ class _Valuer:
                 return float(self.field.distance(*endpoint))
             x, y, yaw = context.pose
             dx, dy = endpoint[0] - x, endpoint[1] - y
-            return self._moved(number, math.atan2(dy, dx) - yaw, math.hypot(dx, dy))
+            return self._moved(self.simulate, context.pose, number, math.atan2(dy, dx) - yaw, math.hypot(dx, dy))
         turn = context.turns.get(number, math.pi if number == TURN_AROUND else None)
         if turn is None or context.pose is None:
             return math.inf  # an action we cannot place
         x, y, yaw = context.pose
         probe_m = self.settings.turn_probe_m
         if self.simulate is not None:
-            return self._moved(None, turn, probe_m)
+            return self._moved(self.simulate, context.pose, None, turn, probe_m)
         heading = yaw + turn
         behind = float(self.field.distance(x + probe_m * math.cos(heading), y + probe_m * math.sin(heading)))
         return behind if math.isfinite(behind) else float(self.field.distance(x, y))
 
-    def _moved(self, number: int | None, theta: float, r: float) -> float:
-        """Geodesic distance where the dry-run move ends."""
-        result = self.simulate(Pose2D(*self.context.pose), theta, r)
+    def _moved(self, simulate: MoveSimulator, pose: tuple[float, float, float], number: int | None,
+               theta: float, r: float) -> float:
+        """Geodesic distance where the dry-run move from the call's `pose` ends."""
+        result = simulate(Pose2D(*pose), theta, r)
         if number is not None:
             self.blocked[number] = bool(result.collided)
             self.travel[number] = float(result.distance_travelled)

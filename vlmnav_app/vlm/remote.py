@@ -12,7 +12,7 @@ import random
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Sequence, TypedDict
 
 import numpy as np
 
@@ -58,6 +58,23 @@ class Answer:
     model_version: str = ""
     finish_reason: str = ""
     blocked: str | None = None  # why the server withheld or refused the answer, if it did
+
+
+class AnswerCounts(TypedDict):
+    """The fields every `Answer` of one exchange shares, whatever its text (the SDKs' readers)."""
+
+    input_tokens: int
+    output_tokens: int
+    model_version: str
+
+
+class _CallFields(TypedDict):
+    """The fields every `VLMResponse` of one call shares, answered or failed."""
+
+    latency_s: float
+    attempts: int
+    images: tuple[SentImage, ...]
+    retry_delays_s: tuple[float, ...]
 
 
 class RemoteBackend:
@@ -107,7 +124,7 @@ class RemoteBackend:
             self.settings.retry,
             rng=rng,
         )
-        common = dict(
+        common = _CallFields(
             latency_s=time.monotonic() - started,
             attempts=outcome.attempts,
             images=sent,
@@ -122,7 +139,7 @@ class RemoteBackend:
             )
         return self._judge(outcome.value, common)
 
-    def _judge(self, answer: Answer, common: dict) -> VLMResponse:
+    def _judge(self, answer: Answer, common: _CallFields) -> VLMResponse:
         """Usable text, or the same fields with `error` saying why it is not."""
         model = answer.model_version or self.model
         # Price by the version the server reports; fall back to the configured id (an alias).
@@ -168,7 +185,7 @@ class RemoteBackend:
         return redact(text, [self._secret])
 
 
-def short(text: str, limit: int = 300) -> str:
+def short(text: object, limit: int = 300) -> str:
     """One line, bounded: error bodies from servers can be pages of HTML."""
     line = " ".join(str(text).split())
     return line if len(line) <= limit else line[: limit - 3] + "..."
