@@ -41,7 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    known = set(parser._subparsers._group_actions[0].choices) if parser._subparsers else set()
+    # a subparsers action's choices are a dict of the commands (typed as maybe None for other actions)
+    commands = parser._subparsers._group_actions[0].choices if parser._subparsers else None
+    known = set(commands or ())
     if (not argv or argv[0].startswith("-")) and "serve" in known and argv[:1] not in (["-h"], ["--help"]):
         argv = ["serve", *argv]
     args = parser.parse_args(argv)

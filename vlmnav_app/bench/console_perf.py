@@ -73,7 +73,9 @@ def measure(steps: int = 20, scene: str | None = None, scene_after_panels_s: flo
             page.wait_for_timeout(1500)  # let the initial scene replay finish
             while len(rows) < steps:
                 if app.session.counters.done:
-                    app.new_episode().result()
+                    episode = app.new_episode()
+                    assert episode is not None  # None means busy: no job runs between the bench's steps
+                    episode.result()
                     page.wait_for_timeout(1000)
                 marks = page.evaluate("[window.__imgChanges.length, window.__clicks.length, window.__sceneChanges.length]")
                 bytes_before = len(received)

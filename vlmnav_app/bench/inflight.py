@@ -176,6 +176,7 @@ def run_mode(mode: str, args, episodes_path: Path, folder: Path, code: str | Non
             time.sleep(0.1)
         wall = time.monotonic() - started
         eval_cpu, bench_cpu = (after - before for after, before in zip(_cpu_seconds(), cpu_before))
+        assert process.stderr is not None  # Popen(stderr=PIPE)
         stderr = process.stderr.read()
     if process.returncode != 0:
         raise SystemExit(f"{mode}: eval failed: {stderr.strip().splitlines()[-1] if stderr.strip() else process.returncode}")

@@ -56,7 +56,9 @@ def browser_latency(run: ReplayRun, steps: int, reencode: bool = False, pause_ms
             page.wait_for_timeout(1500)
             episodes = iter(run.episodes)
             while len(times) < steps:
-                if replay.position >= len(replay.episode.steps) - 1:
+                shown = replay.episode
+                assert shown is not None  # the app opens on the run's first episode
+                if replay.position >= len(shown.steps) - 1:
                     episode = next(episodes, None)
                     if episode is None:
                         break
@@ -152,7 +154,7 @@ def record_cost(steps: int = 15) -> dict[str, float]:
         for name, recorder in (("without recording", None), ("recording", Recorder(Path(scratch) / "rec"))):
             session = EpisodeSession(console_settings(vlm="oracle", mode="auto", seed=5, max_steps=10_000), recorder)
             session.load()
-            times = []
+            times: list[float] = []
             try:
                 while len(times) < steps:
                     if session.counters.done:

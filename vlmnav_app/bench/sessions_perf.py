@@ -163,7 +163,7 @@ class StudyParticipant(Participant):
         label = props.get("label")
         if kind == "NotificationShowMessage":
             self.errors.append(f"{self.code}: {props.get('title')}: {props.get('body')}")
-        if kind.startswith("Gui") and kind.endswith("Message") and label in (
+        if kind.startswith("Gui") and kind.endswith("Message") and isinstance(uuid, str) and label in (
                 STUDY_IMAGE_LABEL, STUDY_CODE_LABEL, STUDY_START_LABEL, STUDY_CHOICES_LABEL, STUDY_NEXT_LABEL):
             self.uuids[label] = uuid
             self.visible[uuid] = props.get("visible", True) is not False
@@ -266,8 +266,9 @@ async def _measure(url, pid, n, period_s, duration_s, rss_idle, study: bool = Fa
 
 async def _connect_and_wait(p: Participant):
     import websockets
+    from websockets.typing import Subprotocol
 
-    socket = await websockets.connect(p.url, subprotocols=[client_subprotocol()],
+    socket = await websockets.connect(p.url, subprotocols=[Subprotocol(client_subprotocol())],
                                       additional_headers={"Cookie": await p.cookie_header()},
                                       max_size=None, open_timeout=120)
     reader = asyncio.create_task(p._read(socket))
@@ -312,12 +313,15 @@ def main(counts: list[int], period_s: float = 3.0, duration_s: float = 30.0, tar
                 args = ["--port", "0", "--study", str(study), "--record", str(Path(logs) / "records"),
                         "--max-sessions", str(n + 2)]
             with ConsoleProcess(args, Path(logs) / "server") as console:
+                process = console.process
+                assert process is not None  # started on entering
                 time.sleep(1.0)
-                idle = rss_mb(console.process.pid)
+                idle = rss_mb(process.pid)
                 url = console.url.replace("http://", "ws://")
-                result = asyncio.run(_measure(url, console.process.pid, n, period_s, duration_s, idle,
+                result = asyncio.run(_measure(url, process.pid, n, period_s, duration_s, idle,
                                               study=study is not None))
                 if study is not None:
+                    assert result.errors is not None  # a study round lists its errors
                     result.errors += [f"server: {line}" for line in console.output()[1].splitlines()
                                       if "Traceback" in line or "ERROR" in line]
         results.append(result)

@@ -59,7 +59,7 @@ def _measure(env: NavEnv, camera: CameraConfig, pose, action: PolarAction, sampl
     samples.render_cpu.append(time.process_time() - c0)
     env.reset(start=pose)
     t0 = time.perf_counter()
-    env.body.move(env.pose, action.theta, action.r, allow_slide=True)
+    env.body.move(pose, action.theta, action.r, allow_slide=True)  # env.pose: reset put the agent at pose
     samples.move.append(time.perf_counter() - t0)
     t0, c0 = time.perf_counter(), time.process_time()
     env.step(action)  # collision-checked move + RGB, depth and mask
