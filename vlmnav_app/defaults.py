@@ -9,3 +9,6 @@ MAX_STEPS_OBJECTNAV = MAX_STEPS["objectnav"]
 # ObjectNav text says 1.2 (docs/RESULTS.md's ObjectNav tables use 1.2 via the sweep files).
 SUCCESS_DISTANCE_M = 1.0
 PAPER_OBJECTNAV_SUCCESS_DISTANCE_M = 1.2
+# Every run writes its replay images (annotated view, camera image, explored map a step, JPEG;
+# ~60 KB a step, docs/EVALUATION.md) unless told not to: large sweeps turn them off.
+REPLAY_IMAGES = True

@@ -38,7 +38,9 @@ from pathlib import Path
 from typing import Callable
 
 
+from vlmnav_app.core.cli_args import add_switch
 from vlmnav_app.evaluation.generate import GenerateSettings, generate_to_file
+from vlmnav_app.evaluation.settings import EvalSettings
 from vlmnav_app.testing.fake_vlm import FakeVLMServer
 from vlmnav_app.testing.fake_vlm import prompt_following
 
@@ -161,7 +163,7 @@ def run_mode(mode: str, args, episodes_path: Path, folder: Path, code: str | Non
                    "--vlm", "gemini", "--model", "fake-model", "--base-url", server.url, "--episode-file",
                    str(episodes_path), "--episodes", str(episodes), "--max-steps", str(args.max_steps),
                    "--width", str(args.width), "--height", str(args.height), "--quiet",
-                   *flags, *(["--no-replay-images"] if args.no_replay_images else []), "--out", str(out)]
+                   *flags, *([] if args.replay_images else ["--no-replay-images"]), "--out", str(out)]
         env = dict(os.environ, GEMINI_API_KEY="benchmark-key")
         if code is not None:  # the eval (and its workers) import vlmnav_app from that tree
             env["PYTHONPATH"] = os.pathsep.join([code, *filter(None, [os.environ.get("PYTHONPATH")])])
@@ -219,8 +221,8 @@ def main(argv=None) -> None:
     parser.add_argument("--height", type=int, default=288)
     parser.add_argument("--baseline-code", help="a source tree of another commit to run each mode with too")
     parser.add_argument("--repeat", type=int, default=1)
-    parser.add_argument("--no-replay-images", action="store_true",
-                        help="the evals write no replay images (what those cost a step)")
+    add_switch(parser, "replay-images", EvalSettings.replay_images,
+               "the evals' replay images (off: what those cost a step)")
     args = parser.parse_args(argv)
     codes = [None] if not args.baseline_code else [str(Path(args.baseline_code).resolve()), None]
     rows: list[dict] = []

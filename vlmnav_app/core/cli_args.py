@@ -3,6 +3,7 @@ registries and defaults from `EpisodeSettings`: one definition, so the front end
 
     add_episode_arguments(parser)                     # --method --vlm --model ... --seed
     settings = episode_settings_from_args(args)       # -> EpisodeSettings
+    add_switch(parser, "replay-images", REPLAY_IMAGES, "the replay images")  # --no-replay-images
 """
 
 from __future__ import annotations
@@ -61,7 +62,8 @@ def add_episode_arguments(
     add("--success-distance", type=float, default=DEFAULTS.success_distance_m, metavar="M",
         help=f"success region: metres from the object's footprint (default {DEFAULTS.success_distance_m}; "
         f"paper ObjectNav: {PAPER_OBJECTNAV_SUCCESS_DISTANCE_M})")
-    add("--no-slide", dest="allow_slide", action="store_false", help="stop at contact instead of sliding along obstacles")
+    add_switch(parser, "slide", DEFAULTS.allow_slide, "sliding along obstacles (off: a move stops at contact)",
+               dest="allow_slide")
     add("--hfov", type=float, default=None, metavar="DEG", help=f"camera horizontal FOV (default {CAMERA.hfov_deg:g})")
     add("--width", type=int, default=None, help=f"image width (default: the simulator's, {CAMERA.width})")
     add("--height", type=int, default=None, help=f"image height (default: the simulator's, {CAMERA.height})")
@@ -75,6 +77,18 @@ def add_episode_arguments(
     add("--set", dest="method_set", action="append", default=[], metavar="SECTION.NAME=VALUE",
         help="any other method setting (vlmnav_app/method/settings.py), e.g. --set proposer.r_max=1.2 "
         "--set projection.line_color=0,0,255; repeatable")
+
+
+def add_switch(parser: argparse.ArgumentParser, name: str, default: bool, what: str, *,
+               dest: str | None = None, aliases: tuple[str, ...] = ()) -> None:
+    """A yes/no setting's flag, its sense taken from the setting's default (never typed twice):
+    `--no-NAME` turns off what is on by default, `--NAME` turns on what is off; `what` names the
+    setting, the help adds which. `aliases`: older spellings of the same flag, still accepted."""
+    flag = f"--no-{name}" if default else f"--{name}"
+    parser.add_argument(flag, *aliases, dest=dest or name.replace("-", "_"), default=default,
+                        action="store_false" if default else "store_true",
+                        help=f"{what}: {'on' if default else 'off'} by default, this flag turns it "
+                        f"{'off' if default else 'on'}")
 
 
 def add_up_argument(parser: argparse.ArgumentParser) -> None:

@@ -23,7 +23,7 @@ same --out are refused. See docs/EVALUATION.md.
 
 
 def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
-    from ..core.cli_args import add_episode_arguments
+    from ..core.cli_args import add_episode_arguments, add_switch
 
     parser.add_argument("--task", choices=tuple(MAX_STEPS), default="objectnav")
     add_episode_arguments(
@@ -36,8 +36,8 @@ def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scene-dir", default="", metavar="DIR",
                         help="read --episode-file as habitat's ObjectNav v1/v2 or GOAT-Bench (.json or .json.gz) "
                         "and find its scene_ids under DIR; converted into DIR_OUT/habitat_episodes.json")
-    parser.add_argument("--no-replay-images", action="store_true",
-                        help="do not write the replay images (DIR/images/, ~60 KB a step; for large sweeps)")
+    add_switch(parser, "replay-images", EvalSettings.replay_images,
+               "the replay images (DIR/images/, ~60 KB a step; off for large sweeps)")
     parser.add_argument("--random-stop-probability", type=float, default=EVAL_EPISODE_DEFAULTS.random_stop_probability,
                         help="--vlm random only: chance of a 'stop' answer (default %(default)s)")
 
@@ -54,7 +54,7 @@ def _settings_from_args(args: argparse.Namespace):
         random_stop_probability=args.random_stop_probability,
         episodes=args.episodes,
         scenes=tuple(args.scenes),
-        replay_images=not args.no_replay_images,
+        replay_images=args.replay_images,
         **fields,
     )
 

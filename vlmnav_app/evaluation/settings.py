@@ -16,6 +16,7 @@ from typing import Any, Sequence
 
 from ..core.settings import EpisodeSettings
 from ..defaults import MAX_STEPS as DEFAULT_MAX_STEPS
+from ..defaults import REPLAY_IMAGES
 from ..errors import UserError
 
 # Where `eval` runs episodes: this machine's processes, or shards on a Ray cluster (an extra).
@@ -44,9 +45,8 @@ class EvalSettings:
     # Which episodes (not part of the fingerprint).
     episodes: int | None = None
     scenes: tuple[str, ...] = ()
-    # The replay images (annotated view, camera image, explored map per step, JPEG; ~60 KB a
-    # step, docs/EVALUATION.md): off for large sweeps. Not part of the fingerprint.
-    replay_images: bool = True
+    # The replay images (defaults.REPLAY_IMAGES): off for large sweeps. Not part of the fingerprint.
+    replay_images: bool = REPLAY_IMAGES
 
     def __post_init__(self) -> None:
         if self.task not in DEFAULT_MAX_STEPS:
@@ -87,10 +87,6 @@ class EvalSettings:
     @property
     def vlm(self) -> str:
         return str(self.episode.vlm)
-
-    def episode_settings(self) -> EpisodeSettings:
-        """What one episode of this evaluation runs with (the core's settings)."""
-        return self.episode
 
     def with_(self, **changes: Any) -> "EvalSettings":
         """The same settings with some flat names changed (None: back to the default)."""

@@ -7,7 +7,8 @@ import dataclasses
 import json
 import sys
 
-from ..core.cli_args import add_episode_arguments, add_up_argument, scene_with_up
+from ..core.cli_args import add_episode_arguments, add_switch, add_up_argument, scene_with_up
+from ..defaults import REPLAY_IMAGES
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -16,8 +17,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="run one headless episode (scene + goal + method + VLM) and record it",
         description=(
             "Run one episode without the console: the agent sees the simulated camera, asks the "
-            "VLM, and moves until it stops or runs out of steps. Writes steps.jsonl (one line per "
-            "step, then a summary line) and step_NNN.jpg (what the model saw) to --out. "
+            "VLM, and moves until it stops or runs out of steps. Writes the run format to --out "
+            "(docs/EVALUATION.md): run.json, steps.jsonl (a line a step), episodes.jsonl (the "
+            "episode's result) and images/ (what the model saw, the camera image and the map). "
             "Keys come from the environment: GEMINI_API_KEY / GOOGLE_API_KEY, OPENAI_API_KEY."
         ),
         epilog=(
@@ -38,7 +40,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_episode_arguments(parser)
     add_up_argument(parser)
-    parser.add_argument("--no-images", action="store_true", help="do not write the replay images (images/*.jpg: annotated, raw, map per step)")
+    add_switch(parser, "replay-images", REPLAY_IMAGES, "the replay images (images/: annotated view, camera image and "
+               "map a step)", aliases=("--no-images",))
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory (must not hold a previous run)")
     parser.set_defaults(handler=run_command)
 
@@ -72,7 +75,7 @@ def run_command(args: argparse.Namespace) -> int:
             max_steps=settings.max_steps,
             out_dir=args.out,
             seed=args.seed,
-            save_images=not args.no_images,
+            save_images=args.replay_images,
             metadata=metadata,
             on_step=_progress,
         )

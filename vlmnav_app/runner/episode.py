@@ -20,7 +20,7 @@ from ..core.events import pose_json
 from ..core.replay_log import StepReplayLog
 from ..core.run_format import episode_line, manifest
 from ..core.stepper import EpisodeStepper, StepResult
-from ..defaults import MAX_STEPS_OBJECTNAV
+from ..defaults import MAX_STEPS_OBJECTNAV, REPLAY_IMAGES
 from ..types import Goal, Pose2D
 from .records import EpisodeWriter
 
@@ -75,7 +75,7 @@ def run_episode(
     *,
     seed: int = 0,
     start: Pose2D | None = None,
-    save_images: bool = True,
+    save_images: bool = REPLAY_IMAGES,
     metadata: dict[str, Any] | None = None,
     on_step: StepCallback | None = None,
 ) -> EpisodeResult:
