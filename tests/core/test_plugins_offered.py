@@ -75,7 +75,7 @@ def test_one_registration_offers_a_new_method_everywhere(probe_method, tmp_path)
     for command, flag, registry in OFFERS:
         if registry is METHODS:
             assert probe_method in choices(command, flag), (command, flag)
-    assert EvalSettings.of(method=probe_method).episode_settings().method == probe_method
+    assert EvalSettings.of(method=probe_method).episode.method == probe_method
     parts = build_episode(EpisodeSettings(method=probe_method, vlm="oracle"), "compact_flat")
     try:
         assert type(parts.agent).__name__ == "VLMnavAgent"

@@ -131,4 +131,4 @@ STORED_FINGERPRINTS = [
 def test_runs_fingerprinted_before_the_settings_were_composed_still_resume(flat, stored):
     settings = EvalSettings.of(**flat)
     assert fingerprint(settings, "d") == stored
-    assert settings.episode_settings().max_steps == flat.get("max_steps", 30 if flat.get("task") == "goat" else 40)
+    assert settings.episode.max_steps == flat.get("max_steps", 30 if flat.get("task") == "goat" else 40)

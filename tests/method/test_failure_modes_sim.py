@@ -45,7 +45,7 @@ def test_the_pocket_start_offers_a_move_at_every_heading(episodes, resources):
     (the stuck fallback) offer one, and the collision-checked, sliding body gets out."""
     _, episode = episodes["corner_flat-000"]
     goal = episode.goals[0].to_goal()
-    settings = SETTINGS.episode_settings()
+    settings = SETTINGS.episode
     with resources.env(episode.scene) as env:
         for heading in range(8):
             start = Pose2D(episode.start.x, episode.start.y, math.radians(45.0 * heading))
@@ -60,6 +60,6 @@ def test_the_stuck_fallback_is_off_without_sliding():
     """Its ray moves collide by construction: without sliding they stop at contact, and from
     contact the next footprint moves collide too (ObjectNav oracle, no slide: 82.5% and 0.43
     collisions per step with it, 90.0% and 0.002 without, docs/METHOD.md)."""
-    assert method_settings(SETTINGS.episode_settings(), 0).navigability.stuck_fallback == "ray"
+    assert method_settings(SETTINGS.episode, 0).navigability.stuck_fallback == "ray"
     no_slide = EvalSettings.of(task="objectnav", method="vlmnav", vlm="oracle", allow_slide=False)
-    assert method_settings(no_slide.episode_settings(), 0).navigability.stuck_fallback is None
+    assert method_settings(no_slide.episode, 0).navigability.stuck_fallback is None

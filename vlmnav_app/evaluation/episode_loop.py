@@ -75,7 +75,7 @@ def _run(episode, settings, resources, seed, on_steps, progress, waiting) -> Non
 
 
 def _run_on(env, episode, settings, seed, on_steps, progress, waiting) -> None:
-    episode_settings = settings.episode_settings()
+    episode_settings = settings.episode
     backend = build_backend(episode_settings, seed)
     agent = build_agent(episode_settings, backend, seed)
     stepper = EpisodeStepper(env, agent, backend, max_steps=episode_settings.max_steps, waiting=waiting)

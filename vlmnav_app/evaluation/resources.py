@@ -80,7 +80,7 @@ class WorkerResources:
                 self.maps[scene_name] = SceneMaps.for_scene(scene)
                 self.scenes[scene_name] = scene
             scene, maps, world = self.scenes[scene_name], self.maps[scene_name], self._worlds.get(scene_name)
-            env = build_env(scene, self.settings.episode_settings(), maps=maps,
+            env = build_env(scene, self.settings.episode, maps=maps,
                             world=SharedWorld(world) if world is not None else None)
             if world is None:  # the pool owns the world from now on (close() closes it)
                 world, env.world, env._owns_world = env.world, SharedWorld(env.world), False

@@ -267,7 +267,7 @@ def _evaluate_open(settings, run, episode_set, selected_ids, path, notes, worker
 
 def _prepare(settings: EvalSettings, out_dir, retry_failed: bool):
     """Check everything that can be checked before a line is written, then open the run."""
-    camera_config(settings.episode_settings())  # a bad --hfov / resolution fails here
+    camera_config(settings.episode)  # a bad --hfov / resolution fails here
     episode_set, selection, path, digest = load_selection(settings)
     notes = check_against_scenes(selection)  # missing scenes / instances fail here, in one line
     for note in notes:
