@@ -79,3 +79,70 @@ def test_a_goal_the_scene_lacks_is_refused_before_anyone_connects():
     protocol = parse_protocol({"blocks": [dict(BLOCK, episodes=[{"scene": "family_flat", "goal": "piano"}])]})
     with pytest.raises(UserError, match="not located"):
         check_protocol(protocol)
+
+
+EPISODE = {"scene": "family_flat", "goal": "sofa"}
+
+
+def with_episode(**fields) -> dict:
+    return {"blocks": [dict(BLOCK, episodes=[dict(EPISODE, **fields)])]}
+
+
+@pytest.mark.parametrize("data, message", [
+    # a wrong type
+    ({"blocks": [dict(BLOCK, reveal="yes")]}, "study: blocks[0]: reveal must be true or false"),
+    ({"blocks": [BLOCK], "probes": [EPISODE], "repeat_probes": 1}, "study: repeat_probes must be true or false"),
+    (with_episode(seed=True), "study: blocks[0].episodes[0]: seed must be a whole number from 0 to 2147483647"),
+    (with_episode(seed=3.0), "study: blocks[0].episodes[0]: seed must be a whole number from 0 to 2147483647"),
+    ({"blocks": [BLOCK], "probes": [dict(EPISODE, goal=3)]}, "study: probes[0]: goal must be a"),
+    ({"blocks": "A"}, "study: blocks must be a list of tables ([[blocks]])"),
+    ({"blocks": [dict(BLOCK, episodes=[7])]}, "study: blocks[0].episodes[0]: must be a table"),
+    ({"blocks": [BLOCK, 7]}, "study: blocks[1]: must be a table"),
+    (with_episode(start=[True, 0, 0]), "study: blocks[0].episodes[0]: start must be [x, y, yaw_degrees]"),
+    (with_episode(start=["1", 0, 0]), "study: blocks[0].episodes[0]: start must be [x, y, yaw_degrees]"),
+    # out of range
+    ({"blocks": [BLOCK], "decisions_per_episode": 101}, "study: decisions_per_episode must be a whole number from 1 to 100"),
+    (with_episode(seed=-1), "study: blocks[0].episodes[0]: seed must be a whole number from 0 to 2147483647"),
+    (with_episode(seed=2**31), "study: blocks[0].episodes[0]: seed must be a whole number from 0 to 2147483647"),
+    (with_episode(start=[float("nan"), 0, 0]), "study: blocks[0].episodes[0]: start must be [x, y, yaw_degrees]"),
+    (with_episode(start=[0, float("inf"), 0]), "study: blocks[0].episodes[0]: start must be [x, y, yaw_degrees]"),
+    # an unknown key, at each depth
+    ({"blocks": [BLOCK], "colour": "red"}, "study: unknown key 'colour' (allowed: "),
+    ({"blocks": [BLOCK, dict(BLOCK, name="B", episodes=[dict(EPISODE, foo=1)])]},
+     "study: blocks[1].episodes[0]: unknown key 'foo' (allowed: goal, scene, seed, start)"),
+    ({"blocks": [BLOCK], "probes": [dict(EPISODE, foo=1)]}, "study: probes[0]: unknown key 'foo'"),
+    ({"blocks": [dict(BLOCK, **{"a\nb": 1})]}, "study: blocks[0]: unknown key 'a\\nb'"),
+    # a value not among those allowed
+    ({"blocks": [dict(BLOCK, condition="peek")]}, "study: blocks[0]: condition must be one of blind, suggest"),
+    ({"blocks": [dict(BLOCK, show=["map", "x-ray"])]}, "study: blocks[0]: show must be a list of "),
+    # text too long, blank, or not of the name's characters; a key left out
+    ({"blocks": [BLOCK], "title": "x" * 201}, "study: title is longer than 200 characters"),
+    ({"blocks": [BLOCK], "instructions": "x" * 4001}, "study: instructions is longer than 4000 characters"),
+    (with_episode(goal="x" * 201), "study: blocks[0].episodes[0]: goal is longer than 200 characters"),
+    ({"blocks": [BLOCK], "method": "  "}, "study: method must be a non-empty string"),
+    ({"blocks": [BLOCK], "model": "  "}, "study: model must be a non-empty string"),
+    ({"blocks": [dict(BLOCK, name="a b")]}, "study: blocks[0]: name must be 1-32 characters of A-Z a-z 0-9 _ -"),
+    ({"blocks": [BLOCK], "completion_code": "A B"}, "study: completion_code must be 1-32 characters of A-Z a-z 0-9 _ -"),
+    ({"blocks": [dict(BLOCK, episodes=[{"goal": "sofa"}])]}, "study: blocks[0].episodes[0]: scene must be a non-empty string"),
+])
+def test_each_kind_of_bad_value_is_one_line_naming_its_path(data, message):
+    with pytest.raises(UserError) as error:
+        parse_protocol(data)
+    assert message in str(error.value) and "\n" not in str(error.value)
+
+
+def test_values_keep_their_types_and_text_is_stripped_as_before():
+    protocol = parse_protocol({
+        "title": "  T  ", "instructions": "  kept as written  ", "completion_code": " DONE-1 ", "model": "",
+        "blocks": [dict(BLOCK, reveal=False, show=["map"], episodes=[dict(EPISODE, scene=" family_flat ", start=[1, 2, 90])])],
+    })
+    assert (protocol.title, protocol.instructions) == ("T", "  kept as written  ")
+    assert protocol.completion_code == "DONE-1" and protocol.model is None
+    assert protocol.decisions_per_episode == 5 and protocol.repeat_probes is False and protocol.probes == ()
+    block = protocol.blocks[0]
+    assert block.reveal is False and block.show == frozenset({"map"}) and block.condition == "blind"
+    episode = block.episodes[0]
+    assert episode.scene == "family_flat" and episode.seed == 0
+    assert episode.start == (1.0, 2.0, 90.0) and all(type(v) is float for v in episode.start)  # ints given
+    assert parse_protocol({"blocks": [BLOCK], "completion_code": "  "}).completion_code == ""  # a random code each
+
