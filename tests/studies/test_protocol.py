@@ -146,3 +146,15 @@ def test_values_keep_their_types_and_text_is_stripped_as_before():
     assert episode.start == (1.0, 2.0, 90.0) and all(type(v) is float for v in episode.start)  # ints given
     assert parse_protocol({"blocks": [BLOCK], "completion_code": "  "}).completion_code == ""  # a random code each
 
+
+
+@pytest.mark.parametrize("data, message", [
+    ({"blocks": [BLOCK], "completion_code": 12345}, "study: completion_code must be a string"),
+    ({"blocks": [BLOCK], "model": False}, "study: model must be a string"),
+])
+def test_values_read_loosely_before_are_refused(data, message):
+    """Before the schema, a completion_code was str()-ed (12345 became "12345", true "True") and
+    any false-ish model (false, 0) meant none: now each must be a string, as docs/STUDIES.md says."""
+    with pytest.raises(UserError) as error:
+        parse_protocol(data)
+    assert message in str(error.value) and "\n" not in str(error.value)

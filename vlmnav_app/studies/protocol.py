@@ -25,6 +25,16 @@ A study file comes from outside, so reading it is bounded (`ProtocolLimits`): it
 regular file (checked before opening: a FIFO would block, a symlink to /dev/zero be read
 forever) of at most `max_file_bytes`; TOML nesting too deep for the parser is one line; a
 study has at most `max_blocks` blocks of at most `max_episodes` episodes, and `max_probes` probes.
+
+What is checked where. The file's shape is a schema, msgspec structs (`StudyFile`, `BlockTable`,
+`EpisodeTable`) decoded in one `msgspec.convert` of tomllib's dict: no unknown key, each value's
+type (strictly: no "5" for 5, no 1 for true), the allowed values (Literals), the number ranges,
+text lengths, non-blank text, the characters of a name or code; `schema_error` says msgspec's
+error in this file's words, naming the key by its path (`blocks[1].episodes[0]: seed ...`).
+Code checks what a schema cannot say: which keys a block of each kind may use, episodes or
+episode_file + episode_ids, unique block names, repeat_probes needing probes, the counts against
+`ProtocolLimits` (a run-time parameter), the episode file through the evaluation's reader, a
+finite start; and it strips the text that was stripped before the schema.
 """
 
 from __future__ import annotations
@@ -36,7 +46,11 @@ import stat
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal, cast, get_args
+
+import msgspec
+from msgspec import UNSET, Meta, Struct, UnsetType
+from msgspec.inspect import BoolType, IntType, LiteralType, Metadata, StrType, StructType, type_info
 
 from vlmnav_app.defaults import MAX_STEPS
 from vlmnav_app.errors import UserError
@@ -48,13 +62,67 @@ from vlmnav_app.scenes.catalog import is_scene_file
 from .assignment import block_order
 
 Condition = Literal["blind", "suggest", "human"]  # "human": an episode block (no model)
-CONDITIONS: tuple[Condition, ...] = ("blind", "suggest")  # what a decisions block may say
+DecisionCondition = Literal["blind", "suggest"]  # what a decisions block may say
+CONDITIONS: tuple[DecisionCondition, ...] = get_args(DecisionCondition)
 BlockKind = Literal["decisions", "episode"]
-BLOCK_KINDS: tuple[BlockKind, ...] = ("decisions", "episode")
 EPISODE_BLOCK_ONLY = ("teleop", "max_steps", "episode_file", "episode_ids")
+Showable = Literal["map", "3d", "distance"]  # what a block may show beyond what the model receives
 MAX_TEXT = 4000
 CODE_PATTERN = re.compile(r"[A-Za-z0-9_-]{1,32}")
-SHOWABLE = ("map", "3d", "distance")  # what a block may show beyond what the model receives
+CODE_WORDS = "1-32 characters of A-Z a-z 0-9 _ -"
+START_WORDS = "[x, y, yaw_degrees]"
+
+# -- the file's shape ------------------------------------------------------------------------------
+# A Meta's description is what an error says the value must be, where its type does not say it
+# (schema_error). msgspec searches for a `pattern` (re.search), hence the anchors.
+
+NONBLANK = r"\S"  # text that is stripped must not strip to nothing
+Line40 = Annotated[str, Meta(max_length=40, pattern=NONBLANK)]
+Line200 = Annotated[str, Meta(max_length=200, pattern=NONBLANK)]
+Name = Annotated[str, Meta(pattern=rf"\A{CODE_PATTERN.pattern}\Z", description=CODE_WORDS)]
+# surrounding white space is stripped; empty: a random code per participant
+Code = Annotated[str, Meta(pattern=rf"\A\s*(?:{CODE_PATTERN.pattern}\s*)?\Z", description=CODE_WORDS)]
+Model = Annotated[str, Meta(max_length=200, pattern=rf"\A\Z|{NONBLANK}")]  # "": the backend's default
+EpisodeIds = Annotated[list[Annotated[str, Meta(min_length=1)]],
+                       Meta(min_length=1, description="a list of episode ids (non-empty strings)")]
+EpisodeFile = Annotated[str, Meta(pattern=NONBLANK, description="the name of an eval episode file")]
+Start = Annotated[tuple[float, float, float], Meta(description=START_WORDS)]  # an int is taken as a float
+
+
+class EpisodeTable(Struct, forbid_unknown_fields=True):
+    scene: Line200
+    goal: Line200
+    seed: Annotated[int, Meta(ge=0, le=2**31 - 1)] = 0
+    start: Start | UnsetType = UNSET
+
+
+class BlockTable(Struct, forbid_unknown_fields=True):
+    """Both kinds' keys; which kind may use which is code's (_block, _episode_block), in words of
+    its own. UNSET: the key is not in the file (condition is needed, reveal true, for decisions)."""
+
+    name: Name
+    kind: BlockKind = "decisions"
+    condition: DecisionCondition | UnsetType = UNSET
+    reveal: bool | UnsetType = UNSET
+    episodes: list[EpisodeTable] | UnsetType = UNSET
+    show: list[Showable] = []
+    teleop: bool | UnsetType = UNSET
+    max_steps: Annotated[int, Meta(ge=1, le=500)] | UnsetType = UNSET  # UNSET: the episode set's budget
+    episode_file: EpisodeFile | UnsetType = UNSET
+    episode_ids: EpisodeIds | UnsetType = UNSET
+
+
+class StudyFile(Struct, forbid_unknown_fields=True):
+    blocks: list[BlockTable]
+    title: Line200 = "VLMnav study"
+    instructions: Annotated[str, Meta(max_length=MAX_TEXT)] = ""  # may be empty; kept as written
+    completion_code: Code = ""
+    method: Line40 = "vlmnav"
+    vlm: Line40 = "oracle"
+    model: Model = ""
+    decisions_per_episode: Annotated[int, Meta(ge=1, le=100)] = 5
+    probes: list[EpisodeTable] = []
+    repeat_probes: bool = False
 
 
 @dataclass(frozen=True)
@@ -202,105 +270,79 @@ def read_study_file(path: Path, limits: ProtocolLimits = LIMITS) -> str:
 def parse_protocol(data: dict, where: str = "study", limits: ProtocolLimits = LIMITS,
                    base_dir: Path | None = None) -> StudyProtocol:
     """`base_dir`: the study file's folder (an `episode_file` is looked for there too)."""
-    _only(data, {"title", "instructions", "completion_code", "method", "vlm", "model",
-                 "decisions_per_episode", "blocks", "probes", "repeat_probes"}, where)
-    blocks = _list(data, "blocks", where)
-    if not 1 <= len(blocks) <= limits.max_blocks:
+    try:
+        study = msgspec.convert(data, StudyFile)  # strict: no "5" for 5, no 1 for true
+    except msgspec.ValidationError as error:
+        raise schema_error(error, where) from None
+    if not 1 <= len(study.blocks) <= limits.max_blocks:
         raise UserError(f"{where}: a study needs 1 to {limits.max_blocks} [[blocks]]")
-    parsed = tuple(_block(b, f"{where}: blocks[{i}]", limits, base_dir) for i, b in enumerate(blocks))
-    names = [b.name for b in parsed]
+    blocks = tuple(_block(b, f"{where}: blocks[{i}]", limits, base_dir) for i, b in enumerate(study.blocks))
+    names = [b.name for b in blocks]
     if len(set(names)) != len(names) or "probe" in names:
         raise UserError(f"{where}: block names must be unique and not 'probe'")
-    probe_tables = _list(data, "probes", where, required=False)
-    if len(probe_tables) > limits.max_probes:
+    if len(study.probes) > limits.max_probes:
         raise UserError(f"{where}: at most {limits.max_probes} [[probes]] (each is one more decision for every "
                         "participant)")
-    probes = tuple(_episode(p, f"{where}: probes[{i}]") for i, p in enumerate(probe_tables))
-    repeat_probes = data.get("repeat_probes", False)
-    if not isinstance(repeat_probes, bool):
-        raise UserError(f"{where}: repeat_probes must be true or false")
-    if repeat_probes and not probes:
+    if study.repeat_probes and not study.probes:
         raise UserError(f"{where}: repeat_probes = true needs [[probes]] to repeat")
-    decisions = _int(data.get("decisions_per_episode", 5), f"{where}: decisions_per_episode", 1, 100)
-    code = str(data.get("completion_code", "")).strip()
-    if code and not CODE_PATTERN.fullmatch(code):
-        raise UserError(f"{where}: completion_code must be 1-32 characters of A-Z a-z 0-9 _ -")
     return StudyProtocol(
-        title=_text(data.get("title", "VLMnav study"), f"{where}: title", 200),
-        instructions=_text(data.get("instructions", ""), f"{where}: instructions", MAX_TEXT),
-        completion_code=code, method=_text(data.get("method", "vlmnav"), f"{where}: method", 40),
-        vlm=_text(data.get("vlm", "oracle"), f"{where}: vlm", 40),
-        model=(_text(data["model"], f"{where}: model", 200) if data.get("model") else None),
-        decisions_per_episode=decisions, blocks=parsed, probes=probes, repeat_probes=repeat_probes,
+        title=study.title.strip(), instructions=study.instructions, completion_code=study.completion_code.strip(),
+        method=study.method.strip(), vlm=study.vlm.strip(), model=study.model.strip() or None,
+        decisions_per_episode=study.decisions_per_episode, blocks=blocks,
+        probes=tuple(_episode(p, f"{where}: probes[{i}]") for i, p in enumerate(study.probes)),
+        repeat_probes=study.repeat_probes,
     )
 
 
-def _block(data: Any, where: str, limits: ProtocolLimits, base_dir: Path | None = None) -> Block:
-    if not isinstance(data, dict):
-        raise UserError(f"{where}: must be a table")
-    kind = data.get("kind", "decisions")
-    if kind not in BLOCK_KINDS:
-        raise UserError(f"{where}: kind must be one of {', '.join(BLOCK_KINDS)}")
-    if kind == "episode":
-        return _episode_block(data, where, limits, base_dir)
-    _only(data, {"name", "condition", "reveal", "episodes", "show", "kind"} | set(EPISODE_BLOCK_ONLY), where)
+def _block(block: BlockTable, where: str, limits: ProtocolLimits, base_dir: Path | None) -> Block:
+    if block.kind == "episode":
+        return _episode_block(block, where, limits, base_dir)
     for key in EPISODE_BLOCK_ONLY:
-        if key in data:
+        if getattr(block, key) is not UNSET:
             raise UserError(f'{where}: {key} is for kind = "episode" blocks only')
-    condition = data.get("condition")
-    if condition not in CONDITIONS:
+    if isinstance(block.condition, UnsetType):  # the schema allows it out: an episode block has none
         raise UserError(f"{where}: condition must be one of {', '.join(CONDITIONS)}")
-    episodes = _list(data, "episodes", where)
-    if not 1 <= len(episodes) <= limits.max_episodes:
-        raise UserError(f"{where}: a block needs 1 to {limits.max_episodes} episodes")
-    reveal = data.get("reveal", True)
-    if not isinstance(reveal, bool):
-        raise UserError(f"{where}: reveal must be true or false")
-    return Block(name=_text(data.get("name", ""), f"{where}: name", 40, pattern=CODE_PATTERN),
-                 condition=condition, reveal=reveal, show=_show(data, where),
-                 episodes=tuple(_episode(e, f"{where}.episodes[{i}]") for i, e in enumerate(episodes)))
+    return Block(name=block.name, condition=block.condition, reveal=block.reveal is not False,  # true if left out
+                 show=frozenset(block.show), episodes=_episodes(block.episodes, where, limits))
 
 
-def _show(data: dict, where: str) -> frozenset[str]:
-    show = data.get("show", [])
-    if not (isinstance(show, list) and all(v in SHOWABLE for v in show)):
-        raise UserError(f"{where}: show must be a list of {', '.join(repr(v) for v in SHOWABLE)}")
-    return frozenset(show)
-
-
-def _episode_block(data: dict, where: str, limits: ProtocolLimits, base_dir: Path | None) -> Block:
+def _episode_block(block: BlockTable, where: str, limits: ProtocolLimits, base_dir: Path | None) -> Block:
     """A human baseline block: whole episodes driven by the person, the model not asked."""
     for key in ("condition", "reveal"):
-        if key in data:
+        if getattr(block, key) is not UNSET:
             raise UserError(f'{where}: {key} is for decision blocks; a kind = "episode" block never asks the model')
-    _only(data, {"name", "kind", "episodes", "show", "teleop", "max_steps", "episode_file", "episode_ids"}, where)
-    teleop = data.get("teleop", False)
-    if not isinstance(teleop, bool):
-        raise UserError(f"{where}: teleop must be true or false")
-    name = _text(data.get("name", ""), f"{where}: name", 40, pattern=CODE_PATTERN)
-    if "episode_file" in data or "episode_ids" in data:
-        if "episodes" in data:
+    if block.episode_file is not UNSET or block.episode_ids is not UNSET:
+        if block.episodes is not UNSET:
             raise UserError(f"{where}: give either episodes or episode_file + episode_ids, not both")
-        episodes, task, source = _file_episodes(data, where, limits, base_dir)
+        episodes, task, source = _file_episodes(block, where, limits, base_dir)
     else:
-        tables = _list(data, "episodes", where)
-        if not 1 <= len(tables) <= limits.max_episodes:
-            raise UserError(f"{where}: a block needs 1 to {limits.max_episodes} episodes")
-        episodes = tuple(_episode(e, f"{where}.episodes[{i}]") for i, e in enumerate(tables))
-        task, source = "objectnav", None
-    max_steps = data.get("max_steps", MAX_STEPS[task])
-    max_steps = _int(max_steps, f"{where}: max_steps", 1, 500)
-    return Block(name=name, condition="human", reveal=False, episodes=episodes, show=_show(data, where),
-                 kind="episode", teleop=teleop, max_steps=max_steps, episode_file=source)
+        episodes, task, source = _episodes(block.episodes, where, limits), "objectnav", None
+    max_steps = MAX_STEPS[task] if isinstance(block.max_steps, UnsetType) else block.max_steps
+    return Block(name=block.name, condition="human", reveal=False, episodes=episodes, show=frozenset(block.show),
+                 kind="episode", teleop=block.teleop is True, max_steps=max_steps, episode_file=source)
 
 
-def _file_episodes(data: dict, where: str, limits: ProtocolLimits, base_dir: Path | None):
+def _episodes(tables: list[EpisodeTable] | UnsetType, where: str, limits: ProtocolLimits) -> tuple[EpisodeSpec, ...]:
+    if isinstance(tables, UnsetType):  # optional in the schema: an episode block may name a file instead
+        raise UserError(f"{where}: episodes must be a list of tables ([[episodes]])")
+    if not 1 <= len(tables) <= limits.max_episodes:
+        raise UserError(f"{where}: a block needs 1 to {limits.max_episodes} episodes")
+    return tuple(_episode(e, f"{where}.episodes[{i}]") for i, e in enumerate(tables))
+
+
+def _episode(table: EpisodeTable, where: str) -> EpisodeSpec:
+    start = None if isinstance(table.start, UnsetType) else table.start
+    if start is not None and not all(math.isfinite(v) for v in start):  # TOML has nan and inf
+        raise UserError(f"{where}: start must be {START_WORDS}")
+    return EpisodeSpec(scene=table.scene.strip(), goal=table.goal.strip(), seed=table.seed, start=start)
+
+
+def _file_episodes(block: BlockTable, where: str, limits: ProtocolLimits, base_dir: Path | None):
     """The named episodes of an eval episode file, read by the evaluation's reader."""
-    name = data.get("episode_file")
-    if not isinstance(name, str) or not name.strip():
+    name, ids = block.episode_file, block.episode_ids
+    if isinstance(name, UnsetType):
         raise UserError(f"{where}: episode_file must name an eval episode file (episode_ids needs one)")
-    ids = data.get("episode_ids")
-    if not (isinstance(ids, list) and ids and all(isinstance(i, str) and i for i in ids)):
+    if isinstance(ids, UnsetType):
         raise UserError(f"{where}: episode_ids must be a list of episode ids from {name}")
     if len(ids) > limits.max_episodes:
         raise UserError(f"{where}: a block needs 1 to {limits.max_episodes} episodes")
@@ -345,45 +387,63 @@ def find_episode_file(name: str, base_dir: Path | None) -> Path:
     return next((c for c in candidates if c.is_file()), given)
 
 
-def _episode(data: Any, where: str) -> EpisodeSpec:
-    if not isinstance(data, dict):
-        raise UserError(f"{where}: must be a table")
-    _only(data, {"scene", "goal", "seed", "start"}, where)
-    start = data.get("start")
-    if start is not None:
-        if not (isinstance(start, list) and len(start) == 3 and all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in start)):
-            raise UserError(f"{where}: start must be [x, y, yaw_degrees]")
-        start = tuple(float(v) for v in start)
-    return EpisodeSpec(scene=_text(data.get("scene", ""), f"{where}: scene", 200),
-                       goal=_text(data.get("goal", ""), f"{where}: goal", 200),
-                       seed=_int(data.get("seed", 0), f"{where}: seed", 0, 2**31 - 1), start=start)
+# -- msgspec's errors in the file's words ---------------------------------------------------------
+
+SCHEMA = cast(StructType, type_info(StudyFile))
+STEP = re.compile(r"\.(\w+)|\[(\d+)\]")  # in msgspec's path: `$.blocks[0].episodes[1].seed`
+UNKNOWN, MISSING = "Object contains unknown field `", "Object missing required field `"
 
 
-def _only(data: dict, allowed: set[str], where: str) -> None:
-    unknown = sorted(set(data) - allowed)
-    if unknown:
-        raise UserError(f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})")
+def schema_error(error: msgspec.ValidationError, where: str) -> UserError:
+    """One line naming the key by its path in the file: msgspec's "Expected `int` >= 1 - at
+    `$.blocks[0].max_steps`" is "study.toml: blocks[0]: max_steps must be a whole number from 1 to 500"."""
+    text, found, at = str(error).rpartition(" - at `")
+    if not found:  # every error of msgspec.convert has its path; should one not, it is the file's
+        text, at = at, ""
+    table, key = SCHEMA, None  # the innermost table on the path, and the key in it
+    tables: list[str] = []  # the tables on the path: blocks[1], episodes[0]
+    for name, index in STEP.findall(at):
+        if name:
+            key = name
+        elif isinstance(item := getattr(_key_type(table, key)[0], "item_type", None), StructType):
+            tables.append(f"{key}[{index}]")  # into one table of a list of tables
+            table, key = item, None
+        # else an element of a list of values (show, episode_ids, start): the key's value is wrong
+    place = ": ".join([where, ".".join(tables)]) if tables else where
+    if text.startswith(UNKNOWN):  # the key as repr() writes it: a TOML key may hold a newline
+        allowed = ", ".join(sorted(f.name for f in table.fields))
+        return UserError(f"{place}: unknown key {text[len(UNKNOWN):-1]!r} (allowed: {allowed})")
+    key = text[len(MISSING):-1] if text.startswith(MISSING) else key
+    if key is None:
+        return UserError(f"{place}: must be a table")
+    return UserError(f"{place}: {key} {_wording(*_key_type(table, key), key, text)}")
 
 
-def _list(data: dict, key: str, where: str, required: bool = True) -> list:
-    value = data.get(key, None if required else [])
-    if not isinstance(value, list):
-        raise UserError(f"{where}: {key} must be a list of tables ([[{key}]])")
-    return value
+def _key_type(table: StructType, key: str | None) -> tuple[Any, str | None]:
+    """The key's type in the table's schema and its Meta description, if any."""
+    info = next(f.type for f in table.fields if f.name == key)
+    if isinstance(info, Metadata):
+        return info.type, (info.extra_json_schema or {}).get("description")
+    return info, None
 
 
-def _text(value: Any, where: str, limit: int, pattern: re.Pattern | None = None) -> str:
-    if not isinstance(value, str) or not value.strip() and limit < MAX_TEXT:
-        raise UserError(f"{where} must be a non-empty string")
-    if len(value) > limit:
-        raise UserError(f"{where} is longer than {limit} characters")
-    if pattern is not None and not pattern.fullmatch(value):
-        raise UserError(f"{where} must be 1-32 characters of A-Z a-z 0-9 _ -")
-    return value.strip() if limit < MAX_TEXT else value
-
-
-def _int(value: Any, where: str, low: int, high: int) -> int:
-    if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
-        raise UserError(f"{where} must be a whole number from {low} to {high}")
-    return value
+def _wording(info: Any, description: str | None, key: str, text: str) -> str:
+    """What the key must be, said from its type in the schema (msgspec's `text` says which check)."""
+    if isinstance(info, StrType) and "length <=" in text:
+        return f"is longer than {info.max_length} characters"
+    if isinstance(info, StrType) and ", got `" in text:
+        return "must be a string"
+    if description:
+        return f"must be {description}"
+    if isinstance(info, BoolType):
+        return "must be true or false"
+    if isinstance(info, IntType):
+        return f"must be a whole number from {info.ge} to {info.le}"
+    if isinstance(info, LiteralType):
+        return f"must be one of {', '.join(map(str, info.values))}"
+    item = getattr(info, "item_type", None)
+    if isinstance(item, LiteralType):
+        return f"must be a list of {', '.join(map(repr, item.values))}"
+    if isinstance(item, StructType):
+        return f"must be a list of tables ([[{key}]])"
+    return "must be a non-empty string"  # the text kept after stripping would be empty
