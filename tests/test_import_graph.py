@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1] / PACKAGE
 FLOORS: tuple[tuple[str, ...], ...] = (
     # 0: shared types, errors, numbers and small helpers that import nothing of the package above
     ("types", "errors", "defaults", "jsonsafe", "jsonl", "plugins", "stop_signals", "csv_cells", "terminal",
-     "utf8_text"),
+     "utf8_text", "file_schema"),
     # 1: the VLM backends behind vlm.protocol (the method asks its backend through that protocol;
     #    the oracle is handed its ground truth at run time, it imports no simulator)
     ("vlm",),

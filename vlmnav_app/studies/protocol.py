@@ -29,7 +29,7 @@ study has at most `max_blocks` blocks of at most `max_episodes` episodes, and `m
 What is checked where. The file's shape is a schema, msgspec structs (`StudyFile`, `BlockTable`,
 `EpisodeTable`) decoded in one `msgspec.convert` of tomllib's dict: no unknown key, each value's
 type (strictly: no "5" for 5, no 1 for true), the allowed values (Literals), the number ranges,
-text lengths, non-blank text, the characters of a name or code; `schema_error` says msgspec's
+text lengths, non-blank text, the characters of a name or code; `file_schema.schema_error` says msgspec's
 error in this file's words, naming the key by its path (`blocks[1].episodes[0]: seed ...`).
 Code checks what a schema cannot say: which keys a block of each kind may use, episodes or
 episode_file + episode_ids, unique block names, repeat_probes needing probes, the counts against
@@ -46,14 +46,14 @@ import stat
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal, cast, get_args
+from typing import Annotated, Any, Literal, get_args
 
 import msgspec
 from msgspec import UNSET, Meta, Struct, UnsetType
-from msgspec.inspect import BoolType, IntType, LiteralType, Metadata, StrType, StructType, type_info
 
 from vlmnav_app.defaults import MAX_STEPS
 from vlmnav_app.errors import UserError
+from vlmnav_app.file_schema import schema_error
 from vlmnav_app.evaluation.episode_io import load_episode_set
 from vlmnav_app.evaluation.resources import episode_seed
 from vlmnav_app.evaluation.runner import bundled_episodes_dir
@@ -273,7 +273,7 @@ def parse_protocol(data: dict, where: str = "study", limits: ProtocolLimits = LI
     try:
         study = msgspec.convert(data, StudyFile)  # strict: no "5" for 5, no 1 for true
     except msgspec.ValidationError as error:
-        raise schema_error(error, where) from None
+        raise schema_error(error, StudyFile, where) from None
     if not 1 <= len(study.blocks) <= limits.max_blocks:
         raise UserError(f"{where}: a study needs 1 to {limits.max_blocks} [[blocks]]")
     blocks = tuple(_block(b, f"{where}: blocks[{i}]", limits, base_dir) for i, b in enumerate(study.blocks))
@@ -385,65 +385,3 @@ def find_episode_file(name: str, base_dir: Path | None) -> Path:
     if not given.is_absolute():
         candidates += [bundled_episodes_dir().parent / given, bundled_episodes_dir() / given.name]
     return next((c for c in candidates if c.is_file()), given)
-
-
-# -- msgspec's errors in the file's words ---------------------------------------------------------
-
-SCHEMA = cast(StructType, type_info(StudyFile))
-STEP = re.compile(r"\.(\w+)|\[(\d+)\]")  # in msgspec's path: `$.blocks[0].episodes[1].seed`
-UNKNOWN, MISSING = "Object contains unknown field `", "Object missing required field `"
-
-
-def schema_error(error: msgspec.ValidationError, where: str) -> UserError:
-    """One line naming the key by its path in the file: msgspec's "Expected `int` >= 1 - at
-    `$.blocks[0].max_steps`" is "study.toml: blocks[0]: max_steps must be a whole number from 1 to 500"."""
-    text, found, at = str(error).rpartition(" - at `")
-    if not found:  # every error of msgspec.convert has its path; should one not, it is the file's
-        text, at = at, ""
-    table, key = SCHEMA, None  # the innermost table on the path, and the key in it
-    tables: list[str] = []  # the tables on the path: blocks[1], episodes[0]
-    for name, index in STEP.findall(at):
-        if name:
-            key = name
-        elif isinstance(item := getattr(_key_type(table, key)[0], "item_type", None), StructType):
-            tables.append(f"{key}[{index}]")  # into one table of a list of tables
-            table, key = item, None
-        # else an element of a list of values (show, episode_ids, start): the key's value is wrong
-    place = ": ".join([where, ".".join(tables)]) if tables else where
-    if text.startswith(UNKNOWN):  # the key as repr() writes it: a TOML key may hold a newline
-        allowed = ", ".join(sorted(f.name for f in table.fields))
-        return UserError(f"{place}: unknown key {text[len(UNKNOWN):-1]!r} (allowed: {allowed})")
-    key = text[len(MISSING):-1] if text.startswith(MISSING) else key
-    if key is None:
-        return UserError(f"{place}: must be a table")
-    return UserError(f"{place}: {key} {_wording(*_key_type(table, key), key, text)}")
-
-
-def _key_type(table: StructType, key: str | None) -> tuple[Any, str | None]:
-    """The key's type in the table's schema and its Meta description, if any."""
-    info = next(f.type for f in table.fields if f.name == key)
-    if isinstance(info, Metadata):
-        return info.type, (info.extra_json_schema or {}).get("description")
-    return info, None
-
-
-def _wording(info: Any, description: str | None, key: str, text: str) -> str:
-    """What the key must be, said from its type in the schema (msgspec's `text` says which check)."""
-    if isinstance(info, StrType) and "length <=" in text:
-        return f"is longer than {info.max_length} characters"
-    if isinstance(info, StrType) and ", got `" in text:
-        return "must be a string"
-    if description:
-        return f"must be {description}"
-    if isinstance(info, BoolType):
-        return "must be true or false"
-    if isinstance(info, IntType):
-        return f"must be a whole number from {info.ge} to {info.le}"
-    if isinstance(info, LiteralType):
-        return f"must be one of {', '.join(map(str, info.values))}"
-    item = getattr(info, "item_type", None)
-    if isinstance(item, LiteralType):
-        return f"must be a list of {', '.join(map(repr, item.values))}"
-    if isinstance(item, StructType):
-        return f"must be a list of tables ([[{key}]])"
-    return "must be a non-empty string"  # the text kept after stripping would be empty
