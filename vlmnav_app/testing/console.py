@@ -37,7 +37,9 @@ class ConsoleProcess:
 
     @property
     def port(self) -> int:
-        return int(re.search(r":(\d+)", self.url.split("//", 1)[1]).group(1))
+        found = re.search(r":(\d+)", self.url.split("//", 1)[1])
+        assert found is not None, self.url  # the console prints its URL with the port it bound
+        return int(found.group(1))
 
     def __enter__(self) -> "ConsoleProcess":
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -64,6 +66,7 @@ class ConsoleProcess:
 
     def kill(self) -> None:
         """SIGKILL: no clean-up code of the console runs."""
+        assert self.process is not None, "kill() inside the with block"
         os.kill(self.process.pid, signal.SIGKILL)
         self.process.wait(10)
 

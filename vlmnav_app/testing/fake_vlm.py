@@ -242,8 +242,9 @@ def _make_handler(server: FakeVLMServer) -> type[BaseHTTPRequestHandler]:
                 body = json.loads(raw or b"{}")
             except json.JSONDecodeError:
                 body = {"_unparsed": raw.decode("utf-8", "replace")}
+            peer = (str(self.client_address[0]), int(self.client_address[1]))  # IPv6 adds two more
             request = RecordedRequest("POST", self.path, {k.lower(): v for k, v in self.headers.items()}, body,
-                                      tuple(self.client_address[:2]), raw)
+                                      peer, raw)
             reply = server._next_reply(request)
             if reply.delay_s:
                 time.sleep(reply.delay_s)
