@@ -197,7 +197,9 @@ class GuiGuard:
 
     def _checked_upload_part(self, client_id: int, message) -> None:
         transfer = getattr(message, "transfer_uuid", None)
-        state = self._uploads.get(transfer) if isinstance(transfer, str) else None
+        if not isinstance(transfer, str):
+            return
+        state = self._uploads.get(transfer)
         content = getattr(message, "content", None)
         if state is None or state.client_id != client_id or not isinstance(content, bytes) \
                 or type(getattr(message, "part_index", None)) is not int:

@@ -12,8 +12,12 @@ from __future__ import annotations
 import json
 import struct
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
+
+if TYPE_CHECKING:  # trimesh is imported where a scene is shaded
+    from trimesh.visual import ColorVisuals
 
 UNLIT = "KHR_materials_unlit"
 
@@ -48,8 +52,9 @@ def shaded_glb(mesh, light: BakedLight = BakedLight()) -> bytes:
     keys = np.concatenate([corners.view(np.uint32), corner_colors.astype(np.uint32)], axis=1)
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
     flat = trimesh.Trimesh(corners[first], inverse.reshape(-1, 3), process=False)
-    flat.visual.vertex_colors = corner_colors[first]
-    return with_unlit_material(flat.export(file_type="glb"))
+    # A Trimesh built without visuals gets ColorVisuals; export to "glb" returns the file's bytes.
+    cast("ColorVisuals", flat.visual).vertex_colors = corner_colors[first]
+    return with_unlit_material(cast(bytes, flat.export(file_type="glb")))
 
 
 def with_unlit_material(glb: bytes) -> bytes:

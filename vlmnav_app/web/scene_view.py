@@ -10,7 +10,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 import viser
@@ -22,6 +22,9 @@ from vlmnav_app.scenes.schema import Scene
 from .images import fit_width
 from .scene_glb import shaded_glb
 from .view_state import CandidateView
+
+if TYPE_CHECKING:  # the simulator's result type only: the view imports no pybullet
+    from vlmnav_app.sim.world import RayHits
 
 AGENT_COLOR = (40, 110, 220)
 TRAJECTORY_COLOR = (30, 90, 200)
@@ -62,6 +65,10 @@ def frustum_corners(cam_to_world: np.ndarray, vfov: float, aspect: float, scale:
     x = y * aspect
     corners = np.array([(sx * x, sy * y, 1.0) for sx in (-1, 1) for sy in (-1, 1)]) * scale
     return corners @ cam_to_world[:3, :3].T + cam_to_world[:3, 3]
+
+
+def _grown(size: tuple[float, float, float], margin: float) -> tuple[float, float, float]:
+    return size[0] + margin, size[1] + margin, size[2] + margin
 
 
 def frustum_scale(cam_to_world: np.ndarray, vfov: float, aspect: float, cast_rays=None) -> float:
@@ -130,15 +137,15 @@ class SceneView:
     def __init__(self, server: viser.ViserServer, agent: AgentShape = AgentShape()):
         self.server = server
         self.agent_shape = agent
-        self._arrows = None
+        self._arrows: viser.ArrowsHandle | None = None
         self._labels: list = []
         self._goal_nodes: list = []
-        self._scene_node = None
-        self._trajectory = None
+        self._scene_node: viser.GlbHandle | None = None
+        self._trajectory: viser.LineSegmentsHandle | None = None
         self.follow = False
         # cast_rays(starts, ends) -> RayHits of the simulated world, set by the app: the frustum
         # is shortened where it would reach into a wall (frustum_scale).
-        self.cast_rays = None
+        self.cast_rays: Callable[[np.ndarray, np.ndarray], RayHits] | None = None
         server.scene.set_up_direction("+z")
         # No HDRI environment map and no shadow maps: in software WebGL (headless browsers,
         # machines without a GPU) the environment's pre-filtering stalls the page for 10-20 s
@@ -156,7 +163,7 @@ class SceneView:
             "/agent/heading", points=np.array([[[0, 0, FLOOR_Z], [0.45, 0, FLOOR_Z]]]),
             colors=as_drawn(AGENT_COLOR), shaft_radius=0.025, head_radius=0.06, head_length=0.12,
         )
-        self._frustum = None
+        self._frustum: viser.CameraFrustumHandle | None = None
 
     # -- scene -----------------------------------------------------------------------------
 
@@ -285,7 +292,7 @@ class SceneView:
         self._goal_nodes = []
         for index, (centre, size, yaw) in enumerate(boxes):
             self._goal_nodes.append(self.server.scene.add_box(
-                f"/goal/{index}/box", dimensions=tuple(s + 0.1 for s in size), color=GOAL_COLOR,
+                f"/goal/{index}/box", dimensions=_grown(size, 0.1), color=GOAL_COLOR,
                 wireframe=True, position=centre, wxyz=vtf.SO3.from_z_radians(yaw).wxyz,
             ))
             self._goal_nodes.append(self.server.scene.add_label(

@@ -36,7 +36,7 @@ import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Protocol
 
 import viser
 
@@ -46,10 +46,20 @@ from .limits import GuardLimits, UploadLimits
 from .memory_trim import release_freed_memory
 from .safe_text import add_markdown, markdown
 from .session_cookie import SessionCookie
+from .worker import Worker
 
 log = logging.getLogger(__name__)
 
 REMEMBERED_EXPIRED = 1000  # freed session ids remembered, to tell a returning browser why
+
+
+class FrontEnd(Protocol):
+    """What the host asks of a session's drawn front end: stop its UI, and its job worker."""
+
+    @property
+    def worker(self) -> Worker: ...
+
+    def pause(self) -> None: ...
 
 
 @dataclass
@@ -61,7 +71,7 @@ class ClientSession:
     session: Any  # the front end's session (the console's EpisodeSession)
     last_active: float = field(default_factory=time.monotonic)
     client_id: int | None = None  # the connection showing it now
-    app: object | None = None  # its front end on that connection (a ConsoleApp, a StudyPage)
+    app: FrontEnd | None = None  # its front end on that connection (a ConsoleApp, a StudyPage)
     guard: GuiGuard | None = None
     extra: dict = field(default_factory=dict)  # what a study keeps per participant
     issued: bool = True  # found by a server-issued id: it outlives its connection
@@ -110,7 +120,7 @@ class SessionHost:
         `extra_guards` among the handshake guards."""
         raise NotImplementedError
 
-    def _front_end(self, cs: ClientSession, client: viser.ClientHandle):
+    def _front_end(self, cs: ClientSession, client: viser.ClientHandle) -> FrontEnd:
         """What session `cs` is drawn as on `client`."""
         raise NotImplementedError
 
@@ -168,6 +178,7 @@ class SessionHost:
                 return None
             # The same browser's other connection is building this session: join it when built
             # (or build it, if that build failed).
+            assert building is not None  # neither known nor building returned above
             building.wait(self.limits.build_wait_s)
 
     def _if_gone(self, client: viser.ClientHandle) -> None:

@@ -262,8 +262,8 @@ def make_message_events_thread_safe() -> None:
             self.message_event = _LoopEvent(self.message_event, self.event_loop)
         original(self, message)
 
-    AsyncMessageBuffer.push = push
-    AsyncMessageBuffer._vlmnav_thread_safe = True
+    AsyncMessageBuffer.push = push  # type: ignore[method-assign]  # the patch itself, on purpose
+    setattr(AsyncMessageBuffer, "_vlmnav_thread_safe", True)  # our marker (read by getattr above)
 
 
 def message_event(websock) -> Any:
