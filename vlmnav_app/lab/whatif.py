@@ -6,7 +6,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from vlmnav_app.core.build import camera_config
+from vlmnav_app.method.agents import Proposal
+from vlmnav_app.types import Observation
 
 from .agents import lab_agent
 from .context import LabContext
@@ -17,17 +21,17 @@ from .settings import WhatIf
 @dataclass
 class WhatIfResult:
     whatif: WhatIf
-    observation: object
-    proposal: object
-    map_image: object
+    observation: Observation
+    proposal: Proposal
+    map_image: np.ndarray
     command: str  # the CLI that reproduces these settings
 
     @property
-    def image(self):
+    def image(self) -> np.ndarray:
         return self.proposal.annotated
 
 
-def observation_for(context: LabContext, settings) -> object:
+def observation_for(context: LabContext, settings) -> Observation:
     """The episode's observation when the camera is unchanged, else the same pose re-rendered."""
     camera = camera_config(settings)
     if camera == context.env.camera:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 from vlmnav_app.errors import UserError
-from vlmnav_app.lab.explain import STAGES, explain_stages
+from vlmnav_app.lab.explain import STAGES, Stage, explain_stages
 from vlmnav_app.web.images import fit_width, placeholder
 from vlmnav_app.web.safe_text import EMPTY, add_markdown, code_block, markdown
 from vlmnav_app.web.step_views import pipeline_images, proposal_prompt
@@ -23,7 +23,7 @@ IMAGE_LABEL = "Explain: this stage"
 class ExplainTab:
     def __init__(self, gui, lab, width: int, jpeg_quality: int):
         self.lab, self.width = lab, width
-        self.stages = []
+        self.stages: list[Stage] = []
         self.index = 0
         self.shown_step = None
         self.shown_observation = None

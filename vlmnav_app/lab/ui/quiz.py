@@ -54,6 +54,7 @@ class QuizTab:
             raise UserError("press New round first")
         round_ = self.book.current
         answer = self.book.answer(self.seat.participant, int(label))
+        assert round_ is not None  # answer() refuses when there is no round yet
         best = ", ".join(str(n) for n in sorted(round_.best)) or "none"
         model = "no usable answer" if round_.model_choice is None else str(round_.model_choice)
         lines = [markdown("You chose **{pick}** ({gain}) · the model chose **{model}** ({model_gain}) · "

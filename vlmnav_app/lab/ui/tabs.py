@@ -16,6 +16,7 @@ from typing import Callable
 from vlmnav_app.errors import UserError
 from vlmnav_app.lab.context import LabContext
 from vlmnav_app.lab.history import HistoryBuffer
+from vlmnav_app.types import Observation
 
 from .compare import CompareTab
 from .explain import ExplainTab
@@ -29,7 +30,7 @@ LAB_REFRESH_QUIET_S = 1.0
 
 
 class LabTabs:
-    def __init__(self, app):
+    def __init__(self, app) -> None:
         self.app = app
         self.history = HistoryBuffer()
         self._seen_pending = None
@@ -37,7 +38,7 @@ class LabTabs:
         self.refresh_quiet_s = LAB_REFRESH_QUIET_S
         self._timer: threading.Timer | None = None
         self._timer_lock = threading.Lock()
-        self._refreshed_on = None  # the observation the views were last proposed on by the timer
+        self._refreshed_on: Observation | None = None  # the observation the views were last proposed on by the timer
         self._closed = False
         panel = app.panels.view_panel
         gui = app.server.gui

@@ -15,7 +15,7 @@ import viser
 
 from vlmnav_app.lab.history import MAX_FRAMES
 from vlmnav_app.lab.settings import ARROW_COLOURS, LABEL_POSITIONS, RESOLUTIONS, WhatIf
-from vlmnav_app.lab.whatif import what_if
+from vlmnav_app.lab.whatif import WhatIfResult, what_if
 from vlmnav_app.plugins import NAVIGABILITY_MODES
 from vlmnav_app.web.images import fit_width, placeholder
 from vlmnav_app.web.safe_text import add_markdown, code_block, join, markdown
@@ -45,7 +45,7 @@ class WhatIfTab:
         self.shown_step, self.shown_observation = None, None
         self.applied: WhatIf | None = None  # what the shown image was proposed with
         self.raised: list[str] = []  # typed values below a minimum, raised to it (said under the image)
-        self.result = None
+        self.result: WhatIfResult | None = None
         start = WhatIf.from_episode(lab.app.session.episode_settings)
         self.header = add_markdown(gui, markdown(
             "Change a setting: the method proposes again **on the same pose** (nothing moves)."))
