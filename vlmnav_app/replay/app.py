@@ -13,11 +13,13 @@ value checked against what was offered).
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import shlex
 import threading
 import time
 from pathlib import Path
+from typing import Callable, Literal
 
 import viser
 
@@ -37,7 +39,7 @@ from vlmnav_app.web.widgets import wrap_lines
 
 from .panels import REPLAY_WRAP_CHARS, ReplayPanels
 from .reader import ReplayEpisode, ReplayRun
-from .scene_check import SceneCheck, check_scene
+from .scene_check import SceneCheck, check_scene, seen_pose
 from .settings import ReplaySettings
 from .texts import step_texts, step_title
 
@@ -105,10 +107,12 @@ class ReplayApp:
         p.play.on_click(lambda e: ui(e, self.toggle_play))
         p.follow.on_update(lambda e: ui(e, self._draw_scene))
         gui = self.server.gui
-        for key, label, action in (("arrowleft", "Previous step", lambda: self.step_by(-1)),
-                                   ("arrowright", "Next step", lambda: self.step_by(1)),
-                                   ("space", "Play / Pause", self.toggle_play)):
-            gui.add_command(label, hotkey=key).on_trigger(lambda e, a=action: ui(e, a))
+        commands: tuple[tuple[Literal["arrowleft", "arrowright", "space"], str, Callable[[], None]], ...] = (
+            ("arrowleft", "Previous step", lambda: self.step_by(-1)),
+            ("arrowright", "Next step", lambda: self.step_by(1)),
+            ("space", "Play / Pause", self.toggle_play))
+        for key, label, action in commands:
+            gui.add_command(label, hotkey=key).on_trigger(functools.partial(ui, call=action))
 
     def _from_ui(self, event, call) -> None:
         """A widget's call; a UserError becomes a notification for the tab that clicked."""
@@ -129,7 +133,7 @@ class ReplayApp:
             self.pause()
             self.episode = episode
             if self.panels.episode.value != episode.id:
-                self.panels.episode.value = episode.id  # picked from code (or a test): the picker says so
+                self.panels.episode.value = episode.id  # type: ignore[misc]  # viser's value setter, hidden from mypy by its props' field; picked from code (or a test): the picker says so
             self.scene = check_scene(episode, self.run)
             if self.scene.scene is not None:
                 self.scene_view.show_scene(self.scene.scene)
@@ -154,7 +158,7 @@ class ReplayApp:
             texts = step_texts(step, episode.chooser)
             with self.server.atomic():
                 if self.panels.slider.value != position + 1:
-                    self.panels.slider.value = position + 1
+                    self.panels.slider.value = position + 1  # type: ignore[misc]  # viser's value setter, hidden from mypy by its props' field
                 why = "not stored: a teleop move has no proposal" if \
                     (step.event.get("executed") or {}).get("chooser") == "teleop" else "not stored for this step"
                 width = self.settings.image_width
@@ -226,9 +230,9 @@ class ReplayApp:
             return
         steps = episode.steps[: self.position + 1]
         step = steps[-1]
-        pose = tuple(step.event.get("pose_seen") or (0.0, 0.0, 0.0))
+        pose = seen_pose(step)
         self.scene_view.show_body(pose)
-        self.scene_view.show_trajectory([tuple(s.event["pose_seen"][:2]) for s in steps if s.event.get("pose_seen")])
+        self.scene_view.show_trajectory([seen_pose(s)[:2] for s in steps if s.event.get("pose_seen")])
         proposal = step.event.get("proposal") or {}
         candidates = [CandidateView(int(c["number"]), float(c["theta"]), float(c["r"]), str(c.get("label", "")))
                       for c in proposal.get("candidates", []) if isinstance(c, dict)]

@@ -79,9 +79,9 @@ def export_html(run: ReplayRun, episode: ReplayEpisode, out: Path, with_3d: bool
     else:
         frame = f'<p class="note">3D view: {html.escape(note)}</p>'
     page = PAGE.replace("__TITLE__", title).replace("__SCENE3D__", frame + NEEDS_WEBGL)
-    page = page.replace("__DATA__", _script_json(payload)).encode("utf-8")
-    check_html(episode, len(page), limits)
-    out.write_bytes(page)
+    data = page.replace("__DATA__", _script_json(payload)).encode("utf-8")
+    check_html(episode, len(data), limits)
+    out.write_bytes(data)
     return len(payload["steps"])
 
 

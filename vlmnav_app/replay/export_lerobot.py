@@ -88,10 +88,10 @@ def _frame_size(episodes: list[tuple[ReplayRun, ReplayEpisode]]) -> tuple[int, i
 def _rgb(path: Path | None, size: tuple[int, int]) -> np.ndarray:
     if path is None:
         return np.zeros((*size, 3), np.uint8)
-    with Image.open(path) as image:
-        image = image.convert("RGB")
+    with Image.open(path) as stored:
+        image = stored.convert("RGB")
         if image.size != (size[1], size[0]):
-            image = image.resize((size[1], size[0]), Image.BILINEAR)
+            image = image.resize((size[1], size[0]), Image.Resampling.BILINEAR)
         return np.asarray(image)
 
 
@@ -185,7 +185,7 @@ class _DatasetWriter:
 
     def _stats(self) -> dict[str, dict[str, list[float]]]:
         """min / max / mean / std / count of the numeric features (what LeRobot normalises with)."""
-        stats = {}
+        stats: dict[str, dict[str, list[float]]] = {}
         for key, feature in {**STEP_FEATURES, **DEFAULT_FEATURES}.items():
             if feature["dtype"] not in ("float32", "int64", "bool"):
                 continue

@@ -26,7 +26,7 @@ from .texts import step_texts
 try:
     import rerun as rr
 except ImportError:  # an optional extra: the other formats work without it
-    rr = None
+    rr = None  # type: ignore[assignment]  # the module or None: export() checks before use
 
 APPLICATION_ID = "vlmnav"
 TIMELINE = "step"

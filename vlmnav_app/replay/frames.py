@@ -30,10 +30,10 @@ class FrameSettings:
 def _load(path: Path | None, height: int, fallback_width: int) -> Image.Image:
     if path is None:
         return Image.new("RGB", (fallback_width, height), (60, 60, 60))
-    with Image.open(path) as image:
-        image = image.convert("RGB")
+    with Image.open(path) as stored:
+        image = stored.convert("RGB")
         width = max(1, round(image.width * height / image.height))
-        return image.resize((width, height), Image.BILINEAR)
+        return image.resize((width, height), Image.Resampling.BILINEAR)
 
 
 def _band(width: int, lines: list[str], settings: FrameSettings) -> Image.Image:
@@ -69,7 +69,7 @@ def step_frames(episode: ReplayEpisode, settings: FrameSettings = FrameSettings(
         row.paste(left, (0, 0))
         row.paste(right, (left.width, 0))
         if size is not None and row.size != (size[0], settings.height):
-            row = row.resize((size[0], settings.height), Image.BILINEAR)  # a step of another size
+            row = row.resize((size[0], settings.height), Image.Resampling.BILINEAR)  # a step of another size
         frame = _stack(row, caption(episode, position).split("\n"), settings)
         size = size or frame.size
         last_row = row

@@ -39,7 +39,8 @@ class CameraVideo:
         self.root, self.key, self.size, self.fps = root, key, size, fps  # size: (height, width), both even
         self.settings, self.limit_bytes = settings, limit_mb * 2**20
         self.chunk_index, self.file_index = 0, 0
-        self.container = self.stream = None
+        self.container: av.container.OutputContainer | None = None
+        self.stream: av.VideoStream | None = None
         self.frames_in_file = 0
         self.bytes_in_file = 0
         self.episode_start = 0
@@ -70,6 +71,7 @@ class CameraVideo:
     def add(self, rgb: np.ndarray) -> None:
         frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24")
         frame.pts = self.frames_in_file
+        assert self.stream is not None  # start_episode() opened the file
         self._mux(self.stream.encode(frame))
         self.frames_in_file += 1
 
@@ -82,11 +84,13 @@ class CameraVideo:
             self._close()
 
     def _mux(self, packets) -> None:
+        assert self.container is not None  # called between _open() and _close()
         for packet in packets:
             self.bytes_in_file += packet.size
             self.container.mux(packet)
 
     def _close(self) -> None:
+        assert self.container is not None and self.stream is not None  # close() and start_episode() check
         self._mux(self.stream.encode())
         self.container.close()
         self.container = self.stream = None

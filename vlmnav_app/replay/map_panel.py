@@ -109,7 +109,7 @@ class MapPanel:
         geometry = self.geometry
         side = max(1, round(STORED_WINDOW_M * geometry.scale))
         with Image.open(path) as stored:
-            window = stored.convert("RGB").resize((side, side), Image.BILINEAR)
+            window = stored.convert("RGB").resize((side, side), Image.Resampling.BILINEAR)
         left, top = geometry.to_px(centre[0] - STORED_WINDOW_M / 2, centre[1] + STORED_WINDOW_M / 2)
         return window, (round(left), round(top))
 

@@ -5,19 +5,26 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from vlmnav_app.core.build import resolve_scene
 from vlmnav_app.errors import UserError
 from vlmnav_app.sim.scene_maps import scene_content_digest
 
-from .reader import ReplayEpisode, ReplayRun
+from .reader import ReplayEpisode, ReplayRun, ReplayStep
 
 
 @dataclass
 class SceneCheck:
     scene: Any  # the Scene, or None when it cannot be loaded
     note: str = ""  # what the viewer says: changed since, or not found
+
+
+def seen_pose(step: ReplayStep) -> tuple[float, float, float]:
+    """Where the step's view was taken (x, y, yaw), for the 3D view; the origin if not stored."""
+    # A cast, not a conversion: the step line stores pose_seen as [x, y, yaw] and the view
+    # draws what was stored.
+    return cast("tuple[float, float, float]", tuple(step.event.get("pose_seen") or (0.0, 0.0, 0.0)))
 
 
 def check_scene(episode: ReplayEpisode, run: ReplayRun) -> SceneCheck:

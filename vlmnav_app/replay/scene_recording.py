@@ -15,7 +15,7 @@ import contextlib
 import io
 
 from .reader import ReplayEpisode, ReplayRun
-from .scene_check import check_scene
+from .scene_check import check_scene, seen_pose
 
 SECONDS_PER_STEP = 1.0
 
@@ -39,7 +39,7 @@ def scene_recording_html(run: ReplayRun, episode: ReplayEpisode) -> tuple[str | 
         label = server.scene.add_label("/agent/step_label", "", anchor="bottom-center")
         path = []
         for position, step in enumerate(episode.steps):
-            pose = tuple(step.event.get("pose_seen") or (0.0, 0.0, 0.0))
+            pose = seen_pose(step)
             path.append(pose[:2])
             view.show_body(pose)
             view.show_trajectory(path)

@@ -45,7 +45,7 @@ def _title(call: dict[str, Any]) -> str:
 
 
 def _prompt(calls: list[dict[str, Any]]) -> str:
-    parts = []
+    parts: list[str] = []
     for call in calls:
         roles = ", ".join(str(r) for r in call.get("image_roles", []))
         head = f"[{_title(call)} question, with image(s): {roles}]" if roles else f"[{_title(call)} question]"
