@@ -97,7 +97,7 @@ def replay_inputs(session: Any, lines: list[dict], begin: Callable[[], None]) ->
         return True
     recorded = ((lines[-1].get("event") or {}).get("outcome") or {}).get("pose")
     pose = session.stepper.pose
-    same = bool(recorded) and math.hypot(pose.x - recorded[0], pose.y - recorded[1]) <= POSE_TOLERANCE_M
+    same = bool(recorded and math.hypot(pose.x - recorded[0], pose.y - recorded[1]) <= POSE_TOLERANCE_M)
     if not same:
         log.warning("resume: the rebuilt episode is at (%.2f, %.2f), the record says %s", pose.x, pose.y, recorded)
     return same

@@ -18,6 +18,7 @@ and pooled, and with `--against EVAL_RUN_DIR` the model's on the same episode id
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,6 +58,11 @@ def _mean(values: list[float]) -> float | None:
     return math.fsum(values) / len(values) if values else None
 
 
+def _units_mean(units: list[list[dict]], name: str) -> float | None:
+    """Figure `name` over every row of the (resampled) participants' `units`."""
+    return _mean([value_of(r, name) for u in units for r in u])
+
+
 def summarise_baseline(data: StudyData, settings: BootstrapSettings = BootstrapSettings()) -> list[dict]:
     """Rows: each episode block, then "pooled" (every episode block), resampling participants."""
     rows = results(data)
@@ -69,8 +75,7 @@ def summarise_baseline(data: StudyData, settings: BootstrapSettings = BootstrapS
         units = [[r for r in chosen if (r.get("participant_number"), r["participant"]) == p] for p in people]
         line = {"scope": scope, "kind": "human", "episodes": len(chosen), "participants": len(units)}
         for name, _, _ in FIGURES:
-            line.update(estimate(units, lambda us, n=name: _mean([value_of(r, n) for u in us for r in u]),
-                                 settings).as_row(name))
+            line.update(estimate(units, functools.partial(_units_mean, name=name), settings).as_row(name))
         out.append(line)
     return out
 
@@ -131,8 +136,8 @@ def paired_figures(data: StudyData, run: dict[str, dict], source: str,
     rows = results(data)
     by_id: dict[str, list[dict]] = {}
     for r in rows:
-        if eval_episode_id(r):
-            by_id.setdefault(eval_episode_id(r), []).append(r)
+        if episode_id := eval_episode_id(r):
+            by_id.setdefault(episode_id, []).append(r)
     paired = tuple(i for i in by_id if i in run)
     figures = {}
     for name, _, _ in FIGURES:

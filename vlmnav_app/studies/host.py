@@ -22,6 +22,7 @@ from vlmnav_app.console.settings import ConsoleSettings
 from vlmnav_app.core.build import resolve_scene
 from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.goals import resolve_goal
+from vlmnav_app.scenes.schema import Scene
 from vlmnav_app.web.client_scope import ClientScope
 from vlmnav_app.web.sessions import ClientSession
 
@@ -50,7 +51,7 @@ def check_protocol(protocol: StudyProtocol) -> None:
     navigable floor (poses.py) before anyone connects (one line if not)."""
     specs = [(f"blocks[{i}].episodes[{j}]", e) for i, b in enumerate(protocol.blocks) for j, e in enumerate(b.episodes)]
     specs += [(f"probes[{i}]", p) for i, p in enumerate(protocol.probes)]
-    scenes = {}
+    scenes: dict[str, Scene] = {}
     for _, spec in specs:
         scene = scenes.get(spec.scene) or scenes.setdefault(spec.scene, resolve_scene(spec.scene))
         resolution = resolve_goal(scene, spec.goal)
@@ -66,6 +67,7 @@ class StudyHost(ConsoleSessions):
         check_protocol(protocol)
         self.protocol = protocol
         settings = study_settings(settings, protocol)
+        assert settings.record_dir is not None  # study_settings gives the default
         self.record_root = Path(settings.record_dir).resolve()
         self.record_root.mkdir(parents=True, exist_ok=True)
         (self.record_root / STUDY_FILE).write_text(json.dumps(protocol.to_json(), indent=2), encoding="utf-8")

@@ -136,6 +136,7 @@ class StudyPage:
             self.scene_view = SceneView(self.server)
             self.scene_view.show_scene(scene)
         elif "3d" in show and scene is not self._scene_shown:
+            assert self.scene_view is not None  # the branch above made one
             self.scene_view.show_scene(scene)
         elif "3d" not in show and self.scene_view is not None:
             self.server.scene.reset()

@@ -67,6 +67,18 @@ class Participant:
         return self.app.widgets if self.app is not None else {}
 
     @property
+    def _page(self) -> StudyPage:
+        """The page the participant acts on (show() set it; its widgets call what needs it)."""
+        assert self.app is not None, "show() first"
+        return self.app
+
+    @property
+    def _directory(self) -> Path:
+        """The participant's folder (given by the roster's claim at Start)."""
+        assert self.directory is not None, "start() first"
+        return self.directory
+
+    @property
     def item(self) -> StudyItem | None:
         return self.items[self.position] if 0 <= self.position < len(self.items) else None
 
@@ -93,8 +105,10 @@ class Participant:
         page.session.on_status = self._status
         if self.item is not None:
             def again() -> None:
-                page.show_block(self.item.show, page.session.scene)
-                self._controls(self.item)
+                item = self.item
+                assert item is not None  # the item seen above: moving on is another job on the session
+                page.show_block(item.show, page.session.scene)
+                self._controls(item)
 
             page.submit(again, queue=True)
         else:
@@ -137,9 +151,9 @@ class Participant:
         if self.finished:
             return markdown("## Thank you!\nYou have finished the study. Your completion code: **{code}**",
                             code=self.completion_code)
-        item, session = self.item, self.app.session
-        where = "probe {n} of {total}".format(n=item.probe + 1, total=len(self.protocol.probes)) \
-            if item.kind == "probe" else f"block {self._block_number(item)} of {len(self.protocol.blocks)}"
+        item, session = self.item, self._page.session
+        assert item is not None  # the position is past the instructions and not finished
+        where = self._where(item)
         how = {"suggest": "the VLM's choice is shown first", "blind": "choose first",
                "human": "you drive the whole episode: pick numbers, press Stop here at the goal"}[item.condition]
         after = " · episode finished: press the button below" if done else ""
@@ -149,13 +163,19 @@ class Participant:
                             "{after}", n=self.position + 1, total=len(self.items), where=where, how=how,
                             goal=goal_words(session.goal), d=step, m=session.stepper.max_steps, after=after)
         decision = min(session.stepper.steps + 1, session.stepper.max_steps)
-        view = self.app.view
+        view = self._page.view
         stage = "  \nThe VLM said it may be at the goal; the numbers are its confirmation moves." \
             if view is not None and view.on_redraw else ""
         return markdown("**Episode {n} of {total}** ({where}; {how})  \nGoal: **{goal}** · decision {d} of {m}"
                         "{after}{stage}", n=self.position + 1, total=len(self.items), where=where, how=how,
                         goal=goal_words(session.goal), d=decision, m=session.stepper.max_steps, after=after,
                         stage=stage)
+
+    def _where(self, item: StudyItem) -> str:
+        if item.kind == "probe":
+            assert item.probe is not None  # items_for numbers every probe it makes
+            return "probe {n} of {total}".format(n=item.probe + 1, total=len(self.protocol.probes))
+        return f"block {self._block_number(item)} of {len(self.protocol.blocks)}"
 
     def _block_number(self, item: StudyItem) -> int:
         order = []
@@ -176,7 +196,7 @@ class Participant:
         self.code, self.number, self.directory = code, claim.number, claim.directory
         self.items = self.protocol.items_for(self.number - 1)
         if claim.saved is None:
-            self.app.session.set_recorder(StudyRecorder(self.directory))
+            self._page.session.set_recorder(StudyRecorder(self.directory))
             self._begin(0)
             return
         self._resume(claim.saved)
@@ -194,30 +214,30 @@ class Participant:
         self.started_at, self.finished_at = saved.get("started_at"), saved.get("finished_at")
         self.resumed = int(saved.get("resumed") or 0) + 1
         position = int(saved.get("position") or 0)
-        self.app.session.set_recorder(StudyRecorder(self.directory))
+        self._page.session.set_recorder(StudyRecorder(self.directory))
         if position >= len(self.items):
             self._begin(position)
             return
         if self.items[position].block_kind == baseline.KIND:  # back to the step they left
-            lines, _ = read_jsonl(self.directory / STEPS_FILE) if (self.directory / STEPS_FILE).exists() \
+            lines, _ = read_jsonl(self._directory / STEPS_FILE) if (self._directory / STEPS_FILE).exists() \
                 else ([], 0)
-            extras = [(r, r.get("extras") if isinstance(r.get("extras"), dict) else {}) for r in lines]
+            extras = [(r, x if isinstance(x := r.get("extras"), dict) else {}) for r in lines]
             self._begin(position, [r for r, x in extras if x.get("kind") == baseline.KIND and x.get("item") == position])
             return
-        rows, _ = read_jsonl(self.directory / DECISIONS_FILE) if (self.directory / DECISIONS_FILE).exists() \
+        rows, _ = read_jsonl(self._directory / DECISIONS_FILE) if (self._directory / DECISIONS_FILE).exists() \
             else ([], 0)
         self._begin(position, [r for r in rows if r.get("item") == position])
 
     def next(self) -> None:
         item = self.item
-        if item is None or not self.app.session.stepper.done:
+        if item is None or not self._page.session.stepper.done:
             raise UserError("finish this episode first: pick an action")
         self._begin(self.position + 1)
 
     def _begin(self, position: int, resume_rows: list[dict] | None = None) -> None:
         """Go to item `position`, on the worker: the position changes while the page is busy, and
         a second click of Next (queued behind the first) finds it changed and does nothing."""
-        page = self.app
+        page = self._page
 
         def job() -> None:
             if self.position == position:
@@ -230,16 +250,18 @@ class Participant:
                 page.show_block(frozenset(), page.session.scene)
                 return
             self._save()
-            self._start_item(self.item, resume_rows)
+            item = self.item
+            assert item is not None  # a position past the instructions and not finished
+            self._start_item(item, resume_rows)
 
         page.submit(job, queue=True)
 
     def _start_item(self, item: StudyItem, resume_rows: list[dict] | None) -> None:
-        session = self.app.session
+        session = self._page.session
         spec = item.episode
         if spec.scene != session.scene_name and spec.scene != str(getattr(session.scene, "source", "")):
             session.load(scene=spec.scene)
-        self.app.show_block(item.show, session.scene)
+        self._page.show_block(item.show, session.scene)
         self._controls(item)
         if item.block_kind == baseline.KIND:
             self._start_episode_item(item, resume_rows)
@@ -267,13 +289,13 @@ class Participant:
 
     def _controls(self, item: StudyItem | None) -> None:
         """Stop here and the teleop moves exist on the page only in an episode block."""
-        episode = item is not None and item.block_kind == baseline.KIND
-        self.app.episode_controls(self.stop_here if episode else None,
-                                  self.teleop if episode and item.teleop else None)
+        episode = item if item is not None and item.block_kind == baseline.KIND else None
+        self._page.episode_controls(self.stop_here if episode is not None else None,
+                                    self.teleop if episode is not None and episode.teleop else None)
 
     def _start_episode_item(self, item: StudyItem, resume_rows: list[dict] | None) -> None:
         """A human baseline episode: manual mode, the model never asked nor shown."""
-        session, spec = self.app.session, item.episode
+        session, spec = self._page.session, item.episode
         session.mode = "manual"
         session.precompute_vlm = False
         session.ask_vlm_in_manual = False  # the human baseline: the model is not consulted
@@ -307,8 +329,8 @@ class Participant:
     def _finish_replayed(self, item: StudyItem) -> None:
         """A resumed episode that had ended: its result line was written before (or, killed
         between the last step and that line, is written now); never an "abandoned" copy."""
-        session = self.app.session
-        path = self.directory / EPISODES_FILE
+        session = self._page.session
+        path = self._directory / EPISODES_FILE
         lines = read_jsonl(path)[0] if path.exists() else []
         written = any(r.get("kind") == baseline.KIND and r.get("item") == item.index
                       and r.get("outcome") in baseline.FINISHED for r in lines)
@@ -319,7 +341,7 @@ class Participant:
 
     def _drive(self, human_input, action):
         """An input of an episode block, recorded on its step line as `human_input`."""
-        page = self.app
+        page = self._page
 
         def job() -> None:
             recorder = page.session.recorder
@@ -333,7 +355,7 @@ class Participant:
         item = self.item
         if item is None or item.block_kind != baseline.KIND:
             raise UserError("there is no Stop here in this block: pick a number")
-        return self._drive("stop", self.app.session.stop_here)
+        return self._drive("stop", self._page.session.stop_here)
 
     def teleop(self, kind: str):
         item = self.item
@@ -341,12 +363,12 @@ class Participant:
             raise UserError("teleop moves are not allowed in this block: pick a number")
         if kind not in baseline.TELEOP_MOVES:
             raise UserError("unknown teleop move")
-        return self._drive(f"teleop:{kind}", lambda: self.app.session.teleop(kind))
+        return self._drive(f"teleop:{kind}", lambda: self._page.session.teleop(kind))
 
     def choose(self, number: int):
         if self.item is None:
             raise UserError("press Start first" if self.position < 0 else "the study is finished")
-        page = self.app
+        page = self._page
         if self.item.block_kind == baseline.KIND:
             return self._drive(int(number), lambda: page.session.human_choice(int(number)))
         show_model = self.item.condition == "suggest"
@@ -367,10 +389,10 @@ class Participant:
         item = self.item
         if item is None or item.condition != "suggest":
             raise UserError("pick a number: the VLM's choice is not shown in this episode")
-        return self.app.submit(self.app.session.accept)
+        return self._page.submit(self._page.session.accept)
 
     def _save(self, position: int | None = None) -> None:
-        write_participant(self.directory, {
+        write_participant(self._directory, {
             "code": self.code, "number": self.number, "completion_code": self.completion_code,
             "order": [it.block for it in self.items], "started_at": self.started_at,
             "finished_at": self.finished_at, "started": iso(self.started_at), "finished": iso(self.finished_at),

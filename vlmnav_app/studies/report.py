@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Sequence
 
 from vlmnav_app.csv_cells import write_csv
 from vlmnav_app.errors import UserError
@@ -131,8 +132,8 @@ def summary_table(rows: list[dict], probes: ProbeFigures) -> list[dict]:
     return out
 
 
-def format_report(data: StudyData, rows: list[dict], probes: ProbeFigures, extra_lines: list[str] = (),
-                  extra_notes: list[str] = ()) -> str:
+def format_report(data: StudyData, rows: list[dict], probes: ProbeFigures, extra_lines: Sequence[str] = (),
+                  extra_notes: Sequence[str] = ()) -> str:
     """The printed report. Outside text (the title, participant codes) is escaped for the
     terminal; a figure whose interval has a caveat is marked "!" and the caveat follows."""
     title = for_terminal(data.study.get("title", "?"))[:200]
@@ -192,7 +193,8 @@ def decision_table(data: StudyData) -> list[dict]:
     """One row per decision. `episode` counts each participant's episodes from 1 in the order
     they were played (the console's own counter does not start at 1 for a participant: the
     session loads its first scene before the code is entered); `time` is ISO 8601, UTC."""
-    table, episodes = [], {}
+    table: list[dict] = []
+    episodes: dict[tuple, dict] = {}  # (number, code) -> {(session, episode): its number}
     for r in data.decisions:
         row = {column: r.get(column) for column in DECISION_COLUMNS}
         goal = r.get("goal") or {}

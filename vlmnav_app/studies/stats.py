@@ -29,9 +29,9 @@ package in tests/studies/test_stats_cross_check.py.
 from __future__ import annotations
 
 import math
-from collections import Counter
+from collections import Counter, defaultdict
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -86,7 +86,8 @@ def fleiss_kappa(subjects: Sequence[Sequence[int]]) -> float | None:
     rated = [list(s) for s in subjects if len(s) >= 2]
     if not rated:
         return None
-    agreement_per_subject, totals = [], Counter()
+    agreement_per_subject: list[float] = []
+    totals: Counter[int] = Counter()
     for choices in rated:
         counts = Counter(choices)
         n = len(choices)
@@ -101,13 +102,14 @@ def fleiss_kappa(subjects: Sequence[Sequence[int]]) -> float | None:
 def krippendorff_alpha(units: Sequence[Sequence[int]]) -> float | None:
     """Nominal alpha; `units`: for each probe, the values given to it (any number of raters)."""
     pairable = [list(u) for u in units if len(u) >= 2]
-    coincidence: Counter = Counter()
+    # Float weights: a Counter counts ints (its += starts at 0 just as this does at 0.0).
+    coincidence: defaultdict[tuple[int, int], float] = defaultdict(float)
     for values in pairable:
         counts, m = Counter(values), len(values)
         for c, n_c in counts.items():
             for k, n_k in counts.items():
                 coincidence[c, k] += n_c * (n_k - (c == k)) / (m - 1)
-    totals: Counter = Counter()
+    totals: defaultdict[int, float] = defaultdict(float)
     for (c, _), value in coincidence.items():
         totals[c] += value
     n = sum(totals.values())
@@ -171,7 +173,7 @@ class Counts:
     where undefined). The figure is the one the row-wise statistic gives on the resample's
     pooled rows, for the same resamples, without pooling thousands of rows 2,000 times."""
 
-    of_unit: Callable[[object], np.ndarray]
+    of_unit: Callable[[Any], np.ndarray]  # each statistic's own unit (its pairs, its labels)
     finish: Callable[[np.ndarray], np.ndarray]  # (m, d) sums -> (m,) figures
 
 
@@ -250,6 +252,7 @@ def caveats(value: float | None, interval: Interval, n: int, settings: Bootstrap
         flags.append(f"n={n} < {settings.min_units}: interval too narrow to trust")
     if interval.dropped:
         flags.append(f"{interval.dropped} of {interval.resamples} resamples undefined, left out")
-    if interval.low is not None and math.isclose(interval.low, interval.high, abs_tol=1e-12):
+    if interval.low is not None and interval.high is not None \
+            and math.isclose(interval.low, interval.high, abs_tol=1e-12):
         flags.append("zero-width interval: every resample gave the same value")
     return tuple(flags)
