@@ -68,10 +68,11 @@ class AgreementTally:
     def summary_line(self) -> str:
         if not self.decisions:
             return "no decisions recorded yet"
-        angle = self.mean_angle_deg
+        angle, top1 = self.mean_angle_deg, self.top1
+        assert top1 is not None  # there are decisions
         angle_text = f"{angle:.1f} deg" if angle is not None else "n/a"
         return (
-            f"top-1 agreement {self.agreed}/{self.decisions} ({100 * self.top1:.0f}%), "
+            f"top-1 agreement {self.agreed}/{self.decisions} ({100 * top1:.0f}%), "
             f"mean angular difference {angle_text}"
         )
 

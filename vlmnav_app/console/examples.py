@@ -57,7 +57,7 @@ def render_examples(scenes, out_dir: Path, settings: ExampleSettings = ExampleSe
     camera = CameraConfig(width=settings.width, height=settings.height, hfov_deg=settings.hfov_deg,
                           pitch_deg=settings.pitch_deg)
     out_dir.mkdir(parents=True, exist_ok=True)
-    entries = []
+    entries: list[dict] = []
     for scene in scenes:
         env = NavEnv(scene, camera=camera)
         try:

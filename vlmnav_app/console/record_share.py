@@ -70,7 +70,7 @@ class ReplayLauncher:
     def __init__(self, console_host: str, limits: ShareLimits = ShareLimits()):
         self.console_host, self.limits = console_host, limits
         self._lock = threading.Lock()
-        self.app = None
+        self.app: ReplayApp | None = None
 
     def open(self, directory: Path) -> int:
         """Start (or restart) the replay on `directory`; returns its port."""
@@ -82,8 +82,8 @@ class ReplayLauncher:
             raise UserError("nothing to replay yet: record at least one step")
         with self._lock:
             self.close()
-            self.app = ReplayApp(run, ReplaySettings(host=self.limits.replay_host, port=0))
-            return self.app.server.get_port()
+            self.app = app = ReplayApp(run, ReplaySettings(host=self.limits.replay_host, port=0))
+            return app.server.get_port()
 
     def close(self) -> None:
         if self.app is not None:

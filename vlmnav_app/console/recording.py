@@ -79,7 +79,9 @@ class Recorder:
         self.decisions_written = 0
         self.steps_written = 0
         self._replay = StepReplayLog(self.directory, jpeg_quality=jpeg_quality)  # the writer eval and episode use
-        self._images: ReplayImageWriter = self._replay.images
+        images = self._replay.images
+        assert images is not None  # a log given a directory (and images) writes them
+        self._images: ReplayImageWriter = images
         write_manifest(self.directory, manifest("console", method="", backend="", backend_label=""))
         self._checked_tails: set[str] = set()  # files whose last byte was checked for a torn line
 

@@ -153,7 +153,7 @@ def _count(n: int, noun: str) -> str:
 
 
 def _tally_table(title: str, tallies: Mapping[str, AgreementTally]) -> str:
-    rows = [(title, "decisions", "top-1", "mean angle")]
+    rows: list[tuple[str, ...]] = [(title, "decisions", "top-1", "mean angle")]
     for name in sorted(tallies):
         tally = tallies[name]
         angle = tally.mean_angle_deg

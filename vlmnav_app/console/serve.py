@@ -7,7 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from vlmnav_app.errors import UserError
-from vlmnav_app.studies.host import start_study
+from vlmnav_app.studies.host import StudyHost, start_study
 from vlmnav_app.web.access import TOKEN_PARAM, is_loopback
 from vlmnav_app.web.quiet import import_pybullet_quietly
 from vlmnav_app.web.serving import port_is_free, serve_until_interrupted
@@ -47,6 +47,7 @@ def serve_forever(settings: ConsoleSettings, port_fallback: bool = False, study:
 
 def serve_sessions(settings: ConsoleSettings, study: Path | None = None) -> int:
     """`serve --sessions per-client` (or `--study FILE`) until Ctrl+C."""
+    host: ConsoleSessions  # a study's host is one too
     if study is not None:
         host = start_study(settings, study)
     else:
@@ -58,7 +59,7 @@ def serve_sessions(settings: ConsoleSettings, study: Path | None = None) -> int:
     limits = host.limits
     print(f"  a session per browser: at most {limits.max_sessions}, freed after "
           f"{limits.idle_timeout_s / 60:g} minutes without activity")
-    if study is not None:
+    if isinstance(host, StudyHost):  # the one started on `study`
         print(f"  study {host.protocol.title!r}: records in {host.record_root}")
     elif settings.record_dir is not None:
         print(f"  recording each session's decisions to {settings.record_dir}/session-NNN")

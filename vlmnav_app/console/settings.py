@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Mapping
 
 from vlmnav_app.core.settings import EpisodeSettings
 
@@ -73,16 +73,16 @@ def user_recordings_dir(env: dict[str, str] | None = None) -> Path:
     import os
     import sys
 
-    env = os.environ if env is None else env
-    if env.get(RECORDINGS_ENV):
-        return Path(env[RECORDINGS_ENV]).expanduser()
+    variables: Mapping[str, str] = os.environ if env is None else env
+    if variables.get(RECORDINGS_ENV):
+        return Path(variables[RECORDINGS_ENV]).expanduser()
     home = Path.home()
     if sys.platform == "win32":
-        base = Path(env.get("LOCALAPPDATA") or home / "AppData" / "Local")
+        base = Path(variables.get("LOCALAPPDATA") or home / "AppData" / "Local")
     elif sys.platform == "darwin":
         base = home / "Library" / "Application Support"
     else:
-        base = Path(env.get("XDG_DATA_HOME") or home / ".local" / "share")
+        base = Path(variables.get("XDG_DATA_HOME") or home / ".local" / "share")
     return base / APP_DIR_NAME / "recordings"
 
 
