@@ -21,17 +21,18 @@ import threading
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from functools import partial
 from typing import Any, Callable
 
 import numpy as np
 
-from vlmnav_app.core.build import backend_label, build_episode, resolve_scene
+from vlmnav_app.core.build import EpisodeParts, backend_label, build_episode, resolve_scene
 from vlmnav_app.core.events import StepEvent, finite_or_none
-from vlmnav_app.core.stepper import PendingStep, StepResult
+from vlmnav_app.core.stepper import EpisodeStepper, PendingStep, StepResult
 from vlmnav_app.core.settings import EpisodeSettings
 from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.catalog import list_scenes
-from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
+from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES, Scene
 from vlmnav_app.types import Goal, Observation, PolarAction, Pose2D
 from vlmnav_app.vlm import default_backend_name
 from vlmnav_app.web.step_views import pipeline_images, proposal_prompt
@@ -128,9 +129,9 @@ class EpisodeSession:
         self.episode_number = 0
         self._logged = False  # the episode's summary line was written
         self.seed = settings.seed
-        self.parts = None  # core.build.EpisodeParts
-        self.stepper = None
-        self.scene = None
+        self.parts: EpisodeParts | None = None  # load() builds them (the app loads before drawing)
+        self.stepper: EpisodeStepper | None = None
+        self.scene: Scene | None = None
         self.scene_name = ""
         self.backend_name = ""
         self.on_status: Callable[[Status, str], None] | None = None  # set by the app
@@ -153,6 +154,20 @@ class EpisodeSession:
     method = property(lambda self: self.episode_settings.method)
     model_id = property(lambda self: self.episode_settings.model or "")  # "" = the backend's default
     start_pose = property(lambda self: self.stepper.start_pose if self.stepper else None)
+
+    @property
+    def loaded_stepper(self) -> EpisodeStepper:
+        """The episode's stepper, for what only runs on a loaded session (every step, the view)."""
+        if self.stepper is None:
+            raise RuntimeError("load() the session first: it has no episode yet")
+        return self.stepper
+
+    @property
+    def loaded_scene(self) -> Scene:
+        """The loaded scene, for what only runs on a loaded session (goals, the 3D view)."""
+        if self.scene is None:
+            raise RuntimeError("load() the session first: it has no scene yet")
+        return self.scene
 
     # -- loading ---------------------------------------------------------------------------
 
@@ -182,10 +197,11 @@ class EpisodeSession:
 
     def _goal_for_scene(self) -> Goal:
         """Keep the current goal when the new scene has it; else its first ObjectNav category."""
-        if self.goal is not None and goal_instances(self.scene, self.goal):
+        scene = self.loaded_scene
+        if self.goal is not None and goal_instances(scene, self.goal):
             return self.goal
-        present = [c for c in OBJECTNAV_CATEGORIES if any(o.category == c for o in self.scene.objects)]
-        category = present[0] if present else self.scene.objects[0].category
+        present = [c for c in OBJECTNAV_CATEGORIES if any(o.category == c for o in scene.objects)]
+        category = present[0] if present else scene.objects[0].category
         return Goal.of_category(category)
 
     @property
@@ -229,16 +245,18 @@ class EpisodeSession:
         with self.lock:
             self._finish_episode("abandoned")
             if max_steps is not None:
-                self.stepper.max_steps = max_steps
+                self.loaded_stepper.max_steps = max_steps
             self.goal, self.seed = goal, seed
             self._begin(start=start)
 
     def _begin(self, start: Pose2D | None) -> None:
-        self.stepper.reset(self.goal, seed=self.seed, start=start)
+        stepper = self.loaded_stepper
+        assert self.goal is not None  # load() and every caller set one before a new episode
+        stepper.reset(self.goal, seed=self.seed, start=start)
         self.episode_number += 1
         self._logged = False
         self.last = LastExchange()
-        message = "" if self.stepper.located else "goal not located in this scene: distance and success are unknown"
+        message = "" if stepper.located else "goal not located in this scene: distance and success are unknown"
         self.status, self.message = ("idle" if self.mode == "auto" else "awaiting_human"), message
         self._propose()
         if self.mode == "suggest" or self.precompute_vlm:
@@ -248,7 +266,7 @@ class EpisodeSession:
 
     @property
     def counters(self) -> EpisodeProgress:
-        stepper = self.stepper
+        stepper = self.loaded_stepper
         return EpisodeProgress(
             episode=self.episode_number,
             steps=stepper.steps,
@@ -267,13 +285,13 @@ class EpisodeSession:
             return
         self._logged = True
         try:
-            self._write_episode_line(outcome)
+            self._write_episode_line(self.recorder, outcome)
         except RecordingError as error:
             self._recording_failed(error)
 
-    def _write_episode_line(self, outcome: str) -> None:
+    def _write_episode_line(self, recorder: Recorder, outcome: str) -> None:
         counters = self.counters
-        self.recorder.record_episode({
+        recorder.record_episode({
             "episode": counters.episode, "scene": self.scene_name, "method": self.method,
             "backend": self.backend_name, "backend_label": self.backend_label, "goal": goal_json(self.goal),
             "outcome": outcome,
@@ -284,8 +302,9 @@ class EpisodeSession:
     # -- proposing and deciding -------------------------------------------------------------
 
     def _propose(self) -> None:
-        stepper = self.stepper
+        stepper = self.loaded_stepper
         step = stepper.pending
+        assert stepper.observation is not None  # the pending step above refuses before reset()
         self.pending = Pending(observation=stepper.observation, step=step,
                                candidates=candidate_views(step.proposal.candidates),
                                distance_to_goal=finite_or_none(stepper.distance_to_goal()),
@@ -300,17 +319,17 @@ class EpisodeSession:
                 return
             self._set_status("thinking", f"asking {self.backend_label}")
             with watch_queue(self.backend, lambda text: self._set_status("thinking", text)):
-                decision = self.stepper.decide()  # the shared limiter may queue it behind other sessions
+                decision = self.loaded_stepper.decide()  # the shared limiter may queue it behind other sessions
             pool = candidate_views(decision.candidates) if decision.candidates else pending.candidates
             # A STOP has no arrow: the action question's number (asked before the stop question)
             # must not be highlighted anywhere beside "the VLM says STOP".
             pending.vlm_action = None if decision.stop else next((c for c in pool if c.number == decision.action), None)
             self.last = exchange(pending.proposal, decision)
-            self.message = suggestion_text(pending, self.privileged and not self.stepper.located) if self.mode == "suggest" else ""
+            self.message = suggestion_text(pending, self.privileged and not self.loaded_stepper.located) if self.mode == "suggest" else ""
 
     def _require_pending(self) -> Pending:
-        self.stepper.require_running()  # the one check of "ended / budget used up"
-        assert self.pending is not None
+        self.loaded_stepper.require_running()  # the one check of "ended / budget used up"
+        assert self.pending is not None  # every reset() of a loaded session proposes
         return self.pending
 
     # -- acting ----------------------------------------------------------------------------
@@ -319,7 +338,9 @@ class EpisodeSession:
         """Auto mode: the VLM decides and its action runs."""
         with self.lock:
             self.ask_vlm()
-            self._execute(self.pending, None, "vlm")
+            pending = self.pending
+            assert pending is not None  # ask_vlm() refuses without one
+            self._execute(pending, None, "vlm")
 
     def prepare_suggestion(self) -> None:
         """Suggest mode: ask the VLM and wait for the human (nothing moves)."""
@@ -359,14 +380,15 @@ class EpisodeSession:
     def _execute(self, pending: Pending, chosen: int | None, chooser: str, on_redraw: bool = False) -> None:
         """Commit `chosen` (None: the VLM's decision as it stands); the stepper moves and measures."""
         self._set_status("moving", "")
-        result = self.stepper.commit(chosen=chosen, chooser=chooser, on_redraw=on_redraw)
+        stepper = self.loaded_stepper
+        result = stepper.commit(chosen=chosen, chooser=chooser, on_redraw=on_redraw)
         event = result.event
         step_images = self._record_step(result)
         self._after_move(result)
         if chooser == "human" and pending.decision is not None:
             human = pending.vlm_choice if chosen is None else chosen
             self._record(pending, human, event, step_images, on_redraw=on_redraw)
-        if self.stepper.done:
+        if stepper.done:
             return
         if self.mode == "suggest" or self.precompute_vlm:
             self.ask_vlm()
@@ -387,19 +409,24 @@ class EpisodeSession:
             raise UserError(f"unknown teleop move {kind!r}")
         with self.lock:
             self._require_pending()
-            result = self.stepper.teleop(actions[kind])
+            stepper = self.loaded_stepper
+            result = stepper.teleop(actions[kind])
             self._record_step(result)
             self._after_move(result)
-            if not self.stepper.done:
+            if not stepper.done:
                 self._set_status("idle" if self.mode == "auto" else "awaiting_human", f"teleop: {kind}")
 
     def _after_move(self, result: StepResult) -> None:
         """Show the new observation; when the step ended the episode, say how."""
-        stepper, event = self.stepper, result.event
+        stepper, event = self.loaded_stepper, result.event
         if not stepper.done:
             self._propose()
             return
-        last = result.proposal if result.proposal is not None else self.pending.proposal  # a teleop move has none
+        if result.proposal is not None:
+            last = result.proposal
+        else:  # a teleop move has none: the one shown before it (moves start from a pending step)
+            assert self.pending is not None
+            last = self.pending.proposal
         self.pending = Pending(observation=result.observation, step=PendingStep(last), candidates=(),
                                distance_to_goal=finite_or_none(event.outcome.distance_to_goal_m),
                                in_region=event.outcome.in_region,
@@ -419,7 +446,7 @@ class EpisodeSession:
             return None
         extras = {"scene_name": self.scene_name, "method": self.method, "backend": self.backend_name,
                   "backend_label": self.backend_label, "mode": self.mode, "goal": goal_json(self.goal),
-                  "max_steps": self.stepper.max_steps}
+                  "max_steps": self.loaded_stepper.max_steps}
         try:
             return self.recorder.record_step(self.env, result, self.episode_number, extras)
         except RecordingError as error:
@@ -467,7 +494,7 @@ class EpisodeSession:
 
     def _message_without_suggestion(self, pending: Pending) -> str:
         """The status line without suggest mode's line about `pending`'s decision."""
-        suggestion = suggestion_text(pending, self.privileged and not self.stepper.located)
+        suggestion = suggestion_text(pending, self.privileged and not self.loaded_stepper.located)
         return " · ".join(m for m in self.message.split(" · ") if m and m != suggestion)
 
     def _with_problem(self, message: str) -> str:
@@ -505,7 +532,9 @@ class EpisodeSession:
 
     def view(self) -> ViewState:
         with self.lock:
-            pending = self.pending
+            pending, stepper = self.pending, self.loaded_stepper
+            if pending is None:  # a loaded session has proposed (load() begins an episode)
+                raise RuntimeError("load() the session first: it has nothing to show yet")
             counters = self.counters
             observation = pending.observation
             intrinsics = observation.intrinsics
@@ -521,7 +550,7 @@ class EpisodeSession:
                 message=self._with_problem(self._message_for_view(pending)),
                 episode=counters.episode,
                 step=counters.steps,
-                max_steps=self.stepper.max_steps,
+                max_steps=stepper.max_steps,
                 teleop_moves=counters.teleop_moves,
                 pose=observation.pose.as_tuple(),
                 cam_to_world=observation.cam_to_world,
@@ -535,12 +564,12 @@ class EpisodeSession:
                 vlm_redrawn=show_vlm and getattr(decision, "redraw", None) is not None,
                 awaiting_human=self.mode != "auto" and not counters.done,
                 privileged=self.privileged,
-                goal_located=bool(self.stepper.located),
+                goal_located=bool(stepper.located),
                 distance_to_goal=pending.distance_to_goal,
                 in_region=pending.in_region,
                 distance_to_object=pending.distance_to_object,
-                success_distance=self.stepper.success_distance,
-                last_step=last_step_text(self.stepper.last_event, with_vlm=self.reveal_vlm),
+                success_distance=stepper.success_distance,
+                last_step=last_step_text(stepper.last_event, with_vlm=self.reveal_vlm),
                 collisions=counters.collisions,
                 success=counters.success,
                 goal_label=self.goal.label() if self.goal else "",
@@ -549,8 +578,8 @@ class EpisodeSession:
                 map_image=explored_map_image(self.agent, pending.proposal if pending.candidates else None,
                                              ended_at=observation.pose if counters.done else None),
                 # made when the Pipeline tab is drawn, after the sidebar images have gone (publish)
-                pipeline_images=LazyImages(lambda snapshot=replace(pending, step=replace(pending.step)), choice=not hide_answer:
-                                           pipeline_images(snapshot, with_choice=choice)),
+                pipeline_images=LazyImages(partial(pipeline_images, replace(pending, step=replace(pending.step)),
+                                                   with_choice=not hide_answer)),
                 prompt=last.prompt or proposal_prompt(pending.proposal),
                 answer=last.answer,
                 parsed=last.parsed,
@@ -674,7 +703,9 @@ class LazyImages(Mapping):
 
     def _made(self) -> dict[str, np.ndarray]:
         if self._images is None:
-            self._images = self._make()
+            make = self._make
+            assert make is not None  # dropped only once the images are made
+            self._images = make()
             self._make = None
         return self._images
 
@@ -707,7 +738,7 @@ def decision_row(session: EpisodeSession, pending: Pending, human: int | None, e
     pool = shown_pool(pending, on_redraw)
     human_theta = _theta_of(pool, human)
     vlm_theta = pending.vlm_action.theta if pending.vlm_action is not None else None
-    angle = angle_difference_deg(vlm_theta, human_theta) if None not in (vlm_theta, human_theta) else None
+    angle = angle_difference_deg(vlm_theta, human_theta) if vlm_theta is not None and human_theta is not None else None
     same_pool = pending.vlm_action is None or pending.vlm_action in pool
     agreed = (vlm == human) if same_pool else (angle is not None and angle < 1.0)
     record = pending.decision.record
