@@ -17,10 +17,12 @@ import time
 import traceback
 from concurrent.futures import Future
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Literal
 
 import viser
+from viser.theme import TitlebarImage
 
 from vlmnav_app.errors import UserError
 from vlmnav_app.lab.ui.tabs import LabTabs
@@ -30,7 +32,7 @@ from vlmnav_app.scenes.goals import (example_descriptions, goal_for_object, goal
                                      resolve_goal)
 from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
 from vlmnav_app.types import Goal
-from vlmnav_app.web.access import TokenGuard, install_guards
+from vlmnav_app.web.access import HandshakeGuard, TokenGuard, install_guards
 from vlmnav_app.web.browser_notes import reword_software_webgl_toast
 from vlmnav_app.web.gui_guard import ConnectionLimit, GuiGuard, quiet_malformed_frames
 from vlmnav_app.web.limits import GuardLimits, UploadLimits
@@ -38,6 +40,7 @@ from vlmnav_app.web.origin import SameOriginGuard
 from vlmnav_app.web.safe_text import EMPTY
 from vlmnav_app.web.scene_view import SceneView
 from vlmnav_app.web.uploads import check_declared_size, decode_goal_image
+from vlmnav_app.web.view_state import Status
 from vlmnav_app.web.widgets import ChoiceOptions
 from vlmnav_app.web.worker import Worker
 
@@ -53,7 +56,11 @@ log = logging.getLogger(__name__)
 
 TITLE = "VLMnav Console"
 BRAND_COLOR = (38, 99, 168)
-HOTKEYS: tuple[tuple[str, str, str], ...] = (
+# The keys the console binds, of those viser's add_command takes.
+HotkeyKey = Literal["0", "1", "2", "3", "4", "5", "6", "7", "8", "9", "N", "P", "enter", "Y", "J", "L", "I", "U", "K"]
+DIGIT_KEYS: tuple[HotkeyKey, ...] = ("0", "1", "2", "3", "4", "5", "6", "7", "8", "9")  # action numbers
+NoteColor = Literal["yellow", "red", "gray"]  # the notifications' colours (viser's names)
+HOTKEYS: tuple[tuple[HotkeyKey, str, str], ...] = (
     # key, label, controller action
     ("N", "Step (one action)", "step"),
     ("P", "Run / Pause", "toggle_run"),
@@ -73,6 +80,9 @@ class ConsoleApp:
     (a `client_scope.ClientScope`) and `session`, the same panels, 3D view and controller for
     one client only, over that client's own session (per-client sessions, sessions.py); the
     server-level pieces (guards, theme) are then the host's, installed once."""
+
+    # The teaching lab's tabs: built last in __init__ (None until then, and without the lab).
+    lab: LabTabs | None = None
 
     def __init__(self, settings: ConsoleSettings, server: viser.ViserServer | None = None, *,
                  session: EpisodeSession | None = None, scope=None, quiz_seat=None, with_lab: bool = True):
@@ -109,8 +119,8 @@ class ConsoleApp:
         self.job_marks: list[dict[str, float]] = []
         self._marks: dict[str, float] | None = None
         self.scene_view = SceneView(self.server)
-        self.scene_view.cast_rays = lambda starts, ends: self.session.stepper.env.world.cast_rays(starts, ends)
-        self.scene_view.show_scene(self.session.scene)
+        self.scene_view.cast_rays = lambda starts, ends: self.session.loaded_stepper.env.world.cast_rays(starts, ends)
+        self.scene_view.show_scene(self.session.loaded_scene)
         self._examples = {e.name: e for e in goals.example_goals()}
         self.panels = Panels(
             self.server, settings, scenes=_scene_names(self.session.scene_name), methods=METHODS.names(),
@@ -118,8 +128,8 @@ class ConsoleApp:
             example_goals=tuple(self._examples),
         )
         self.session.on_status = self._show_transient_status
-        self.panels.scene.value = self.session.scene_name
-        self.panels.backend.value = self.session.backend_name
+        self.panels.scene.value = self.session.scene_name  # type: ignore[misc]  # viser's value setter, hidden from mypy by its props' field
+        self.panels.backend.value = self.session.backend_name  # type: ignore[misc]  # viser's value setter, hidden from mypy by its props' field
         self._wire()
         self.record_share = RecordShare(self)  # the Record tab's Download / Open in replay
         self._refresh_goal()  # the goal box, the category and description choices
@@ -161,12 +171,16 @@ class ConsoleApp:
 
     def _register_hotkeys(self) -> None:
         gui = self.server.gui
-        for number in range(10):
-            command = gui.add_command(f"Choose action {number}", hotkey=str(number))
-            command.on_trigger(lambda e, n=number: self._from_ui(e, lambda: self.choose(n)))
+        for number, digit in enumerate(DIGIT_KEYS):
+            command = gui.add_command(f"Choose action {number}", hotkey=digit)
+            command.on_trigger(partial(self._from_ui, call=partial(self.choose, number)))
         for key, label, action in HOTKEYS:
             command = gui.add_command(label, hotkey=key)
-            command.on_trigger(lambda e, a=action: self._from_ui(e, getattr(self, a)))
+            command.on_trigger(partial(self._hotkey, action=action))
+
+    def _hotkey(self, event, action: str) -> None:
+        """A hotkey of HOTKEYS: its controller action, looked up when the key is pressed."""
+        self._from_ui(event, getattr(self, action))
 
     # -- controller API --------------------------------------------------------------------
 
@@ -236,18 +250,19 @@ class ConsoleApp:
             if mode == "suggest" and not self.session.counters.done:
                 self.session.prepare_suggestion()
 
-        self.panels.mode.value = MODE_LABELS[mode]
+        self.panels.mode.value = MODE_LABELS[mode]  # type: ignore[misc]  # viser's value setter, hidden from mypy by its props' field
         return self._submit(job, queue=True)
 
     def set_goal_text(self, text: str) -> Future | None:
         """The shared resolver decides; a goal it cannot locate is said so before any step, and
         the scene's objects are offered to pick from."""
-        resolution = resolve_goal(self.session.scene, text)
-        feedback = goal_feedback_markdown(self.session.scene, text, resolution)
+        scene = self.session.loaded_scene
+        resolution = resolve_goal(scene, text)
+        feedback = goal_feedback_markdown(scene, text, resolution)
         if resolution.located:
             self.panels.goal_picker.hide()
         else:
-            self.panels.goal_picker.offer(self.session.scene, resolution.problem)
+            self.panels.goal_picker.offer(scene, resolution.problem)
             self.notify_all("Goal not located in this scene",
                             f"{resolution.problem}. Pick an object in the Goal tab, or step anyway.", color="yellow")
         def job() -> None:
@@ -258,29 +273,30 @@ class ConsoleApp:
 
     def use_goal_category(self, label: str) -> Future | None:
         """One of the scene's goal categories, clicked: typed into the box and set."""
-        if label not in goal_category_labels(self.session.scene):
+        if label not in goal_category_labels(self.session.loaded_scene):
             raise UserError("pick one of this scene's goal categories")
-        self.panels.goal_text.value = label
+        self.panels.goal_text.value = label  # type: ignore[misc]  # viser's value setter, hidden from mypy by its props' field
         return self.set_goal_text(label)
 
     def use_goal_description(self, text: str) -> Future | None:
         """One of the scene's example descriptions, clicked: typed into the box and set."""
-        if text not in example_descriptions(self.session.scene):
+        if text not in example_descriptions(self.session.loaded_scene):
             raise UserError("pick one of this scene's example descriptions")
-        self.panels.goal_text.value = text
+        self.panels.goal_text.value = text  # type: ignore[misc]  # viser's value setter, hidden from mypy by its props' field
         return self.set_goal_text(text)
 
     def _offer_goal_categories(self) -> None:
-        self.panels.goal_categories.options = goal_category_labels(self.session.scene) or ("-",)
-        self.panels.goal_descriptions.options = example_descriptions(self.session.scene) or ("-",)
+        scene = self.session.loaded_scene
+        self.panels.goal_categories.options = goal_category_labels(scene) or ("-",)
+        self.panels.goal_descriptions.options = example_descriptions(scene) or ("-",)
 
     def pick_goal_object(self, label: str) -> Future | None:
         """The picked object becomes the goal: the object's own description for a typed goal;
         for an unlocated image goal, the same image aimed at that object."""
-        obj = self.panels.goal_picker.picked(self.session.scene, label)
+        obj = self.panels.goal_picker.picked(self.session.loaded_scene, label)
         self.panels.goal_picker.hide()
         goal = self.session.goal
-        if goal is not None and goal.kind == "image" and goal.image is not None and not self.session.stepper.located:
+        if goal is not None and goal.kind == "image" and goal.image is not None and not self.session.loaded_stepper.located:
             return self._submit(lambda: self._set_goal(image_goal_for_object(goal.image, obj)))
         return self._submit(lambda: self._set_goal(goal_for_object(obj)))
 
@@ -295,7 +311,7 @@ class ConsoleApp:
         def job() -> None:
             image = decode_goal_image(content, self.upload_limits)
             self._set_goal(Goal(kind="image", image=image))
-            self.panels.goal_picker.offer_for_image(self.session.scene)  # said before any step
+            self.panels.goal_picker.offer_for_image(self.session.loaded_scene)  # said before any step
 
         return self._submit(job, queue=True)
 
@@ -307,8 +323,8 @@ class ConsoleApp:
         def job() -> None:
             if example.scene != self.session.scene_name:
                 self.session.load(scene=example.scene)
-                self.scene_view.show_scene(self.session.scene)
-                self.panels.scene.value = self.session.scene_name
+                self.scene_view.show_scene(self.session.loaded_scene)
+                self.panels.scene.value = self.session.scene_name  # type: ignore[misc]  # viser's value setter, hidden from mypy by its props' field
             self._set_goal(example.load())
 
         return self._submit(job)
@@ -319,9 +335,9 @@ class ConsoleApp:
         self.panels.goal_feedback.content = EMPTY  # a typed text's feedback is not another goal's
         if goal.image is not None:
             self.panels.goal_image.image = goal.image
-            self.panels.goal_text.value = ""  # the box must not show a text that is no longer the goal
+            self.panels.goal_text.value = ""  # type: ignore[misc]  # viser's value setter, hidden from mypy by its props' field; the box must not show a text that is no longer the goal
         self._refresh_goal()
-        unlocated = not goal_instances(self.session.scene, goal)
+        unlocated = not goal_instances(self.session.loaded_scene, goal)
         # A typed goal that locates nothing is told by the goal picker (set_goal_text).
         if unlocated and goal.kind == "image" and self.session.backend is not None and getattr(self.session.backend, "privileged", False):
             self.notify_all("Goal not located in this scene",
@@ -348,7 +364,7 @@ class ConsoleApp:
                 old_scene = session.scene_name
                 session.load(scene=scene, method=method, backend=backend, model=model)
                 if self.session.scene_name != old_scene:
-                    self.scene_view.show_scene(self.session.scene)
+                    self.scene_view.show_scene(self.session.loaded_scene)
                 self.panels.backend_note.content = backend_markdown(self.session.backend_label)
             else:
                 self.session.new_episode()
@@ -368,17 +384,20 @@ class ConsoleApp:
         try:
             directory = self._record_directory() if on else None
         except UserError:
-            self.panels.recording.value = self.session.recording  # the box shows what is true
+            self.panels.recording.value = self.session.recording  # type: ignore[misc]  # viser's value setter, hidden from mypy by its props' field; the box shows what is true
             raise
 
         def job() -> None:
             if not on:
                 self.session.recording = False  # keep the recorder: toggling back on continues its files
                 return
-            if self.session.recorder is None or self.session.recorder.directory != directory:
-                self.session.set_recorder(Recorder(directory))
+            assert directory is not None  # chosen above when switching on
+            recorder = self.session.recorder
+            if recorder is None or recorder.directory != directory:
+                recorder = Recorder(directory)
+                self.session.set_recorder(recorder)
             self.session.recording = True
-            self.notify_all("Recording", f"Decisions go to {self.session.recorder.directory}")
+            self.notify_all("Recording", f"Decisions go to {recorder.directory}")
 
         return self._submit(job, announce=False, queue=True)
 
@@ -407,11 +426,12 @@ class ConsoleApp:
     def _refresh_goal(self) -> None:
         session = self.session
         self._offer_goal_categories()  # the scene may have changed
+        scene = session.loaded_scene
         if session.goal is not None and session.goal.kind != "image":
-            self.panels.goal_text.value = session.goal.text  # the box shows the goal in force
-        if goal_instances(session.scene, session.goal):
+            self.panels.goal_text.value = session.goal.text  # type: ignore[misc]  # viser's value setter, hidden from mypy by its props' field; the box shows the goal in force
+        if goal_instances(scene, session.goal):
             self.panels.goal_picker.hide()  # only an unlocated goal keeps it (a new scene's goal is located)
-        boxes = goals.goal_boxes(session.scene, session.goal) if self.reveal_goal else []
+        boxes = goals.goal_boxes(scene, session.goal) if self.reveal_goal else []
         self.scene_view.show_goal(boxes, session.goal.label() if session.goal else "")
         if self.reveal_goal and not boxes:
             self.notify_all("Goal not located", "No object of this scene is known to match the goal.")
@@ -515,7 +535,7 @@ class ConsoleApp:
         if self._refusals.refused:
             self._tell(client, "Busy", "Another action is still running; try again in a moment.", color="gray")
 
-    def _tell(self, client, title: str, body: str, color: str) -> None:
+    def _tell(self, client, title: str, body: str, color: NoteColor) -> None:
         if client is not None:
             client.add_notification(title, body, auto_close_seconds=6.0, color=color)
         else:
@@ -531,7 +551,7 @@ class ConsoleApp:
             raise UserError("no action is offered right now")
         return self.choose(number)
 
-    def notify_all(self, title: str, body: str, color: str | None = None) -> None:
+    def notify_all(self, title: str, body: str, color: NoteColor | None = None) -> None:
         for client in self.server.get_clients().values():
             client.add_notification(title, body, auto_close_seconds=6.0, color=color)
 
@@ -565,12 +585,12 @@ class ConsoleApp:
             self.scene_view.show_candidates(view.pose, view.candidates, view.vlm_action)
             if self.follow:
                 self.scene_view.follow_agent(view.pose)
-        if getattr(self, "lab", None) is not None:
+        if self.lab is not None:
             self.lab.after_publish()
         if self.after_publish is not None:
             self.after_publish()  # a study's own widgets follow the session
 
-    def _show_transient_status(self, status: str, message: str) -> None:
+    def _show_transient_status(self, status: Status, message: str) -> None:
         """Called by the session mid-job (thinking, moving): update the headline only."""
         if status in ("thinking", "moving"):
             self.panels.show_transient(status, message)
@@ -581,7 +601,7 @@ class ConsoleApp:
 
     def close(self) -> None:
         self.pause()
-        if getattr(self, "lab", None) is not None:
+        if self.lab is not None:
             self.lab.close()
         self.record_share.close()
         self.worker.shutdown()
@@ -596,7 +616,7 @@ def install_server_pieces(server: viser.ViserServer, settings: ConsoleSettings, 
     handling of malformed frames, the GUI guard on the server's own widgets, the theme."""
     # Before any state exists to be sent to a client: other sites' pages never get in, and
     # with a token nobody without it does.
-    guards = [SameOriginGuard(settings.host, settings.allowed_hosts)]
+    guards: list[HandshakeGuard] = [SameOriginGuard(settings.host, settings.allowed_hosts)]
     if settings.token:
         guards.append(TokenGuard(settings.token, server.get_port()))
     guard_limits = GuardLimits()
@@ -613,7 +633,7 @@ def install_server_pieces(server: viser.ViserServer, settings: ConsoleSettings, 
 
 def configure_theme(server: viser.ViserServer) -> None:
     logo = goals.static_dir() / "logo.svg"
-    image = None
+    image: TitlebarImage | None = None
     if logo.exists():
         data = base64.b64encode(logo.read_bytes()).decode("ascii")
         url = f"data:image/svg+xml;base64,{data}"

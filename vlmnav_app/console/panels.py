@@ -15,14 +15,14 @@ import viser
 from vlmnav_app.web import safe_text
 from vlmnav_app.web.images import fit_width, mosaic, placeholder
 from vlmnav_app.web.safe_text import Markdown, add_markdown, code_block, markdown
-from vlmnav_app.web.view_state import UNLOCATED_ORACLE_NOTE, ViewState
+from vlmnav_app.web.view_state import UNLOCATED_ORACLE_NOTE, Status, ViewState
 from vlmnav_app.web.widgets import ChoiceOptions, add_exchange_folders, wrap_lines
 
 from .goal_picker import GoalPicker
-from .settings import MODES, ConsoleSettings
+from .settings import MODES, ConsoleSettings, Mode
 
-MODE_LABELS = {"auto": "Auto (VLM acts)", "suggest": "Suggest (VLM proposes, you decide)",
-               "manual": "Manual (you pick)"}
+MODE_LABELS: dict[Mode, str] = {"auto": "Auto (VLM acts)", "suggest": "Suggest (VLM proposes, you decide)",
+                                "manual": "Manual (you pick)"}
 # The pipeline's stages, in order, as captioned tiles of one mosaic image.
 PIPELINE_STAGES = (
     ("depth", "1 depth (near = red)"),
@@ -162,7 +162,7 @@ class Panels:
             self._last_view = replace(self._last_view, running=running)  # the headline says so at once
             self.status.content = status_markdown(self._last_view)
 
-    def show_transient(self, status: str, message: str) -> None:
+    def show_transient(self, status: Status, message: str) -> None:
         """Mid-step status (thinking, moving): only the status text changes, from the last
         drawn view (no images are rebuilt)."""
         if self._last_view is not None:
