@@ -266,8 +266,8 @@ def make_message_events_thread_safe() -> None:
             self.message_event = _LoopEvent(self.message_event, self.event_loop)
         original(self, message)
 
-    AsyncMessageBuffer.push = push
-    AsyncMessageBuffer._vlmnav_thread_safe = True
+    AsyncMessageBuffer.push = push  # type: ignore[method-assign]  # the patch itself, on purpose
+    setattr(AsyncMessageBuffer, "_vlmnav_thread_safe", True)  # our marker (read by getattr above)
 
 
 def make_message_text_utf8_safe() -> None:
@@ -286,8 +286,8 @@ def make_message_text_utf8_safe() -> None:
     def as_serializable_dict(self, binary_buffers=None):
         return utf8_safe(original(self, binary_buffers))
 
-    Message.as_serializable_dict = as_serializable_dict
-    Message._vlmnav_utf8_safe = True
+    Message.as_serializable_dict = as_serializable_dict  # type: ignore[method-assign]  # the patch itself, on purpose
+    setattr(Message, "_vlmnav_utf8_safe", True)  # our marker (read by getattr above)
 
 
 def message_event(websock) -> Any:
