@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import logging
 import random
+import re
 import time
 from collections import defaultdict
 
 import pytest
+from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
 from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
 from vlmnav_app.console.recording import DECISIONS_FILE, EPISODES_FILE, read_jsonl
@@ -84,6 +86,27 @@ def settle(app, quiet_s: float = 1.0) -> None:
     raise AssertionError("the console did not become idle within 60 s")
 
 
+def every_tab_shows_the_episode(app, pages, wait_ms: int = 30_000) -> None:
+    """Once the console is idle, every tab shows its step counter. A click from a loaded browser
+    may still land after `settle` and take one more step, which the tabs then show: the wait
+    starts again from the new step. A tab still behind while the console has not moved is what
+    this test is for, and fails."""
+    for _attempt in range(5):
+        settle(app)
+        session = app.session
+        wanted = (session.counters.episode, session.counters.steps)
+        shown = f"Step {wanted[1]}/{session.stepper.max_steps}"
+        try:
+            for page in pages:
+                page.wait_for_function(f"() => document.body.innerText.includes({shown!r})", timeout=wait_ms)
+            return
+        except PlaywrightTimeout:
+            if (app.session.counters.episode, app.session.counters.steps) == wanted:
+                texts = [re.findall(r"Step \d+/\d+", page.inner_text("body")) for page in pages]
+                raise AssertionError(f"the console stayed at {shown!r}; the tabs show {texts}") from None
+    raise AssertionError("late clicks kept stepping the console: five waits for the tabs began again")
+
+
 def test_five_tabs_clicking_at_random_leave_one_coherent_episode(tmp_path, caplog, capfd):
     caplog.set_level(logging.WARNING)
     rng = random.Random(7)
@@ -111,17 +134,14 @@ def test_five_tabs_clicking_at_random_leave_one_coherent_episode(tmp_path, caplo
                            ("reset", press("^Reset$"), "Episode"), ("number", press(NUMBER), "Control"),
                            ("number", press(NUMBER), "Control")]
         suggest_counts = press_at_random(pages, suggest_actions, SUGGEST_PHASE_S, rng)
-        settle(app)
+        every_tab_shows_the_episode(app, [page for page, _tab in pages])
 
         session = app.session
         counters = session.counters
-        # One coherent episode: counter, trajectory and pose agree, and every tab shows it.
+        # One coherent episode: counter, trajectory and pose agree (and every tab shows it, above).
         assert counters.steps == len(counters.trajectory) - 1
         pose = session.pending.observation.pose
         assert (pose.x, pose.y) == pytest.approx(counters.trajectory[-1])
-        shown = f"Step {counters.steps}/{session.stepper.max_steps}"
-        for page, _tab in pages:
-            page.wait_for_function(f"() => document.body.innerText.includes({shown!r})", timeout=30_000)
         current = (session.recorder.session_id, counters.episode)
         trajectory = list(counters.trajectory)
 
