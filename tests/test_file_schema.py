@@ -9,7 +9,7 @@ import msgspec
 import pytest
 from msgspec import Meta, Struct
 
-from vlmnav_app.file_schema import schema_error
+from vlmnav_app.file_schema import Located, locate, schema_error
 
 
 class Room(Struct, forbid_unknown_fields=True):
@@ -52,3 +52,37 @@ def test_each_error_is_one_line_naming_its_key(data, expected):
 
 def test_a_key_with_a_newline_stays_on_one_line():
     assert "\n" not in message({"rooms": [], "a\nb": 1})
+
+
+class Lamp(Struct, forbid_unknown_fields=True):
+    watts: Annotated[int, Meta(ge=1, le=100)]
+
+
+class Hall(Struct, forbid_unknown_fields=True):
+    rooms: list[Room]
+    lamp: Lamp
+
+
+def located(data: object) -> Located:
+    with pytest.raises(msgspec.ValidationError) as caught:
+        msgspec.convert(data, Hall)
+    return locate(caught.value, Hall)
+
+
+@pytest.mark.parametrize("data, dotted, table, key", [
+    ({"rooms": [{"name": "a", "doors": 9}], "lamp": {"watts": 5}}, "rooms[0].doors", Room, "doors"),
+    ({"rooms": [], "lamp": {"watts": 500}}, "lamp.watts", Lamp, "watts"),  # a table that is a key's value
+    ({"rooms": [], "lamp": {}}, "lamp.watts", Lamp, "watts"),  # missing: the path names the key
+    ({"rooms": [], "lamp": {"watts": 5, "x": 1}}, "lamp", Lamp, None),  # unknown: the table's keys are meant
+    ({"rooms": [3], "lamp": {"watts": 5}}, "rooms[0]", Room, None),
+    ({"rooms": []}, "lamp", Hall, "lamp"),
+])
+def test_locate_gives_the_dotted_path_the_table_and_the_key(data, dotted, table, key):
+    at = located(data)
+    assert (at.dotted, at.table.cls, at.key) == (dotted, table, key)
+
+
+def test_a_table_that_is_a_keys_value_is_named_in_the_place():
+    with pytest.raises(msgspec.ValidationError) as caught:
+        msgspec.convert({"rooms": [], "lamp": {"watts": 0}}, Hall)
+    assert str(schema_error(caught.value, Hall, "hall.toml")) == "hall.toml: lamp: watts must be a whole number from 1 to 100"
