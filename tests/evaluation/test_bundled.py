@@ -2,18 +2,24 @@
 subtasks follow each other without a reset)."""
 
 import glob
+import json
+import math
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
 import pytest
+from PIL import Image
 
-from vlmnav_app.evaluation.episode_io import load_episode_set
+from vlmnav_app.evaluation.episode_io import episode_set_to_json, load_episode_set
+from vlmnav_app.evaluation.episode_set import ViewPose
 from vlmnav_app.evaluation.generate import OBJECTNAV, _footprint_distance, check_against_scenes
 from vlmnav_app.evaluation.runner import bundled_episodes_dir, evaluate
 from vlmnav_app.evaluation.settings import EvalSettings
 from vlmnav_app.evaluation.store import read_lines
 from vlmnav_app.evaluation.sweep import load_sweep
 from vlmnav_app.scenes import catalog
+from vlmnav_app.types import Pose2D
 
 EPISODES = bundled_episodes_dir()
 
@@ -76,3 +82,27 @@ def test_a_goat_episode_runs_its_subtasks_in_a_row(tmp_path):
     for k in range(1, len(episode.goals)):
         first_step = next(s for s in steps if s["event"]["subtask"] == k)
         assert first_step["record"]["pose"] == pytest.approx(record["subtasks"][k - 1]["final_pose"], abs=1e-3)
+
+
+@pytest.mark.parametrize("path", sorted(EPISODES.glob("*.json")), ids=lambda p: p.name)
+def test_every_bundled_file_loads_to_what_it_says(path):
+    """What the reader before the schema (msgspec, file_schema) loaded, field for field: written
+    back the set is the file; the images are the JPEGs' pixels; yaws in radians, views in degrees
+    through radians as before, numbers floats, absent keys None or ""."""
+    data = json.loads(path.read_text(encoding="utf-8"))
+    episode_set = load_episode_set(path)
+    assert episode_set_to_json(episode_set) == data
+    assert episode_set.name == data["name"] and episode_set.generator == data["generator"]
+    for episode, raw in zip(episode_set.episodes, data["episodes"]):
+        assert episode.start == Pose2D(raw["start"]["x"], raw["start"]["y"], math.radians(raw["start"]["yaw_deg"]))
+        assert type(episode.start_geodesic_m) is float
+        for goal, raw_goal in zip(episode.goals, raw["goals"]):
+            assert goal.instance_id == raw_goal.get("instance_id") and goal.text == raw_goal.get("text", "")
+            assert goal.image == raw_goal.get("image") and goal.mask_fraction == raw_goal.get("mask_fraction")
+            if goal.kind == "image":
+                view = raw_goal["view"]
+                assert goal.view == ViewPose(view["x"], view["y"], math.degrees(math.radians(view["yaw_deg"])))
+                with Image.open(path.parent / goal.image) as image:
+                    assert np.array_equal(goal.image_rgb, np.asarray(image.convert("RGB")))
+            else:
+                assert goal.view is None and goal.image_rgb is None

@@ -88,6 +88,20 @@ def edit(data, path, value):
         ("episodes.0.goals.2.image", "../x.jpg", "episodes[0].goals[2].image: must be a path inside"),
         ("episodes.0.goals", [], "episodes[0].goals: a goat episode has 1-10 goals, got 0"),
         ("episodes.0.start.x", float("nan"), "episodes[0].start.x: expected a finite number"),
+        ("episodes.0.goals.2.view.yaw_deg", float("inf"), "episodes[0].goals[2].view.yaw_deg: expected a finite number"),
+        ("episodes.0.start.x", 10**400, "episodes[0].start.x: expected a finite number, got 1000"),  # no float
+        ("episodes.0.start.y", False, "episodes[0].start.y: expected a number, got False"),
+        ("version", True, "version: expected an integer, got True"),
+        ("version", 1.0, "version: expected an integer, got 1.0"),
+        ("task", 3, "task: expected a string, got 3"),
+        ("episodes.0.id", "", "episodes[0].id: must not be empty"),
+        ("episodes.0.goals.0.category", "", "episodes[0].goals[0].category: must not be empty"),
+        ("episodes.0.start", [1, 2, 3], "episodes[0].start: expected an object with x, y, yaw_deg, got [1, 2, 3]"),
+        ("episodes.0.goals.1", "bed", "episodes[0].goals[1]: expected an object, got 'bed'"),
+        ("episodes.0.goals.1.txt", "the bed", "episodes[0].goals[1]: unknown key 'txt' (allowed: kind, category, "
+                                               "instance_id, text, image, view, mask_fraction)"),
+        ("episodes.0.start.z", 0, "episodes[0].start: unknown key 'z' (allowed: x, y, yaw_deg)"),
+        ("scenes", {"flat": {"digest": 3}}, "scenes.flat: expected an object with a string 'digest'"),
     ],
 )
 def test_each_mistake_names_the_file_and_field(tmp_path, field, value, message):
@@ -97,6 +111,13 @@ def test_each_mistake_names_the_file_and_field(tmp_path, field, value, message):
     assert str(error.value).startswith(f"{path}: ")
     assert message in str(error.value)
     assert "\n" not in str(error.value)
+
+
+def test_an_integer_is_a_number_and_absent_keys_are_none(tmp_path):
+    data = edit(edit(goat_data(), "episodes.0.start.x", 1), "episodes.0.goals.2.mask_fraction", 0)
+    episode = load_episode_set(write(tmp_path, data)).episodes[0]
+    assert type(episode.start.x) is float and type(episode.goals[2].mask_fraction) is float
+    assert episode.start_geodesic_m is None and episode.goals[0].instance_id is None and episode.goals[0].text == ""
 
 
 def test_objectnav_episodes_have_exactly_one_object_goal(tmp_path):

@@ -2,6 +2,13 @@
 
 Every problem becomes one `EpisodeFileError` line naming the file, the field and what is wrong,
 for example `episodes/goat_v1.json: episodes[2].goals[4].image: file not found (goat_v1/x.jpg)`.
+
+What is checked where. The file's shape is a schema, msgspec structs (`EpisodeFile`,
+`EpisodeTable`, `GoalTable`, `PoseTable`) decoded in one `msgspec.convert` of json's dict; its
+error is said in this file's words from `file_schema.locate` (the field by its dotted path).
+Code checks the rest: the size before reading, the version, the scenes' digests (naming the
+scene), which keys each goal kind needs or refuses, finite numbers, the ObjectNav and GOAT goal
+counts, unique ids, the image files, typed goals resolved on their scene.
 """
 
 from __future__ import annotations
@@ -10,21 +17,25 @@ import io
 import json
 import math
 import os
+import re
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal, cast, get_args, get_origin
 
+import msgspec
 import numpy as np
+from msgspec import UNSET, Meta, Struct, UnsetType
+from msgspec.inspect import StructType
 
 from ..errors import UserError
-from ..types import Pose2D
+from ..file_schema import MISSING, UNKNOWN, key_type, locate
+from ..types import GoalKind, Pose2D
 from .episode_set import (
     FORMAT_NAME,
     FORMAT_VERSION,
-    GOAL_KINDS,
-    TASKS,
     Episode,
     EpisodeSet,
     GoalSpec,
+    Task,
     ViewPose,
     pose_to_json,
 )
@@ -45,37 +56,89 @@ class EpisodeFileError(UserError):
         super().__init__(f"{source}: {field}: {problem}" if field else f"{source}: {problem}")
 
 
-class _Reader:
-    """Typed access to a JSON tree that raises one-line errors with the field's path."""
+# -- the file's shape (what is checked where: the module's docstring) ------------------------------
+# msgspec.convert is strict: no "5" for 5, no 1 for true; an int is taken as a float. UNSET: the
+# key is not in the file. A Meta's description is what an error says the value must be.
 
-    def __init__(self, source: str):
-        self.source = source
-
-    def fail(self, where: str, problem: str) -> EpisodeFileError:
-        return EpisodeFileError(self.source, where, problem)
-
-    def get(self, obj: dict, key: str, where: str, kind: type | tuple, *, required: bool = True, default=None):
-        path = f"{where}.{key}" if where else key
-        if key not in obj:
-            if required:
-                raise self.fail(path, "missing")
-            return default
-        value = obj[key]
-        kinds = kind if isinstance(kind, tuple) else (kind,)
-        if float in kinds and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if isinstance(value, bool) and bool not in kinds:
-            raise self.fail(path, f"expected {_kind_name(kinds)}, got {value!r}")
-        if not isinstance(value, kinds):
-            raise self.fail(path, f"expected {_kind_name(kinds)}, got {_short(value)}")
-        if isinstance(value, float) and not math.isfinite(value):
-            raise self.fail(path, f"expected a finite number, got {value!r}")
-        return value
+NonEmpty = Annotated[str, Meta(min_length=1)]
 
 
-def _kind_name(kinds: tuple) -> str:
-    names = {str: "a string", float: "a number", int: "an integer", dict: "an object", list: "a list", bool: "true/false"}
-    return " or ".join(names.get(k, k.__name__) for k in kinds)
+class PoseTable(Struct, forbid_unknown_fields=True):
+    x: float
+    y: float
+    yaw_deg: float
+
+
+Pose = Annotated[PoseTable, Meta(description="an object with x, y, yaw_deg")]
+
+
+class GoalTable(Struct, forbid_unknown_fields=True):
+    kind: GoalKind | Literal["typed"]
+    category: NonEmpty | UnsetType = UNSET  # every kind but typed
+    instance_id: str | UnsetType = UNSET  # description and image goals
+    text: str | UnsetType = UNSET  # description and typed goals
+    image: str | UnsetType = UNSET  # image goals
+    view: Pose | UnsetType = UNSET
+    mask_fraction: float | UnsetType = UNSET
+
+
+class EpisodeTable(Struct, forbid_unknown_fields=True):
+    id: NonEmpty
+    scene: NonEmpty
+    start: Pose
+    goals: list[GoalTable]
+    start_geodesic_m: float | UnsetType = UNSET
+
+
+class EpisodeFile(Struct, forbid_unknown_fields=True):
+    format: Literal["vlmnav-episodes"]  # FORMAT_NAME
+    version: int
+    task: Task
+    episodes: Annotated[list[EpisodeTable], Meta(min_length=1)]
+    name: str | UnsetType = UNSET  # UNSET: the file's stem
+    scenes: dict[str, Any] = {}  # scene -> {"digest": str}: checked by code, naming the scene
+    generator: dict[str, Any] = {}
+
+
+TYPE_WORDS = {"str": "a string", "float": "a number", "int": "an integer", "object": "an object", "array": "a list",
+              "bool": "true/false"}
+EXPECTED = re.compile(r"Expected `(\w+)`")
+
+
+def _schema_error(source: str, error: msgspec.ValidationError, data: dict) -> EpisodeFileError:
+    """msgspec's error in this file's words: `episodes[0].start.x: expected a number, got 'left'`."""
+    at = locate(error, EpisodeFile)
+    if at.text.startswith(UNKNOWN):
+        allowed = ", ".join(f.name for f in at.table.fields)
+        return EpisodeFileError(source, at.dotted, f"unknown key {at.text[len(UNKNOWN):-1]!r} (allowed: {allowed})")
+    if at.text.startswith(MISSING):
+        return EpisodeFileError(source, at.dotted, "missing")
+    value: Any = data
+    for step in at.path:
+        value = value[step]
+    got = _short(value)
+    info, description = key_type(at.table, at.key) if at.key else (at.table, None)  # no key: a list's table
+    if at.text.startswith("Invalid enum value"):  # a Literal's values in the schema's order (inspect sorts them)
+        values = _literal_values(next(f.type for f in msgspec.structs.fields(at.table.cls) if f.name == at.key))
+        allowed = repr(values[0]) if len(values) == 1 else f"one of {', '.join(values)}"
+        return EpisodeFileError(source, at.dotted, f"expected {allowed}, got {got}")
+    if "length >= 1" in at.text:
+        return EpisodeFileError(source, at.dotted, "must not be empty" if isinstance(value, str) else "the list is empty")
+    if at.text.startswith("Number out of range"):  # an integer too large for a float
+        return EpisodeFileError(source, at.dotted, f"expected a finite number, got {got}")
+    expected = EXPECTED.match(at.text)
+    name = expected[1] if expected else ""
+    kind = description or TYPE_WORDS.get(name, name or "another value")
+    if isinstance(value, bool) and not isinstance(info, StructType):  # as the reader always said them: True
+        got = repr(value)  # where a value was wanted, true where a table was
+    return EpisodeFileError(source, at.dotted, f"expected {kind}, got {got}")
+
+
+def _literal_values(annotation: Any) -> tuple[str, ...]:
+    """The values of the Literals in a field's annotation, in the order written."""
+    if get_origin(annotation) is Literal:
+        return get_args(annotation)
+    return tuple(value for arg in get_args(annotation) for value in _literal_values(arg))
 
 
 def _short(value: Any) -> str:
@@ -106,60 +169,59 @@ def load_episode_set(path: str | os.PathLike, *, load_images: bool = True) -> Ep
 
 
 def parse_episode_set(data: Any, *, source: str, base_dir: Path, load_images: bool = True) -> EpisodeSet:
-    read = _Reader(source)
     if not isinstance(data, dict):
-        raise read.fail("", "expected a JSON object at the top level")
-    fmt = read.get(data, "format", "", str)
-    if fmt != FORMAT_NAME:
-        raise read.fail("format", f"expected {FORMAT_NAME!r}, got {fmt!r}")
-    version = read.get(data, "version", "", int)
-    if version != FORMAT_VERSION:
-        raise read.fail("version", f"unsupported version {version} (this build reads {FORMAT_VERSION})")
-    task = read.get(data, "task", "", str)
-    if task not in TASKS:
-        raise read.fail("task", f"expected one of {', '.join(TASKS)}, got {task!r}")
-    name = read.get(data, "name", "", str, required=False, default=Path(source).stem)
-    digests = read.get(data, "scenes", "", dict, required=False, default={})
-    for scene_name, entry in digests.items():
+        raise EpisodeFileError(source, "", "expected a JSON object at the top level")
+    try:
+        file = msgspec.convert(data, EpisodeFile)  # strict: no "5" for 5, no 1 for true
+    except msgspec.ValidationError as error:
+        raise _schema_error(source, error, data) from None
+    if file.version != FORMAT_VERSION:
+        raise EpisodeFileError(source, "version", f"unsupported version {file.version} (this build reads {FORMAT_VERSION})")
+    for scene_name, entry in file.scenes.items():
         if not isinstance(entry, dict) or not isinstance(entry.get("digest", ""), str):
-            raise read.fail(f"scenes.{scene_name}", "expected an object with a string 'digest'")
-    generator = read.get(data, "generator", "", dict, required=False, default={})
-    raw_episodes = read.get(data, "episodes", "", list)
-    if not raw_episodes:
-        raise read.fail("episodes", "the list is empty")
+            raise EpisodeFileError(source, f"scenes.{scene_name}", "expected an object with a string 'digest'")
     episodes = []
     seen: set[str] = set()
-    scenes = _SceneCache(read, base_dir)
-    for index, raw in enumerate(raw_episodes):
-        episode = _parse_episode(read, raw, f"episodes[{index}]", task, base_dir, load_images, scenes)
+    scenes = _SceneCache(source, base_dir)
+    for index, raw in enumerate(file.episodes):
+        episode = _episode(source, raw, f"episodes[{index}]", file.task, base_dir, load_images, scenes)
         if episode.id in seen:
-            raise read.fail(f"episodes[{index}].id", f"duplicate id {episode.id!r}")
+            raise EpisodeFileError(source, f"episodes[{index}].id", f"duplicate id {episode.id!r}")
         seen.add(episode.id)
         episodes.append(episode)
     return EpisodeSet(
-        name=name,
-        task=task,  # type: ignore[arg-type]
+        name=Path(source).stem if file.name is UNSET else file.name,
+        task=file.task,
         episodes=tuple(episodes),
-        scene_digests={k: v.get("digest", "") for k, v in digests.items()},
-        generator=generator,
+        scene_digests={k: v.get("digest", "") for k, v in file.scenes.items()},
+        generator=file.generator,
         source=source,
     )
 
 
-def _parse_pose(read: _Reader, raw: Any, where: str) -> Pose2D:
-    if not isinstance(raw, dict):
-        raise read.fail(where, f"expected an object with x, y, yaw_deg, got {_short(raw)}")
-    x = read.get(raw, "x", where, float)
-    y = read.get(raw, "y", where, float)
-    yaw_deg = read.get(raw, "yaw_deg", where, float)
-    return Pose2D(x, y, math.radians(yaw_deg))
+def _finite(source: str, value: float, where: str) -> float:
+    if not math.isfinite(value):
+        raise EpisodeFileError(source, where, f"expected a finite number, got {value!r}")
+    return value
+
+
+def _pose(source: str, raw: PoseTable, where: str) -> tuple[float, float, float]:
+    return (_finite(source, raw.x, f"{where}.x"), _finite(source, raw.y, f"{where}.y"),
+            _finite(source, raw.yaw_deg, f"{where}.yaw_deg"))
+
+
+def _view(source: str, raw: PoseTable, where: str) -> ViewPose:
+    """Its yaw through radians and back, as the reader always did (42.352 is 42.352000000000004):
+    the loaded views compare equal to those loaded before."""
+    x, y, yaw_deg = _pose(source, raw, where)
+    return ViewPose(x, y, math.degrees(math.radians(yaw_deg)))
 
 
 class _SceneCache:
     """Scenes loaded for typed goals only (a file without them loads none)."""
 
-    def __init__(self, read: _Reader, base_dir: Path):
-        self.read, self.base_dir = read, base_dir
+    def __init__(self, source: str, base_dir: Path):
+        self.source, self.base_dir = source, base_dir
         self.loaded: dict[str, Any] = {}
 
     def get(self, name: str, where: str):
@@ -167,114 +229,100 @@ class _SceneCache:
             try:
                 self.loaded[name] = resolve_scene(name, self.base_dir)
             except UserError as error:
-                raise self.read.fail(where, f"cannot load {name!r} ({error})") from None
+                raise EpisodeFileError(self.source, where, f"cannot load {name!r} ({error})") from None
         return self.loaded[name]
 
 
-def _parse_episode(read: _Reader, raw: Any, where: str, task: str, base_dir: Path, load_images: bool,
-                   scenes: _SceneCache) -> Episode:
-    if not isinstance(raw, dict):
-        raise read.fail(where, f"expected an object, got {_short(raw)}")
-    episode_id = read.get(raw, "id", where, str)
-    if not episode_id:
-        raise read.fail(f"{where}.id", "must not be empty")
-    scene = read.get(raw, "scene", where, str)
-    if not scene:
-        raise read.fail(f"{where}.scene", "must not be empty")
-    start = _parse_pose(read, raw.get("start"), f"{where}.start") if "start" in raw else None
-    if start is None:
-        raise read.fail(f"{where}.start", "missing")
-    raw_goals = read.get(raw, "goals", where, list)
-    if task == "objectnav" and len(raw_goals) != 1:
-        raise read.fail(f"{where}.goals", f"an objectnav episode has exactly 1 goal, got {len(raw_goals)}")
+def _episode(source: str, raw: EpisodeTable, where: str, task: str, base_dir: Path, load_images: bool,
+             scenes: _SceneCache) -> Episode:
+    x, y, yaw_deg = _pose(source, raw.start, f"{where}.start")
+    count = len(raw.goals)
+    if task == "objectnav" and count != 1:
+        raise EpisodeFileError(source, f"{where}.goals", f"an objectnav episode has exactly 1 goal, got {count}")
     low, high = GOAT_SUBTASKS
-    if task == "goat" and not low <= len(raw_goals) <= high:
-        raise read.fail(f"{where}.goals", f"a goat episode has {low}-{high} goals, got {len(raw_goals)}")
+    if task == "goat" and not low <= count <= high:
+        raise EpisodeFileError(source, f"{where}.goals", f"a goat episode has {low}-{high} goals, got {count}")
     goals = tuple(
-        _parse_typed_goal(read, g, f"{where}.goals[{i}]", task, lambda: scenes.get(scene, f"{where}.scene"))
-        if isinstance(g, dict) and g.get("kind") == TYPED_GOAL else
-        _parse_goal(read, g, f"{where}.goals[{i}]", task, base_dir, load_images) for i, g in enumerate(raw_goals)
+        _typed_goal(source, g, f"{where}.goals[{i}]", task, lambda: scenes.get(raw.scene, f"{where}.scene"))
+        if g.kind == TYPED_GOAL else
+        _goal(source, g, f"{where}.goals[{i}]", task, base_dir, load_images) for i, g in enumerate(raw.goals)
     )
-    geodesic = read.get(raw, "start_geodesic_m", where, float, required=False)
-    return Episode(id=episode_id, scene=scene, start=start, goals=goals, start_geodesic_m=geodesic)
+    geodesic = None if raw.start_geodesic_m is UNSET else _finite(source, raw.start_geodesic_m, f"{where}.start_geodesic_m")
+    return Episode(id=raw.id, scene=raw.scene, start=Pose2D(x, y, math.radians(yaw_deg)), goals=goals,
+                   start_geodesic_m=geodesic)
 
 
-def _parse_goal(read: _Reader, raw: Any, where: str, task: str, base_dir: Path, load_images: bool) -> GoalSpec:
-    if not isinstance(raw, dict):
-        raise read.fail(where, f"expected an object, got {_short(raw)}")
-    kind = read.get(raw, "kind", where, str)
-    if kind not in GOAL_KINDS:
-        raise read.fail(f"{where}.kind", f"expected one of {', '.join((*GOAL_KINDS, TYPED_GOAL))}, got {kind!r}")
-    if task == "objectnav" and kind != "object":
-        raise read.fail(f"{where}.kind", f"objectnav goals are 'object', got {kind!r}")
-    category = read.get(raw, "category", where, str)
-    if not category:
-        raise read.fail(f"{where}.category", "must not be empty")
-    instance_id = read.get(raw, "instance_id", where, str, required=kind != "object")
-    text = read.get(raw, "text", where, str, required=kind == "description", default="")
-    if kind == "description" and not text.strip():
-        raise read.fail(f"{where}.text", "a description goal needs a non-empty text")
-    image_path = read.get(raw, "image", where, str, required=kind == "image")
-    view = _parse_view(read, raw["view"], f"{where}.view") if "view" in raw else None
-    mask_fraction = read.get(raw, "mask_fraction", where, float, required=False)
+def _goal(source: str, raw: GoalTable, where: str, task: str, base_dir: Path, load_images: bool) -> GoalSpec:
+    """A stored goal: the keys its kind needs (the schema has checked each one's type)."""
+    if task == "objectnav" and raw.kind != "object":
+        raise EpisodeFileError(source, f"{where}.kind", f"objectnav goals are 'object', got {raw.kind!r}")
+    needed = {"object": ("category",), "description": ("category", "instance_id", "text"),
+              "image": ("category", "instance_id", "image")}[raw.kind]
+    for key in needed:
+        if getattr(raw, key) is UNSET:
+            raise EpisodeFileError(source, f"{where}.{key}", "missing")
+    text = "" if raw.text is UNSET else raw.text
+    if raw.kind == "description" and not text.strip():
+        raise EpisodeFileError(source, f"{where}.text", "a description goal needs a non-empty text")
+    view = None if raw.view is UNSET else _view(source, raw.view, f"{where}.view")
+    mask = None if raw.mask_fraction is UNSET else _finite(source, raw.mask_fraction, f"{where}.mask_fraction")
+    image_path = None if raw.image is UNSET else raw.image
     image_rgb = None
-    if kind == "image" and load_images:
-        image_rgb = _read_jpeg(read, base_dir, image_path, f"{where}.image")
+    if raw.kind == "image" and load_images:
+        image_rgb = _read_jpeg(source, base_dir, cast(str, image_path), f"{where}.image")
     return GoalSpec(
-        kind=kind,  # type: ignore[arg-type]
-        category=category,
-        instance_id=instance_id,
+        kind=cast(GoalKind, raw.kind),  # not "typed": those are _typed_goal's
+        category=cast(str, raw.category),
+        instance_id=None if raw.instance_id is UNSET else raw.instance_id,
         text=text,
         image=image_path,
         view=view,
-        mask_fraction=mask_fraction,
+        mask_fraction=mask,
         image_rgb=image_rgb,
     )
 
 
-def _parse_typed_goal(read: _Reader, raw: dict, where: str, task: str, load_scene) -> GoalSpec:
+def _typed_goal(source: str, raw: GoalTable, where: str, task: str, load_scene) -> GoalSpec:
     """A goal as a person types it, resolved on its scene by the console's and `episode`'s
     resolver (vlmnav_app.scenes.goals): a category becomes an object goal, a description one
     aimed at the object it locates; a text that locates nothing is an error at its field."""
-    text = read.get(raw, "text", where, str)
+    if raw.text is UNSET:
+        raise EpisodeFileError(source, f"{where}.text", "missing")
+    text = raw.text
     for key in ("category", "instance_id", "image"):
-        if key in raw:
-            raise read.fail(f"{where}.{key}", f"a {TYPED_GOAL!r} goal is resolved from its text; leave {key} out")
+        if getattr(raw, key) is not UNSET:
+            raise EpisodeFileError(source, f"{where}.{key}",
+                                   f"a {TYPED_GOAL!r} goal is resolved from its text; leave {key} out")
     try:
         resolution = resolve_goal(load_scene(), text)
     except EpisodeFileError:
         raise
     except UserError as error:
-        raise read.fail(f"{where}.text", str(error)) from None
+        raise EpisodeFileError(source, f"{where}.text", str(error)) from None
     if not resolution.located:
-        raise read.fail(f"{where}.text", resolution.problem)
+        raise EpisodeFileError(source, f"{where}.text", resolution.problem)
     goal = resolution.goal
     if task == "objectnav" and goal.kind != "object":
-        raise read.fail(f"{where}.text", f"an objectnav goal names a category; {text!r} describes one object")
+        raise EpisodeFileError(source, f"{where}.text", f"an objectnav goal names a category; {text!r} describes one object")
     return GoalSpec(kind=goal.kind, category=goal.category or "", instance_id=goal.instance_id,
                     text=goal.text if goal.kind == "description" else "")
 
 
-def _parse_view(read: _Reader, raw: Any, where: str) -> ViewPose:
-    pose = _parse_pose(read, raw, where)
-    return ViewPose(pose.x, pose.y, math.degrees(pose.yaw))
-
-
-def _read_jpeg(read: _Reader, base_dir: Path, relative: str, where: str) -> np.ndarray:
+def _read_jpeg(source: str, base_dir: Path, relative: str, where: str) -> np.ndarray:
     from PIL import Image, UnidentifiedImageError
 
     if os.path.isabs(relative) or ".." in Path(relative).parts:
-        raise read.fail(where, f"must be a path inside the episode file's folder, got {relative!r}")
+        raise EpisodeFileError(source, where, f"must be a path inside the episode file's folder, got {relative!r}")
     file = base_dir / relative
     if not file.is_file():
-        raise read.fail(where, f"file not found ({relative})")
+        raise EpisodeFileError(source, where, f"file not found ({relative})")
     if file.stat().st_size > MAX_IMAGE_BYTES:
-        raise read.fail(where, f"image larger than {MAX_IMAGE_BYTES // 1_000_000} MB ({relative})")
+        raise EpisodeFileError(source, where, f"image larger than {MAX_IMAGE_BYTES // 1_000_000} MB ({relative})")
     try:
         with Image.open(io.BytesIO(file.read_bytes())) as image:
             return np.asarray(image.convert("RGB"), dtype=np.uint8).copy()
     except (UnidentifiedImageError, OSError, ValueError):
-        raise read.fail(where, f"not a readable image ({relative})") from None
+        raise EpisodeFileError(source, where, f"not a readable image ({relative})") from None
 
 
 # ---------------------------------------------------------------------------------- writing

@@ -37,7 +37,7 @@ from ..errors import UserError
 from ..scenes.goals import category_of_phrase
 from ..scenes.habitat_frame import position_to_sim, yaw_to_sim
 from ..types import Pose2D
-from .episode_io import GOAT_SUBTASKS, EpisodeFileError, _Reader, save_episode_set
+from .episode_io import GOAT_SUBTASKS, EpisodeFileError, _short, save_episode_set
 from .episode_set import Episode, EpisodeSet, GoalSpec
 from .habitat_files import find_scene, read_documents, scene_candidates
 from .habitat_goals import FileGoal, goal_position_notes, matching_instance
@@ -47,6 +47,41 @@ GOAT_MAX_DESCRIPTION_WORDS = 55  # GOAT-Bench leaves longer descriptions out of 
 CONVERTED_NAME = "habitat_episodes.json"  # written into the run directory, which eval then reads
 IMAGE_DIR = "habitat_images"  # GOAT image goals rendered here, beside the converted file
 GOAT_KINDS = ("object", "description", "image")
+
+
+class _Reader:
+    """Typed access to a JSON tree that raises one-line errors with the field's path (by hand: the
+    habitat files' shape is theirs; this project's episode files are read through a schema,
+    episode_io.py)."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, where: str, problem: str) -> EpisodeFileError:
+        return EpisodeFileError(self.source, where, problem)
+
+    def get(self, obj: dict, key: str, where: str, kind: type | tuple, *, required: bool = True, default=None):
+        path = f"{where}.{key}" if where else key
+        if key not in obj:
+            if required:
+                raise self.fail(path, "missing")
+            return default
+        value = obj[key]
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        if float in kinds and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if isinstance(value, bool) and bool not in kinds:
+            raise self.fail(path, f"expected {_kind_name(kinds)}, got {value!r}")
+        if not isinstance(value, kinds):
+            raise self.fail(path, f"expected {_kind_name(kinds)}, got {_short(value)}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise self.fail(path, f"expected a finite number, got {value!r}")
+        return value
+
+
+def _kind_name(kinds: tuple) -> str:
+    names = {str: "a string", float: "a number", int: "an integer", dict: "an object", list: "a list", bool: "true/false"}
+    return " or ".join(names.get(k, k.__name__) for k in kinds)
 
 
 @dataclass
