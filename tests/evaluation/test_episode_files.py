@@ -147,3 +147,11 @@ def test_a_corrupt_image_is_reported_not_raised(tmp_path):
     (tmp_path / "img" / "ep0_2.jpg").write_bytes(b"not a jpeg")
     with pytest.raises(EpisodeFileError, match=r"goals\[2\]\.image: not a readable image"):
         load_episode_set(path)
+
+
+def test_a_later_version_is_named_before_its_new_keys(tmp_path):
+    data = goat_data()
+    data["version"] += 1
+    data["episodes"][0]["lighting"] = "dusk"  # a key a later version might add
+    with pytest.raises(EpisodeFileError, match="version: unsupported version"):
+        load_episode_set(write(tmp_path, data))

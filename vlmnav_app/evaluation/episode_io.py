@@ -171,12 +171,14 @@ def load_episode_set(path: str | os.PathLike, *, load_images: bool = True) -> Ep
 def parse_episode_set(data: Any, *, source: str, base_dir: Path, load_images: bool = True) -> EpisodeSet:
     if not isinstance(data, dict):
         raise EpisodeFileError(source, "", "expected a JSON object at the top level")
+    version = data.get("version")
+    if isinstance(version, int) and not isinstance(version, bool) and version != FORMAT_VERSION:
+        # before the schema: a later version's new keys would otherwise be named as unknown
+        raise EpisodeFileError(source, "version", f"unsupported version {version} (this build reads {FORMAT_VERSION})")
     try:
         file = msgspec.convert(data, EpisodeFile)  # strict: no "5" for 5, no 1 for true
     except msgspec.ValidationError as error:
         raise _schema_error(source, error, data) from None
-    if file.version != FORMAT_VERSION:
-        raise EpisodeFileError(source, "version", f"unsupported version {file.version} (this build reads {FORMAT_VERSION})")
     for scene_name, entry in file.scenes.items():
         if not isinstance(entry, dict) or not isinstance(entry.get("digest", ""), str):
             raise EpisodeFileError(source, f"scenes.{scene_name}", "expected an object with a string 'digest'")
