@@ -49,7 +49,7 @@ def test_a_json_line_with_a_lone_surrogate_is_written_and_reads_back_the_same(tm
 
 
 def test_the_console_recorder_keeps_a_decision_whose_answer_has_a_lone_surrogate(tmp_path):
-    from vlmnav_app.console.recording import DECISIONS_FILE, Recorder, read_jsonl
+    from vlmnav_app.core.recorder import DECISIONS_FILE, Recorder, read_jsonl
 
     recorder = Recorder(tmp_path)
     recorder.record_decision({"vlm_answer": LONE, "human_choice": 2}, 0, 0, {})

@@ -11,7 +11,7 @@ from PIL import Image
 
 from vlmnav_app.testing.browser import chromium_path, headless_chromium, image_srcs, wait_connected
 from vlmnav_app.bench.console_perf import ANNOTATED_LABEL, MAP_LABEL
-from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
+from vlmnav_app.core.recorder import DECISIONS_FILE, read_jsonl
 
 from tests.conftest import wait_until
 

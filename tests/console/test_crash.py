@@ -9,7 +9,7 @@ import sys
 import textwrap
 import time
 
-from vlmnav_app.console.recording import DECISIONS_FILE
+from vlmnav_app.core.recorder import DECISIONS_FILE
 from vlmnav_app.console.report import load_recording, summarise
 
 DRIVER = textwrap.dedent(

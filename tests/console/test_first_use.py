@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from vlmnav_app.testing.browser import chromium_path, headless_chromium
-from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
+from vlmnav_app.core.recorder import DECISIONS_FILE, read_jsonl
 
 from tests.conftest import run_cli, wait_until
 from tests.console.test_browser import idle, open_console, open_tab, text_input

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from vlmnav_app.console.recording import Recorder
+from vlmnav_app.core.recorder import Recorder
 from vlmnav_app.console.session import EpisodeSession
 from vlmnav_app.console.settings import console_settings
 from vlmnav_app.core.build import build_episode

@@ -16,7 +16,7 @@ import pytest
 from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
 from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
-from vlmnav_app.console.recording import DECISIONS_FILE, EPISODES_FILE, read_jsonl
+from vlmnav_app.core.recorder import DECISIONS_FILE, EPISODES_FILE, read_jsonl
 from vlmnav_app.testing.console import console_app
 
 pytestmark = pytest.mark.skipif(chromium_path() is None, reason="Debian's chromium is not installed")

@@ -13,7 +13,7 @@ import time
 import pytest
 
 from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
-from vlmnav_app.console.recording import DECISIONS_FILE, Recorder, read_jsonl
+from vlmnav_app.core.recorder import DECISIONS_FILE, Recorder, read_jsonl
 from vlmnav_app.testing.console import ConsoleProcess
 
 from tests.conftest import run_cli

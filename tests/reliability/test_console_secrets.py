@@ -16,7 +16,7 @@ import time
 import pytest
 
 from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
-from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
+from vlmnav_app.core.recorder import DECISIONS_FILE, read_jsonl
 from vlmnav_app.testing.console import ConsoleProcess
 from vlmnav_app.testing.fake_vlm import FakeVLMServer, Reply
 

@@ -11,7 +11,7 @@ import os
 import numpy as np
 import pytest
 
-from vlmnav_app.console.recording import DECISIONS_FILE, EPISODES_FILE, Recorder
+from vlmnav_app.core.recorder import DECISIONS_FILE, EPISODES_FILE, Recorder
 
 from tests.conftest import run_cli
 

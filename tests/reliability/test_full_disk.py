@@ -16,7 +16,7 @@ import uuid
 import numpy as np
 import pytest
 
-from vlmnav_app.console.recording import DECISIONS_FILE, EPISODES_FILE, IMAGES_DIR, Recorder, read_jsonl
+from vlmnav_app.core.recorder import DECISIONS_FILE, EPISODES_FILE, IMAGES_DIR, Recorder, read_jsonl
 from vlmnav_app.testing.console import console_app
 
 DISK_BYTES = 512 * 1024

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 import vlmnav_app
-from vlmnav_app.console.recording import STEPS_FILE, Recorder
+from vlmnav_app.core.recorder import STEPS_FILE, Recorder
 from vlmnav_app.console.report import export, load_recording
 from vlmnav_app.console.session import EpisodeSession
 from vlmnav_app.console.settings import console_settings

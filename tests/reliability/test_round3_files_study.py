@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from vlmnav_app.cli import main
-from vlmnav_app.console.recording import Recorder
+from vlmnav_app.core.recorder import Recorder
 from vlmnav_app.core.build import resolve_scene
 from vlmnav_app.errors import UserError
 from vlmnav_app.studies.host import check_protocol

@@ -10,7 +10,7 @@ import pytest
 
 from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
 from vlmnav_app.console.record_share import zip_recording
-from vlmnav_app.console.recording import STEPS_FILE
+from vlmnav_app.core.recorder import STEPS_FILE
 from vlmnav_app.errors import UserError
 from vlmnav_app.jsonl import read_jsonl_objects
 

@@ -7,7 +7,7 @@ import shutil
 
 import pytest
 
-from vlmnav_app.console.recording import DECISIONS_FILE, STEPS_FILE
+from vlmnav_app.core.recorder import DECISIONS_FILE, STEPS_FILE
 from vlmnav_app.core.replay_log import IMAGE_KINDS
 from vlmnav_app.core.run_format import STEP_SCHEMA
 from vlmnav_app.errors import UserError
@@ -108,7 +108,7 @@ def test_a_directory_that_is_no_run_is_one_line(tmp_path):
 def test_a_failed_step_line_gives_its_images_back(tmp_path, monkeypatch):
     """A full disk while the step line is written: no image stays that no line names."""
     from vlmnav_app.console import recording
-    from vlmnav_app.console.recording import Recorder, RecordingError
+    from vlmnav_app.core.recorder import Recorder, RecordingError
 
     recorder = Recorder(tmp_path / "rec", session_id="S1")
     written = {}

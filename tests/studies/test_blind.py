@@ -12,7 +12,7 @@ import pytest
 from PIL import Image
 
 from vlmnav_app.testing.browser import chromium_path, headless_browser
-from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
+from vlmnav_app.core.recorder import DECISIONS_FILE, read_jsonl
 
 from tests.conftest import wait_until
 from tests.studies.conftest import start_recorded_participant

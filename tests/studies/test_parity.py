@@ -12,7 +12,7 @@ import re
 import pytest
 
 from vlmnav_app.testing.browser import chromium_path, headless_browser
-from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
+from vlmnav_app.core.recorder import DECISIONS_FILE, read_jsonl
 from vlmnav_app.studies.page import HISTORY_LABEL, IMAGE_LABEL
 
 from tests.conftest import wait_until

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
-from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
+from vlmnav_app.core.recorder import DECISIONS_FILE, read_jsonl
 from vlmnav_app.console.session import candidate_views
 
 from tests.conftest import wait_until

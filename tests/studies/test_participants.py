@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from vlmnav_app.testing.browser import chromium_path, headless_browser, wait_connected
-from vlmnav_app.console.recording import DECISIONS_FILE, read_jsonl
+from vlmnav_app.core.recorder import DECISIONS_FILE, read_jsonl
 from vlmnav_app.errors import UserError
 from vlmnav_app.studies.roster import PARTICIPANT_FILE, Roster, browser_digest
 

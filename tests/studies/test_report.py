@@ -15,7 +15,7 @@ import pytest
 from sklearn.metrics import cohen_kappa_score
 from statsmodels.stats.inter_rater import aggregate_raters, fleiss_kappa
 
-from vlmnav_app.console.recording import Recorder
+from vlmnav_app.core.recorder import Recorder
 from vlmnav_app.studies.cli import report_study
 from vlmnav_app.studies.protocol import parse_protocol
 from vlmnav_app.studies.report import decision_table, format_report, load_study, probe_figures, summarise

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
-from vlmnav_app.console.recording import DECISIONS_FILE
+from vlmnav_app.core.recorder import DECISIONS_FILE
 
 from tests.conftest import run_cli, wait_until
 from tests.studies.conftest import enter_code_and_start, study_url

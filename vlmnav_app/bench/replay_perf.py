@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vlmnav_app.console.recording import Recorder
+from vlmnav_app.core.recorder import Recorder
 from vlmnav_app.console.session import EpisodeSession
 from vlmnav_app.console.settings import console_settings
 from vlmnav_app.replay import app as app_module

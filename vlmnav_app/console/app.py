@@ -24,6 +24,7 @@ from typing import Callable, Literal
 import viser
 from viser.theme import TitlebarImage
 
+from vlmnav_app.core.recorder import Recorder
 from vlmnav_app.errors import UserError
 from vlmnav_app.lab.ui.tabs import LabTabs
 from vlmnav_app.plugins import BACKENDS, METHODS
@@ -48,7 +49,6 @@ from . import goals
 from .goal_feedback import goal_feedback_markdown
 from .panels import MODE_LABELS, Panels, backend_markdown, record_dir_markdown
 from .record_share import RecordShare
-from .recording import Recorder
 from .session import EpisodeSession
 from .settings import MODES, ConsoleSettings, Mode
 

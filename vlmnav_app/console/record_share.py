@@ -25,7 +25,7 @@ from vlmnav_app.web.safe_text import markdown
 
 from vlmnav_app.core.run_format import RUN_FILE
 
-from .recording import DECISIONS_FILE, EPISODES_FILE, IMAGES_DIR, STEPS_FILE
+from vlmnav_app.core.recorder import DECISIONS_FILE, EPISODES_FILE, IMAGES_DIR, STEPS_FILE
 
 
 @dataclass(frozen=True)

@@ -9,13 +9,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+from vlmnav_app.core.recorder import DECISIONS_FILE, EPISODES_FILE, IMAGES_DIR, decision_is_well_formed, read_jsonl
 from vlmnav_app.csv_cells import write_csv
 from vlmnav_app.errors import UserError
 from vlmnav_app.jsonl import dumps_line
 from vlmnav_app.terminal import for_terminal
 
 from .agreement import AgreementTally, choice_theta
-from .recording import DECISIONS_FILE, EPISODES_FILE, IMAGES_DIR, read_jsonl
 
 # One row per decision. Angles in degrees; distances in metres; null / empty when unknown.
 EXPORT_COLUMNS = (
@@ -72,47 +72,6 @@ def load_recording(directory: Path | str) -> Recording:
     well_formed = [row for row in decisions if decision_is_well_formed(row)]
     bad_decisions += len(decisions) - len(well_formed)
     return Recording(directory, well_formed, episodes, bad_decisions + bad_episodes)
-
-
-# -- the shape of a decision line: what the summary and the export read, with its type -------
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def _number_or_none(value: Any) -> bool:
-    return value is None or _is_number(value)
-
-
-def _choice(value: Any) -> bool:
-    return value is None or (isinstance(value, int) and not isinstance(value, bool))
-
-
-def _mapping_or_none(value: Any) -> bool:
-    return value is None or isinstance(value, dict)
-
-
-def _candidate(value: Any) -> bool:
-    return isinstance(value, dict) and _choice(value.get("number")) and _is_number(value.get("theta"))
-
-
-def _pose(value: Any) -> bool:
-    return value is None or (isinstance(value, list) and len(value) == 3 and all(map(_number_or_none, value)))
-
-
-def decision_is_well_formed(row: Mapping[str, Any]) -> bool:
-    """Whether every field the report reads has its type (a damaged or hand-edited line may
-    hold a string where a number belongs): the line is skipped and counted otherwise."""
-    candidates = row.get("candidates", [])
-    return (
-        _choice(row.get("vlm_choice")) and _choice(row.get("human_choice"))
-        and all(_number_or_none(row.get(key)) for key in ("angle_difference_deg", "vlm_theta", "human_theta"))
-        and all(_mapping_or_none(row.get(key)) for key in ("goal", "outcome", "usage", "images"))
-        and _pose(row.get("pose"))
-        and isinstance(candidates, list) and all(map(_candidate, candidates))
-        and isinstance(row.get("agreed", False), (bool, type(None)))
-    )
 
 
 @dataclass

@@ -28,6 +28,7 @@ import numpy as np
 
 from vlmnav_app.core.build import EpisodeParts, backend_label, build_episode, resolve_scene
 from vlmnav_app.core.events import StepEvent, finite_or_none
+from vlmnav_app.core.recorder import Recorder, RecordingError
 from vlmnav_app.core.stepper import EpisodeStepper, PendingStep, StepResult
 from vlmnav_app.core.settings import EpisodeSettings
 from vlmnav_app.errors import UserError
@@ -43,7 +44,6 @@ from .agreement import AgreementTally, angle_difference_deg
 from .goals import goal_instances
 from .map_view import explored_map_image
 from .model_wait import watch_queue
-from .recording import Recorder, RecordingError
 from .settings import MODES, ConsoleSettings, Mode, TeleopSettings
 
 STOP = -1  # = vlmnav_app.method.STOP_CHOICE

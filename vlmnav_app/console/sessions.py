@@ -18,12 +18,12 @@ from typing import Callable
 
 import viser
 
+from vlmnav_app.core.recorder import Recorder
 from vlmnav_app.lab.quiz import QuizClass, QuizSeat
 from vlmnav_app.web.client_scope import ClientScope
 from vlmnav_app.web.sessions import ClientSession, SessionHost
 
 from .app import ConsoleApp, install_server_pieces, quiet_server
-from .recording import Recorder
 from .session import EpisodeSession
 from .settings import ConsoleSettings
 

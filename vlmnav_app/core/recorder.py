@@ -1,5 +1,11 @@
 """Recording of human-vs-VLM decisions: JSON lines plus JPEG images in one directory.
 
+The run format's writer for interactive sessions: the console (console/) and a study
+(studies/) both record through it, and `vlmnav-app report` and a study's report read what it
+wrote (`read_jsonl`, `decision_is_well_formed`). It is here on the core's floor, not in web/,
+because all it imports is the core's run format and replay log, errors and jsonl: nothing of a
+browser, so a headless front end could record the same way.
+
 Layout of a record directory (documented in docs/CONSOLE.md, "Recording format"): the one run
 format (vlmnav_app/core/run_format.py) that `episode` and `eval` write too, plus decisions.jsonl:
 
@@ -27,6 +33,7 @@ anything a user typed or uploaded; every path is checked to stay inside the dire
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import secrets
 import threading
@@ -208,3 +215,44 @@ def read_jsonl(path: Path) -> tuple[list[dict[str, Any]], int]:
     damaged files: see vlmnav_app/jsonl.py."""
     content = read_jsonl_objects(path)
     return content.rows, content.bad_lines
+
+
+# -- the shape of a decision line: what a report (the console's, a study's) reads, with its type
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _number_or_none(value: Any) -> bool:
+    return value is None or _is_number(value)
+
+
+def _choice(value: Any) -> bool:
+    return value is None or (isinstance(value, int) and not isinstance(value, bool))
+
+
+def _mapping_or_none(value: Any) -> bool:
+    return value is None or isinstance(value, dict)
+
+
+def _candidate(value: Any) -> bool:
+    return isinstance(value, dict) and _choice(value.get("number")) and _is_number(value.get("theta"))
+
+
+def _pose(value: Any) -> bool:
+    return value is None or (isinstance(value, list) and len(value) == 3 and all(map(_number_or_none, value)))
+
+
+def decision_is_well_formed(row: Mapping[str, Any]) -> bool:
+    """Whether every field the report reads has its type (a damaged or hand-edited line may
+    hold a string where a number belongs): the line is skipped and counted otherwise."""
+    candidates = row.get("candidates", [])
+    return (
+        _choice(row.get("vlm_choice")) and _choice(row.get("human_choice"))
+        and all(_number_or_none(row.get(key)) for key in ("angle_difference_deg", "vlm_theta", "human_theta"))
+        and all(_mapping_or_none(row.get(key)) for key in ("goal", "outcome", "usage", "images"))
+        and _pose(row.get("pose"))
+        and isinstance(candidates, list) and all(map(_candidate, candidates))
+        and isinstance(row.get("agreed", False), (bool, type(None)))
+    )

@@ -25,7 +25,7 @@ import logging
 import math
 from typing import Any, Callable, Mapping
 
-from vlmnav_app.console.recording import Recorder
+from vlmnav_app.core.recorder import Recorder
 
 log = logging.getLogger(__name__)
 

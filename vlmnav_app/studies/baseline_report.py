@@ -23,7 +23,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from vlmnav_app.console.recording import read_jsonl
+from vlmnav_app.core.recorder import read_jsonl
 from vlmnav_app.errors import UserError
 from vlmnav_app.terminal import for_terminal
 

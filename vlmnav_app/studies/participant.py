@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-from vlmnav_app.console.recording import DECISIONS_FILE, EPISODES_FILE, STEPS_FILE, read_jsonl
+from vlmnav_app.core.recorder import DECISIONS_FILE, EPISODES_FILE, STEPS_FILE, read_jsonl
 from vlmnav_app.console.session import last_step_text
 from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.goals import resolve_goal

@@ -24,8 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from vlmnav_app.console.recording import DECISIONS_FILE, EPISODES_FILE, read_jsonl
-from vlmnav_app.console.report import decision_is_well_formed
+from vlmnav_app.core.recorder import DECISIONS_FILE, EPISODES_FILE, decision_is_well_formed, read_jsonl
 from vlmnav_app.errors import UserError
 from vlmnav_app.jsonl import JsonlLimits, check_readable, parse_object
 
