@@ -33,7 +33,7 @@ def console_goals():
     """scene -> typed text -> (kind, category, instance_id) as the console's Set goal leaves it,
     or None when it located nothing."""
     from vlmnav_app.console.app import ConsoleApp, quiet_server
-    from vlmnav_app.console.settings import console_settings
+    from vlmnav_app.web.serve_settings import console_settings
 
     results = {}
     for name in SCENES:

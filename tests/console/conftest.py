@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from vlmnav_app.console import settings as console_settings_module
-from vlmnav_app.console.settings import ConsoleSettings
+from vlmnav_app.web.serve_settings import ConsoleSettings
 
 TEST_OUTPUT = Path(__file__).resolve().parents[2] / "test-output" / "console"
 

@@ -218,7 +218,7 @@ def test_teleop_moves_without_a_decision(make_app):
 
 def test_a_taken_port_is_refused_with_a_clear_message(make_app):
     from vlmnav_app.console.serve import serve_forever
-    from vlmnav_app.console.settings import console_settings
+    from vlmnav_app.web.serve_settings import console_settings
 
     app = make_app()
     with pytest.raises(UserError, match="already in use"):

@@ -16,7 +16,7 @@ DRIVER = textwrap.dedent(
     """
     import sys
     from vlmnav_app.console.app import ConsoleApp, quiet_server
-    from vlmnav_app.console.settings import console_settings
+    from vlmnav_app.web.serve_settings import console_settings
 
     app = ConsoleApp(console_settings(port=0, vlm="oracle", mode="suggest", seed=0, max_steps=10_000,
                                      record_dir=sys.argv[1]), server=quiet_server("127.0.0.1", 0))

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from vlmnav_app.console.map_view import NICE_LENGTHS_M, MapViewSettings, fit_frame, scale_bar
+from vlmnav_app.web.map_view import NICE_LENGTHS_M, MapViewSettings, fit_frame, scale_bar
 
 PATH_BLUE = (60, 120, 255)
 WHITE = (255, 255, 255)

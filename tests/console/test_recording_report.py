@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from vlmnav_app.console.agreement import AgreementTally, angle_difference_deg
+from vlmnav_app.web.agreement import AgreementTally, angle_difference_deg
 from vlmnav_app.core.recorder import DECISIONS_FILE, Recorder, read_jsonl
 from vlmnav_app.console.report import EXPORT_COLUMNS, export, format_summary, load_recording, summarise
 from vlmnav_app.errors import UserError

@@ -18,7 +18,7 @@ import pytest
 
 from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, notifications, watch_notifications
 from vlmnav_app.web.images import fit_width
-from vlmnav_app.console.map_view import explored_map_image
+from vlmnav_app.web.map_view import explored_map_image
 from vlmnav_app.web.scene_view import CANDIDATE_COLOR, LABEL_MIN_GAP_M, VLM_CHOICE_COLOR, as_drawn
 from vlmnav_app.testing.console import console_app
 from vlmnav_app.web.view_state import UNLOCATED_ORACLE_NOTE, CandidateView

@@ -9,7 +9,7 @@ from dataclasses import replace
 import pytest
 
 from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
-from vlmnav_app.console.settings import SessionSettings
+from vlmnav_app.web.serve_settings import SessionSettings
 
 from tests.conftest import wait_until
 from tests.console.conftest import console_settings

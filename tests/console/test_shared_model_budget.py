@@ -8,7 +8,7 @@ from __future__ import annotations
 import threading
 from dataclasses import replace
 
-from vlmnav_app.console.session import EpisodeSession
+from vlmnav_app.web.episode_session import EpisodeSession
 from vlmnav_app.testing.fake_vlm import FakeVLMServer, Reply, prompt_following
 
 from tests.console.conftest import console_settings

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from vlmnav_app.console.session import EpisodeSession
+from vlmnav_app.web.episode_session import EpisodeSession
 
 from tests.console.conftest import console_settings
 

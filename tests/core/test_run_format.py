@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from vlmnav_app.core.recorder import Recorder
-from vlmnav_app.console.session import EpisodeSession
-from vlmnav_app.console.settings import console_settings
+from vlmnav_app.web.episode_session import EpisodeSession
+from vlmnav_app.web.serve_settings import console_settings
 from vlmnav_app.core.build import build_episode
 from vlmnav_app.core.replay_log import StepReplayLog
 from vlmnav_app.core.settings import EpisodeSettings

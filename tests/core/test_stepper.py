@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from vlmnav_app.console.session import EpisodeSession
-from vlmnav_app.console.settings import console_settings
+from vlmnav_app.web.episode_session import EpisodeSession
+from vlmnav_app.web.serve_settings import console_settings
 from vlmnav_app.core.build import build_episode
 from vlmnav_app.core.settings import EpisodeSettings
 from vlmnav_app.evaluation.episode_loop import run_episode as eval_episode

@@ -14,7 +14,7 @@ import pytest
 
 from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
 from vlmnav_app.web.origin import SameOriginGuard, host_name
-from vlmnav_app.console.settings import console_settings
+from vlmnav_app.web.serve_settings import console_settings
 
 from tests.conftest import run_cli
 

@@ -22,8 +22,8 @@ import pytest
 import vlmnav_app
 from vlmnav_app.core.recorder import STEPS_FILE, Recorder
 from vlmnav_app.console.report import export, load_recording
-from vlmnav_app.console.session import EpisodeSession
-from vlmnav_app.console.settings import console_settings
+from vlmnav_app.web.episode_session import EpisodeSession
+from vlmnav_app.web.serve_settings import console_settings
 from vlmnav_app.testing.console import console_app
 from vlmnav_app.csv_cells import safe_cell
 from vlmnav_app.studies.cli import report_study

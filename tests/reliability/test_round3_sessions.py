@@ -15,7 +15,7 @@ import pytest
 from PIL import Image
 
 from vlmnav_app.console.sessions import ConsoleSessions
-from vlmnav_app.console.settings import SessionSettings
+from vlmnav_app.web.serve_settings import SessionSettings
 from vlmnav_app.testing.console import console_app
 
 from tests.conftest import wait_until

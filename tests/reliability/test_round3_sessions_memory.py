@@ -16,10 +16,10 @@ import pytest
 import viser
 
 from vlmnav_app.console.app import ConsoleApp
-from vlmnav_app.console.session import EpisodeSession
+from vlmnav_app.web.episode_session import EpisodeSession
 from vlmnav_app.console.sessions import ConsoleSessions
 from vlmnav_app.web.sessions import ClientSession
-from vlmnav_app.console.settings import SessionSettings
+from vlmnav_app.web.serve_settings import SessionSettings
 
 from tests.conftest import wait_until
 from tests.console.conftest import console_settings

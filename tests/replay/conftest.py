@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from vlmnav_app.core.recorder import Recorder
-from vlmnav_app.console.session import EpisodeSession
+from vlmnav_app.web.episode_session import EpisodeSession
 from vlmnav_app.evaluation.runner import evaluate
 from vlmnav_app.evaluation.settings import EvalSettings
 

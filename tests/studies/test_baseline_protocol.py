@@ -153,7 +153,7 @@ def test_pressing_the_recorded_inputs_again_teleop_included_rebuilds_the_episode
 
     from tests.console.conftest import console_settings
     from vlmnav_app.core.recorder import STEPS_FILE, read_jsonl
-    from vlmnav_app.console.session import EpisodeSession
+    from vlmnav_app.web.episode_session import EpisodeSession
     from vlmnav_app.studies.baseline import StudyRecorder, press, replay_inputs
     from vlmnav_app.types import Goal
 

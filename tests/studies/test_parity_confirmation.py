@@ -13,7 +13,7 @@ import pytest
 
 from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
 from vlmnav_app.core.recorder import DECISIONS_FILE, read_jsonl
-from vlmnav_app.console.session import candidate_views
+from vlmnav_app.web.episode_session import candidate_views
 
 from tests.conftest import wait_until
 from tests.studies.conftest import enter_code_and_start, study_url

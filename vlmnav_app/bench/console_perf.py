@@ -25,7 +25,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from vlmnav_app.console.app import ConsoleApp, quiet_server
-from vlmnav_app.console.settings import console_settings
+from vlmnav_app.web.serve_settings import console_settings
 from vlmnav_app.testing.browser import headless_chromium, wait_connected
 
 ANNOTATED_LABEL = "What the VLM sees (annotated)"

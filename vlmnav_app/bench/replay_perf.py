@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from vlmnav_app.core.recorder import Recorder
-from vlmnav_app.console.session import EpisodeSession
-from vlmnav_app.console.settings import console_settings
+from vlmnav_app.web.episode_session import EpisodeSession
+from vlmnav_app.web.serve_settings import console_settings
 from vlmnav_app.replay import app as app_module
 from vlmnav_app.replay.exports import EXPORT_FORMATS, export_episode
 from vlmnav_app.replay.reader import ReplayRun, open_run

@@ -17,7 +17,7 @@ from typing import Iterator
 
 from vlmnav_app.console.app import ConsoleApp, quiet_server
 from vlmnav_app.console.goals import static_dir
-from vlmnav_app.console.settings import console_settings
+from vlmnav_app.web.serve_settings import console_settings
 from vlmnav_app.scenes.goals import object_choices
 from vlmnav_app.testing.browser import headless_chromium, wait_connected
 

@@ -35,11 +35,13 @@ from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
 from vlmnav_app.types import Goal
 from vlmnav_app.web.access import HandshakeGuard, TokenGuard, install_guards
 from vlmnav_app.web.browser_notes import reword_software_webgl_toast
+from vlmnav_app.web.episode_session import EpisodeSession
 from vlmnav_app.web.gui_guard import ConnectionLimit, GuiGuard, quiet_malformed_frames
 from vlmnav_app.web.limits import GuardLimits, UploadLimits
 from vlmnav_app.web.origin import SameOriginGuard
 from vlmnav_app.web.safe_text import EMPTY
 from vlmnav_app.web.scene_view import SceneView
+from vlmnav_app.web.serve_settings import MODES, ConsoleSettings, Mode
 from vlmnav_app.web.uploads import check_declared_size, decode_goal_image
 from vlmnav_app.web.view_state import Status
 from vlmnav_app.web.widgets import ChoiceOptions
@@ -49,8 +51,6 @@ from . import goals
 from .goal_feedback import goal_feedback_markdown
 from .panels import MODE_LABELS, Panels, backend_markdown, record_dir_markdown
 from .record_share import RecordShare
-from .session import EpisodeSession
-from .settings import MODES, ConsoleSettings, Mode
 
 log = logging.getLogger(__name__)
 

@@ -10,7 +10,7 @@ from vlmnav_app.errors import UserError
 
 from vlmnav_app.core.cli_args import add_episode_arguments, add_up_argument, episode_settings_from_args, scene_with_up
 
-from .settings import SESSION_KINDS, ConsoleSettings, SessionSettings
+from vlmnav_app.web.serve_settings import SESSION_KINDS, ConsoleSettings, SessionSettings
 
 DEFAULTS = ConsoleSettings()
 

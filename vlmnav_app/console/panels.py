@@ -15,11 +15,11 @@ import viser
 from vlmnav_app.web import safe_text
 from vlmnav_app.web.images import fit_width, mosaic, placeholder
 from vlmnav_app.web.safe_text import Markdown, add_markdown, code_block, markdown
+from vlmnav_app.web.serve_settings import MODES, ConsoleSettings, Mode
 from vlmnav_app.web.view_state import UNLOCATED_ORACLE_NOTE, Status, ViewState
 from vlmnav_app.web.widgets import ChoiceOptions, add_exchange_folders, wrap_lines
 
 from .goal_picker import GoalPicker
-from .settings import MODES, ConsoleSettings, Mode
 
 MODE_LABELS: dict[Mode, str] = {"auto": "Auto (VLM acts)", "suggest": "Suggest (VLM proposes, you decide)",
                                 "manual": "Manual (you pick)"}

@@ -15,7 +15,7 @@ from vlmnav_app.errors import UserError
 from vlmnav_app.jsonl import dumps_line
 from vlmnav_app.terminal import for_terminal
 
-from .agreement import AgreementTally, choice_theta
+from vlmnav_app.web.agreement import AgreementTally, choice_theta
 
 # One row per decision. Angles in degrees; distances in metres; null / empty when unknown.
 EXPORT_COLUMNS = (

@@ -10,11 +10,11 @@ from vlmnav_app.errors import UserError
 from vlmnav_app.studies.host import StudyHost, start_study
 from vlmnav_app.web.access import TOKEN_PARAM, is_loopback
 from vlmnav_app.web.quiet import import_pybullet_quietly
+from vlmnav_app.web.serve_settings import RECORDINGS_ENV, ConsoleSettings
 from vlmnav_app.web.serving import port_is_free, serve_until_interrupted
 
 from .app import ConsoleApp
 from .sessions import ConsoleSessions
-from .settings import RECORDINGS_ENV, ConsoleSettings
 
 
 def serve_forever(settings: ConsoleSettings, port_fallback: bool = False, study: Path | None = None) -> int:

@@ -21,11 +21,11 @@ import viser
 from vlmnav_app.core.recorder import Recorder
 from vlmnav_app.lab.quiz import QuizClass, QuizSeat
 from vlmnav_app.web.client_scope import ClientScope
+from vlmnav_app.web.episode_session import EpisodeSession
+from vlmnav_app.web.serve_settings import ConsoleSettings
 from vlmnav_app.web.sessions import ClientSession, SessionHost
 
 from .app import ConsoleApp, install_server_pieces, quiet_server
-from .session import EpisodeSession
-from .settings import ConsoleSettings
 
 
 class ConsoleSessions(SessionHost):

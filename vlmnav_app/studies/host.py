@@ -16,9 +16,9 @@ from pathlib import Path
 
 import viser
 
-from vlmnav_app.console.session import EpisodeSession
+from vlmnav_app.web.episode_session import EpisodeSession
 from vlmnav_app.console.sessions import ConsoleSessions
-from vlmnav_app.console.settings import ConsoleSettings
+from vlmnav_app.web.serve_settings import ConsoleSettings
 from vlmnav_app.core.build import resolve_scene
 from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.goals import resolve_goal

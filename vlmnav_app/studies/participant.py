@@ -26,7 +26,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from vlmnav_app.core.recorder import DECISIONS_FILE, EPISODES_FILE, STEPS_FILE, read_jsonl
-from vlmnav_app.console.session import last_step_text
+from vlmnav_app.web.episode_session import last_step_text
 from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.goals import resolve_goal
 from vlmnav_app.types import Pose2D
@@ -334,7 +334,7 @@ class Participant:
         lines = read_jsonl(path)[0] if path.exists() else []
         written = any(r.get("kind") == baseline.KIND and r.get("item") == item.index
                       and r.get("outcome") in baseline.FINISHED for r in lines)
-        session._logged = written  # the session's own episode line (console/session.py)
+        session._logged = written  # the session's own episode line (web/episode_session.py)
         if not written:
             stepper = session.stepper
             session._finish_episode("success" if stepper.success else ("stopped" if stepper.stopped else "budget"))

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Iterator
 
 from vlmnav_app.console.app import ConsoleApp, quiet_server
-from vlmnav_app.console.settings import console_settings
+from vlmnav_app.web.serve_settings import console_settings
 
 URL_LINE = re.compile(r"VLMnav console: (http://\S+)")
 

@@ -1,4 +1,6 @@
-"""One console episode: the core's stepper (simulator, agent, backend), one action at a time.
+"""One interactive episode: the core's stepper (simulator, agent, backend), one action at a time.
+The console (console/app.py) and a study's participant (studies/) both drive it, so it is
+here on the web shell under both.
 
 The session knows nothing about viser. Every public method takes `self.lock` (re-entrant), so
 two browser tabs pressing buttons at once cannot interleave half-steps; the app runs them on
@@ -6,7 +8,7 @@ one worker thread anyway.
 
 The stepping, the goal's field for the oracle, the counters and success are the core's
 (`vlmnav_app.core.stepper.EpisodeStepper`, built by `vlmnav_app.core.build`); this session adds
-what only a console has: modes (auto, suggest, manual), the human's choice, teleop, the
+what only an interactive front end has: modes (auto, suggest, manual), the human's choice, teleop, the
 agreement tally and recording. After every change the session shows a *pending* proposal for
 the current observation (the method's `propose` is pure and cheap); a step asks the VLM,
 optionally lets a human override, and the stepper commits, moves and measures.
@@ -33,6 +35,7 @@ from vlmnav_app.core.stepper import EpisodeStepper, PendingStep, StepResult
 from vlmnav_app.core.settings import EpisodeSettings
 from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.catalog import list_scenes
+from vlmnav_app.scenes.goals import goal_instances
 from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES, Scene
 from vlmnav_app.types import Goal, Observation, PolarAction, Pose2D
 from vlmnav_app.vlm import default_backend_name
@@ -41,10 +44,9 @@ from vlmnav_app.web.view_state import UNLOCATED_ORACLE_NOTE, CandidateView, Stat
 
 from .agent_view import agent_view_image
 from .agreement import AgreementTally, angle_difference_deg
-from .goals import goal_instances
 from .map_view import explored_map_image
 from .model_wait import watch_queue
-from .settings import MODES, ConsoleSettings, Mode, TeleopSettings
+from .serve_settings import MODES, ConsoleSettings, Mode, TeleopSettings
 
 STOP = -1  # = vlmnav_app.method.STOP_CHOICE
 

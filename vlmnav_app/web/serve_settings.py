@@ -1,4 +1,6 @@
-"""Every number and default of the console, in one place."""
+"""Every number and default of `vlmnav-app serve`, in one place: the console and a study
+(studies/) start from the same `ConsoleSettings`, and an `EpisodeSession` (episode_session.py)
+reads its modes and teleop steps here, so they sit on the web shell under both."""
 
 from __future__ import annotations
 

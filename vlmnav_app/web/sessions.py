@@ -89,7 +89,7 @@ class SessionHost:
     """Per-client sessions on `server`. A front end says how a session is built
     (`build_session(number)`), how the server's own pieces are installed
     (`_install_server_pieces`) and what a session is drawn as (`_front_end`); `settings` has
-    `sessions` (the limits: console/settings.py's SessionSettings)."""
+    `sessions` (the limits: serve_settings.py's SessionSettings)."""
 
     def __init__(self, settings, server: viser.ViserServer, build_session: Callable[[int], Any]):
         self.settings = settings

@@ -22,7 +22,7 @@ def proposal_prompt(proposal) -> str:
 
 
 def pipeline_images(pending, with_choice: bool = True) -> dict[str, np.ndarray]:
-    """A pending step's (console/session.py's `Pending`: its observation, proposal and decision)
+    """A pending step's (episode_session.py's `Pending`: its observation, proposal and decision)
     depth (colourised), floor mask, initial rays, top-down grid, final proposals: the method's
     own stage images (`Proposal.pipeline_images`, without the explored map, which the agent view
     already shows) under the panel's names, plus the depth."""
