@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from vlmnav_app.console import settings as console_settings_module
+from vlmnav_app.web import serve_settings as console_settings_module
 from vlmnav_app.web.serve_settings import ConsoleSettings
 
 TEST_OUTPUT = Path(__file__).resolve().parents[2] / "test-output" / "console"
@@ -22,7 +22,8 @@ def console_settings(**overrides) -> ConsoleSettings:
 @pytest.fixture
 def make_app():
     """Build ConsoleApps on free ports; all are closed at the end of the test."""
-    from vlmnav_app.console.app import ConsoleApp, quiet_server
+    from vlmnav_app.console.app import ConsoleApp
+    from vlmnav_app.web.server_pieces import quiet_server
 
     apps = []
 
