@@ -32,7 +32,8 @@ def ground_truth(goal) -> tuple:
 def console_goals():
     """scene -> typed text -> (kind, category, instance_id) as the console's Set goal leaves it,
     or None when it located nothing."""
-    from vlmnav_app.console.app import ConsoleApp, quiet_server
+    from vlmnav_app.console.app import ConsoleApp
+    from vlmnav_app.web.server_pieces import quiet_server
     from vlmnav_app.web.serve_settings import console_settings
 
     results = {}

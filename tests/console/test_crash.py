@@ -15,7 +15,8 @@ from vlmnav_app.console.report import load_recording, summarise
 DRIVER = textwrap.dedent(
     """
     import sys
-    from vlmnav_app.console.app import ConsoleApp, quiet_server
+    from vlmnav_app.console.app import ConsoleApp
+    from vlmnav_app.web.server_pieces import quiet_server
     from vlmnav_app.web.serve_settings import console_settings
 
     app = ConsoleApp(console_settings(port=0, vlm="oracle", mode="suggest", seed=0, max_steps=10_000,

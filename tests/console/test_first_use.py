@@ -194,7 +194,7 @@ def test_an_uploaded_image_is_located_by_the_object_a_person_picks(make_app):
     """Item 11 (and 8: the text box is cleared): an uploaded view of an object of the scene is
     not located until the user says which object it shows; then distance and success are known,
     and the VLM still gets only the image."""
-    from vlmnav_app.console.goals import static_dir
+    from vlmnav_app.web.static_files import static_dir
     from vlmnav_app.scenes.goals import object_choices
 
     app = make_app(scene="compact_flat")
@@ -351,7 +351,7 @@ def test_example_descriptions_are_one_click_each(make_app):
 def test_no_label_a_user_sees_shows_an_instance_id(make_app):
     """Item 8/13: the example-goal dropdown read "sofa (sofa_1)", the object picker "tv_1: ...":
     instance ids are ground truth, not words for a person."""
-    from vlmnav_app.console.goals import static_dir
+    from vlmnav_app.web.static_files import static_dir
 
     app = make_app(scene="compact_flat")
     ids = {obj.id for obj in app.session.scene.objects}

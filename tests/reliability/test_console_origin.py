@@ -25,7 +25,8 @@ browser_only = pytest.mark.skipif(chromium_path() is None, reason="Debian's chro
 
 @pytest.fixture(scope="module")
 def console():
-    from vlmnav_app.console.app import ConsoleApp, quiet_server
+    from vlmnav_app.console.app import ConsoleApp
+    from vlmnav_app.web.server_pieces import quiet_server
 
     app = ConsoleApp(console_settings(port=0, vlm="oracle"), server=quiet_server("127.0.0.1", 0))
     yield app

@@ -24,7 +24,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from vlmnav_app.console.app import ConsoleApp, quiet_server
+from vlmnav_app.console.app import ConsoleApp
+from vlmnav_app.web.server_pieces import quiet_server
 from vlmnav_app.web.serve_settings import console_settings
 from vlmnav_app.testing.browser import headless_chromium, wait_connected
 

@@ -14,7 +14,8 @@ import json
 import statistics
 from pathlib import Path
 
-from vlmnav_app.console.app import ConsoleApp, quiet_server
+from vlmnav_app.console.app import ConsoleApp
+from vlmnav_app.web.server_pieces import quiet_server
 from vlmnav_app.web.serve_settings import console_settings
 from vlmnav_app.lab.ui.whatif import ANNOTATED_LABEL, MAP_LABEL
 from vlmnav_app.testing.browser import headless_chromium, wait_connected

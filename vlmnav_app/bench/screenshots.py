@@ -15,8 +15,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-from vlmnav_app.console.app import ConsoleApp, quiet_server
-from vlmnav_app.console.goals import static_dir
+from vlmnav_app.console.app import ConsoleApp
+from vlmnav_app.web.server_pieces import quiet_server
+from vlmnav_app.web.static_files import static_dir
 from vlmnav_app.web.serve_settings import console_settings
 from vlmnav_app.scenes.goals import object_choices
 from vlmnav_app.testing.browser import headless_chromium, wait_connected

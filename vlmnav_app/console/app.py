@@ -8,9 +8,6 @@ callbacks never block on the VLM or the simulator.
 
 from __future__ import annotations
 
-import base64
-import contextlib
-import io
 import logging
 import threading
 import time
@@ -22,7 +19,6 @@ from pathlib import Path
 from typing import Callable, Literal
 
 import viser
-from viser.theme import TitlebarImage
 
 from vlmnav_app.core.recorder import Recorder
 from vlmnav_app.errors import UserError
@@ -33,14 +29,11 @@ from vlmnav_app.scenes.goals import (example_descriptions, goal_for_object, goal
                                      resolve_goal)
 from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
 from vlmnav_app.types import Goal
-from vlmnav_app.web.access import HandshakeGuard, TokenGuard, install_guards
-from vlmnav_app.web.browser_notes import reword_software_webgl_toast
 from vlmnav_app.web.episode_session import EpisodeSession
-from vlmnav_app.web.gui_guard import ConnectionLimit, GuiGuard, quiet_malformed_frames
-from vlmnav_app.web.limits import GuardLimits, UploadLimits
-from vlmnav_app.web.origin import SameOriginGuard
+from vlmnav_app.web.limits import UploadLimits
 from vlmnav_app.web.safe_text import EMPTY
 from vlmnav_app.web.scene_view import SceneView
+from vlmnav_app.web.server_pieces import install_server_pieces, quiet_server
 from vlmnav_app.web.serve_settings import MODES, ConsoleSettings, Mode
 from vlmnav_app.web.uploads import check_declared_size, decode_goal_image
 from vlmnav_app.web.view_state import Status
@@ -54,8 +47,6 @@ from .record_share import RecordShare
 
 log = logging.getLogger(__name__)
 
-TITLE = "VLMnav Console"
-BRAND_COLOR = (38, 99, 168)
 # The keys the console binds, of those viser's add_command takes.
 HotkeyKey = Literal["0", "1", "2", "3", "4", "5", "6", "7", "8", "9", "N", "P", "enter", "Y", "J", "L", "I", "U", "K"]
 DIGIT_KEYS: tuple[HotkeyKey, ...] = ("0", "1", "2", "3", "4", "5", "6", "7", "8", "9")  # action numbers
@@ -610,40 +601,6 @@ class ConsoleApp:
             self.server.stop()
 
 
-def install_server_pieces(server: viser.ViserServer, settings: ConsoleSettings, upload_limits: UploadLimits,
-                          extra_guards=(), max_connections: int | None = None) -> GuiGuard:
-    """What a server gets once, whatever its sessions: the handshake guards, the quiet
-    handling of malformed frames, the GUI guard on the server's own widgets, the theme."""
-    # Before any state exists to be sent to a client: other sites' pages never get in, and
-    # with a token nobody without it does.
-    guards: list[HandshakeGuard] = [SameOriginGuard(settings.host, settings.allowed_hosts)]
-    if settings.token:
-        guards.append(TokenGuard(settings.token, server.get_port()))
-    guard_limits = GuardLimits()
-    guards.append(ConnectionLimit(server, max_connections or guard_limits.max_connections))
-    guards.extend(extra_guards)
-    install_guards(server, guards)
-    quiet_malformed_frames(server)
-    # Every value a browser sends is checked against what the panels offer (gui_guard.py).
-    gui_guard = GuiGuard(server, upload_limits, guard_limits).install()
-    configure_theme(server)
-    reword_software_webgl_toast(server)  # viser's toast sat over the 3D view on every load
-    return gui_guard
-
-
-def configure_theme(server: viser.ViserServer) -> None:
-    logo = goals.static_dir() / "logo.svg"
-    image: TitlebarImage | None = None
-    if logo.exists():
-        data = base64.b64encode(logo.read_bytes()).decode("ascii")
-        url = f"data:image/svg+xml;base64,{data}"
-        image = {"image_url_light": url, "image_url_dark": url, "image_alt": TITLE, "href": None}
-    server.gui.configure_theme(
-        titlebar_content={"buttons": None, "image": image} if image else None,
-        control_width="large", show_share_button=False, brand_color=BRAND_COLOR, show_logo=False,
-    )
-
-
 def goal_category_labels(scene) -> tuple[str, ...]:
     """The ObjectNav categories this scene has, as a person would type them."""
     present = {o.category for o in scene.objects}
@@ -664,9 +621,3 @@ def _scene_names(current: str) -> list[str]:
 
 def _backend_choices(current: str) -> list[str]:
     return [current] + [name for name in BACKENDS.names() if name != current]
-
-
-def quiet_server(host: str, port: int) -> viser.ViserServer:
-    """A viser server without viser's own start-up banner (the console prints one URL)."""
-    with contextlib.redirect_stdout(io.StringIO()):
-        return viser.ViserServer(host=host, port=port, label=TITLE, verbose=False)

@@ -21,8 +21,7 @@ from vlmnav_app.scenes.catalog import list_scenes, load_named
 from vlmnav_app.sim import CameraConfig, NavEnv
 from vlmnav_app.types import Pose2D
 from vlmnav_app.vlm.images import jpeg_bytes
-
-from .goals import static_dir
+from vlmnav_app.web.static_files import static_dir
 
 
 @dataclass(frozen=True)

@@ -16,8 +16,9 @@ from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.goals import goal_instances
 from vlmnav_app.scenes.schema import Scene
 from vlmnav_app.types import Goal
+from vlmnav_app.web.static_files import static_dir
 
-__all__ = ["ExampleGoal", "example_goals", "goal_boxes", "goal_instances", "static_dir"]
+__all__ = ["ExampleGoal", "example_goals", "goal_boxes", "goal_instances"]
 
 Box = tuple[tuple[float, float, float], tuple[float, float, float], float]  # centre, size, yaw
 
@@ -52,15 +53,6 @@ class ExampleGoal:
             raise UserError(f"example goal image {self.path.name} is missing or unreadable")
         return Goal(kind="image", text=self.category, category=self.category,
                     instance_id=self.instance_id, image=np.ascontiguousarray(image[:, :, ::-1]))
-
-
-def static_dir() -> Path:
-    """The product's static files: the repository's static/ or the installed copy."""
-    here = Path(__file__).resolve().parent
-    for candidate in (here.parents[1] / "static", here.parent / "_bundled" / "static"):
-        if candidate.is_dir():
-            return candidate
-    return here.parents[1] / "static"
 
 
 def example_goals(scene_name: str | None = None) -> list[ExampleGoal]:

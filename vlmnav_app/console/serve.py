@@ -47,7 +47,7 @@ def serve_forever(settings: ConsoleSettings, port_fallback: bool = False, study:
 
 def serve_sessions(settings: ConsoleSettings, study: Path | None = None) -> int:
     """`serve --sessions per-client` (or `--study FILE`) until Ctrl+C."""
-    host: ConsoleSessions  # a study's host is one too
+    host: ConsoleSessions | StudyHost
     if study is not None:
         host = start_study(settings, study)
     else:

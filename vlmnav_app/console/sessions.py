@@ -2,10 +2,10 @@
 episode, mode and recording stream (web/sessions.py's `SessionHost` keeps the sessions: cookie,
 places, take-over, idle timeout).
 
-Here the console's part: the server (`app.quiet_server`) and its pieces, installed once
-(`app.install_server_pieces`); for each session a fresh `EpisodeSession` (the same one the shared
-console drives, over its own core stepper), drawn as a `ConsoleApp` on that client's own GUI and
-scene handles (`ClientScope`), with a seat in the lab's class summary.
+Here the console's part: the server (web/server_pieces.py's `quiet_server`) and its pieces,
+installed once (`install_server_pieces`); for each session a fresh `EpisodeSession` (the same
+one the shared console drives, over its own core stepper), drawn as a `ConsoleApp` on that
+client's own GUI and scene handles (`ClientScope`), with a seat in the lab's class summary.
 
 `shared` mode does not use this module: it is `ConsoleApp(settings)`, as it always was.
 """
@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
-from typing import Callable
 
 import viser
 
@@ -23,21 +22,19 @@ from vlmnav_app.lab.quiz import QuizClass, QuizSeat
 from vlmnav_app.web.client_scope import ClientScope
 from vlmnav_app.web.episode_session import EpisodeSession
 from vlmnav_app.web.serve_settings import ConsoleSettings
+from vlmnav_app.web.server_pieces import install_server_pieces, quiet_server
 from vlmnav_app.web.sessions import ClientSession, SessionHost
 
-from .app import ConsoleApp, install_server_pieces, quiet_server
+from .app import ConsoleApp
 
 
 class ConsoleSessions(SessionHost):
-    """The per-client console: each session a full console. A study host builds its sessions
-    (`build_session`) and draws its own page instead (`_front_end`)."""
+    """The per-client console: each session a full console (a study's host, studies/host.py, is
+    another SessionHost: it draws its own page)."""
 
-    def __init__(self, settings: ConsoleSettings, server: viser.ViserServer | None = None,
-                 build_session: Callable[[int], EpisodeSession] | None = None, with_lab: bool = True):
-        self.with_lab = with_lab
+    def __init__(self, settings: ConsoleSettings, server: viser.ViserServer | None = None):
         self.quiz_class = QuizClass()  # the lab's Be-the-VLM scores of every session, for the class summary
-        super().__init__(settings, server or quiet_server(settings.host, settings.port),
-                         build_session or self._default_session)
+        super().__init__(settings, server or quiet_server(settings.host, settings.port), self._default_session)
 
     def _install_server_pieces(self, extra_guards, max_connections: int) -> None:
         install_server_pieces(self.server, self.settings, self.upload_limits, extra_guards=extra_guards,
@@ -52,11 +49,10 @@ class ConsoleSessions(SessionHost):
         return session
 
     def _front_end(self, cs: ClientSession, client: viser.ClientHandle):
-        """What a session is drawn as on `client`: the console (a study host draws its page)."""
+        """What a session is drawn as on `client`: the console."""
         app = ConsoleApp(replace(self.settings, mode=cs.session.mode), session=cs.session,
                          scope=ClientScope(client, self.server),
-                         quiz_seat=QuizSeat(self.quiz_class, f"session {cs.number}", per_person=True),
-                         with_lab=self.with_lab)
+                         quiz_seat=QuizSeat(self.quiz_class, f"session {cs.number}", per_person=True))
         app.on_activity = cs.use
         return app
 

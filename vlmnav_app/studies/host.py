@@ -1,9 +1,10 @@
-"""`serve --study FILE.toml`: the per-client sessions (console/sessions.py, on web/sessions.py)
-with a `Participant` per session, drawn on a `StudyPage` (page.py) instead of the console: a participant's page is
-sent only what the model receives (issue 27). The record directory gets `study.json` (the
-protocol as run), one folder per participant (`pNNN-CODE/`: decisions.jsonl, images,
-participant.json; roster.py) that `vlmnav-app report DIR` reads, and `.study-cookie-secret`, so
-that a browser's session cookie still names it after a restart (resume.py)."""
+"""`serve --study FILE.toml`: per-client sessions (web/sessions.py's `SessionHost`, on a server
+set up as the console's is: web/server_pieces.py) with a `Participant` per session, drawn on a
+`StudyPage` (page.py) instead of the console: a participant's page is sent only what the model
+receives (issue 27). The record directory gets `study.json` (the protocol as run), one folder
+per participant (`pNNN-CODE/`: decisions.jsonl, images, participant.json; roster.py) that
+`vlmnav-app report DIR` reads, and `.study-cookie-secret`, so that a browser's session cookie
+still names it after a restart (resume.py)."""
 
 from __future__ import annotations
 
@@ -17,14 +18,14 @@ from pathlib import Path
 import viser
 
 from vlmnav_app.web.episode_session import EpisodeSession
-from vlmnav_app.console.sessions import ConsoleSessions
 from vlmnav_app.web.serve_settings import ConsoleSettings
 from vlmnav_app.core.build import resolve_scene
 from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.goals import resolve_goal
 from vlmnav_app.scenes.schema import Scene
 from vlmnav_app.web.client_scope import ClientScope
-from vlmnav_app.web.sessions import ClientSession
+from vlmnav_app.web.server_pieces import install_server_pieces, quiet_server
+from vlmnav_app.web.sessions import ClientSession, SessionHost
 
 from .page import StudyPage
 from .participant import Participant
@@ -62,7 +63,7 @@ def check_protocol(protocol: StudyProtocol) -> None:
     check_starts([(where, spec) for where, spec in specs if spec.source is None], scenes)
 
 
-class StudyHost(ConsoleSessions):
+class StudyHost(SessionHost):
     def __init__(self, settings: ConsoleSettings, protocol: StudyProtocol, source: Path | None = None, server=None):
         check_protocol(protocol)
         self.protocol = protocol
@@ -76,11 +77,16 @@ class StudyHost(ConsoleSessions):
         # No teaching lab for a participant: its Ask all, Explain and Reveal outcomes would show
         # the VLM's answer (and the ground truth) before the human chooses.
         self.roster = Roster(self.record_root)
-        super().__init__(settings, server=server, build_session=self._participant_session, with_lab=False)
+        super().__init__(settings, server or quiet_server(settings.host, settings.port), self._participant_session)
         # The session cookie's key outlives the process (the console's is made per start), so a
         # participant's browser is still known after a restart and can resume (participant.py).
         if hasattr(self.cookie, "_secret"):
             self.cookie._secret = cookie_secret(self.record_root)
+
+    def _install_server_pieces(self, extra_guards, max_connections: int) -> None:
+        """The console's guards, GUI guard and theme: a study is served as a console is."""
+        install_server_pieces(self.server, self.settings, self.upload_limits, extra_guards=extra_guards,
+                              max_connections=max_connections)
 
     def _participant_session(self, number: int) -> EpisodeSession:
         first = self.protocol.items_for(0)[0].episode  # any scene: Start loads the participant's own

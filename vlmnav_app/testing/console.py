@@ -13,7 +13,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-from vlmnav_app.console.app import ConsoleApp, quiet_server
+from vlmnav_app.console.app import ConsoleApp
+from vlmnav_app.web.server_pieces import quiet_server
 from vlmnav_app.web.serve_settings import console_settings
 
 URL_LINE = re.compile(r"VLMnav console: (http://\S+)")
