@@ -17,7 +17,7 @@ from vlmnav_app.web.images import fit_width, mosaic, placeholder
 from vlmnav_app.web.safe_text import Markdown, add_markdown, code_block, markdown
 from vlmnav_app.web.serve_settings import MODES, ConsoleSettings, Mode
 from vlmnav_app.web.view_state import UNLOCATED_ORACLE_NOTE, Status, ViewState
-from vlmnav_app.web.widgets import ChoiceOptions, add_exchange_folders, wrap_lines
+from vlmnav_app.web.widgets import ChoiceOptions, add_exchange_folders, success_region_markdown, wrap_lines
 
 from .goal_picker import GoalPicker
 
@@ -240,26 +240,6 @@ def status_markdown(view: ViewState) -> Markdown:
     if view.message:
         lines.append(markdown("\n{message}", message=view.message))
     return safe_text.join(lines)
-
-
-def success_region_markdown(view: ViewState, can_stop: bool = True) -> Markdown:
-    """What success needs, in the words a person stopping by hand can act on: the success region
-    is the floor within `success_distance` of the object from which it is in view, so the
-    distance that matters is the one to the region, and the object's own distance is shown beside.
-    `can_stop=False`: the page has no Stop here (a study's), so the line does not offer it."""
-    if view.distance_to_goal is None and view.in_region is None:
-        return markdown("Success region: **n/a** (goal not located)")
-    rule = markdown("within {d} m of the object and in view", d=f"{view.success_distance:g}")
-    to_object = markdown(" · object **{d} m** away", d=f"{view.distance_to_object:.2f}") \
-        if view.distance_to_object is not None else safe_text.EMPTY
-    hint = can_stop and view.status != "stopped"
-    if view.in_region:
-        where = markdown("**inside**: Stop here (K) ends with success") if hint else markdown("**inside**")
-    else:
-        to_go = "unreachable" if view.distance_to_goal is None else f"{view.distance_to_goal:.2f} m to walk"
-        where = markdown("**outside** ({to_go}; Stop here (K) now fails)", to_go=to_go) if hint \
-            else markdown("**outside** ({to_go})", to_go=to_go)
-    return markdown("Success region ({rule}): {where}{to_object}", rule=rule, where=where, to_object=to_object)
 
 
 def record_dir_markdown(directory: str) -> Markdown:

@@ -27,12 +27,11 @@ from typing import Callable
 
 import numpy as np
 
-from vlmnav_app.console.panels import success_region_markdown
 from vlmnav_app.errors import UserError
 from vlmnav_app.web.images import fit_width, mosaic, placeholder
 from vlmnav_app.web.safe_text import add_markdown
 from vlmnav_app.web.scene_view import SceneView
-from vlmnav_app.web.widgets import ChoiceOptions
+from vlmnav_app.web.widgets import ChoiceOptions, success_region_markdown
 from vlmnav_app.web.worker import Worker
 
 log = logging.getLogger(__name__)

@@ -1,6 +1,7 @@
 """Widgets every front end draws alike: code text wrapped to the left panel's width, one step's
-exchange with the VLM (its prompt and raw answer, folded), and the labels of the choice buttons
-(the console's override, a study's choice)."""
+exchange with the VLM (its prompt and raw answer, folded), the labels of the choice buttons
+(the console's override, a study's choice) and the success-region line (the console's status,
+a study's distance view)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,9 @@ import textwrap
 from dataclasses import dataclass
 from typing import Sequence
 
-from .safe_text import add_markdown
+from . import safe_text
+from .safe_text import Markdown, add_markdown, markdown
+from .view_state import ViewState
 
 # Prompt and answer code blocks do not wrap in viser (a <pre>): the console wraps them at this many
 # characters, about the left panel's width, so a class can read a whole prompt.
@@ -45,3 +48,23 @@ def add_exchange_folders(gui):
     with gui.add_folder("Raw VLM answer", expand_by_default=True):
         answer = add_markdown(gui)
     return prompt, answer
+
+
+def success_region_markdown(view: ViewState, can_stop: bool = True) -> Markdown:
+    """What success needs, in the words a person stopping by hand can act on: the success region
+    is the floor within `success_distance` of the object from which it is in view, so the
+    distance that matters is the one to the region, and the object's own distance is shown beside.
+    `can_stop=False`: the page has no Stop here (a study's), so the line does not offer it."""
+    if view.distance_to_goal is None and view.in_region is None:
+        return markdown("Success region: **n/a** (goal not located)")
+    rule = markdown("within {d} m of the object and in view", d=f"{view.success_distance:g}")
+    to_object = markdown(" · object **{d} m** away", d=f"{view.distance_to_object:.2f}") \
+        if view.distance_to_object is not None else safe_text.EMPTY
+    hint = can_stop and view.status != "stopped"
+    if view.in_region:
+        where = markdown("**inside**: Stop here (K) ends with success") if hint else markdown("**inside**")
+    else:
+        to_go = "unreachable" if view.distance_to_goal is None else f"{view.distance_to_goal:.2f} m to walk"
+        where = markdown("**outside** ({to_go}; Stop here (K) now fails)", to_go=to_go) if hint \
+            else markdown("**outside** ({to_go})", to_go=to_go)
+    return markdown("Success region ({rule}): {where}{to_object}", rule=rule, where=where, to_object=to_object)
