@@ -11,7 +11,6 @@ from __future__ import annotations
 import logging
 import threading
 import time
-import traceback
 from concurrent.futures import Future
 from dataclasses import replace
 from functools import partial
@@ -37,6 +36,7 @@ from vlmnav_app.web.server_pieces import install_server_pieces, quiet_server
 from vlmnav_app.web.serve_settings import MODES, ConsoleSettings, Mode
 from vlmnav_app.web.uploads import check_declared_size, decode_goal_image
 from vlmnav_app.web.view_state import Status
+from vlmnav_app.web.ui_calls import NoteColor, UiCalls
 from vlmnav_app.web.widgets import ChoiceOptions
 from vlmnav_app.web.worker import Worker
 
@@ -50,7 +50,6 @@ log = logging.getLogger(__name__)
 # The keys the console binds, of those viser's add_command takes.
 HotkeyKey = Literal["0", "1", "2", "3", "4", "5", "6", "7", "8", "9", "N", "P", "enter", "Y", "J", "L", "I", "U", "K"]
 DIGIT_KEYS: tuple[HotkeyKey, ...] = ("0", "1", "2", "3", "4", "5", "6", "7", "8", "9")  # action numbers
-NoteColor = Literal["yellow", "red", "gray"]  # the notifications' colours (viser's names)
 HOTKEYS: tuple[tuple[HotkeyKey, str, str], ...] = (
     # key, label, controller action
     ("N", "Step (one action)", "step"),
@@ -96,9 +95,9 @@ class ConsoleApp:
         else:
             self.server = scope
         self.worker = Worker(on_busy=self._on_busy)
+        self.calls = UiCalls(self.worker, self.notify_all, log, "console")  # clicks and jobs (web/ui_calls.py)
         self._teleop_lock = threading.Lock()
         self._teleop_waiting = 0  # teleop presses queued and not started (app.teleop)
-        self._refusals = threading.local()  # per callback thread: did its last submit get refused
         self._running = threading.Event()
         self._run_thread: threading.Thread | None = None
         self.follow = False
@@ -197,7 +196,7 @@ class ConsoleApp:
         a press is refused (the caller says Busy), so holding a key down cannot pile up moves."""
         with self._teleop_lock:
             if self._teleop_waiting >= self.session.teleop_settings.queue_max:
-                self._refusals.refused = True
+                self.calls.mark_refused()
                 return None
             self._teleop_waiting += 1
 
@@ -484,18 +483,9 @@ class ConsoleApp:
         the action succeeded, False when it raised (the user was told); None when busy."""
 
         def job() -> bool:
-            ok = True
             started, cpu_started = time.perf_counter(), time.thread_time()
             self._marks = {"job_start": time.time()}
-            try:
-                action()
-            except UserError as error:
-                ok = False
-                self.notify_all("Not done", str(error), color="yellow")
-            except Exception as error:  # never a traceback to a browser; full one in the log
-                ok = False
-                log.error("console job failed:\n%s", traceback.format_exc())
-                self.notify_all("Internal error", f"{type(error).__name__}: {error}".splitlines()[0], color="red")
+            ok = self.calls.attempt(action)
             self._marks["action_end"] = time.time()
             self.publish()
             # The last 100 jobs' wall and worker-thread CPU times, for `vlmnav-app console-perf`.
@@ -508,29 +498,14 @@ class ConsoleApp:
 
         # None when busy: the caller says so (_from_ui tells the clicking tab only; telling every
         # tab made five clicking tabs bury each other's controls under "Busy" notices).
-        future = self.worker.try_submit(job, announce=announce, queue=queue)
-        self._refusals.refused = future is None
-        return future
+        return self.calls.submit(job, announce=announce, queue=queue)
 
     def _from_ui(self, event, call: Callable[[], object]) -> None:
         """Run a controller call from a widget or hotkey; UserErrors go to the clicking tab."""
-        client = getattr(event, "client", None)
-        if self.on_activity is not None:
-            self.on_activity()
-        self._refusals.refused = False
-        try:
-            call()
-        except UserError as error:
-            self._tell(client, "Not done", str(error), color="yellow")
-            return
-        if self._refusals.refused:
-            self._tell(client, "Busy", "Another action is still running; try again in a moment.", color="gray")
+        self.calls.from_ui(event, call, self.on_activity)
 
     def _tell(self, client, title: str, body: str, color: NoteColor) -> None:
-        if client is not None:
-            client.add_notification(title, body, auto_close_seconds=6.0, color=color)
-        else:
-            self.notify_all(title, body, color=color)
+        self.calls.tell(client, title, body, color)
 
     def _mode_from_ui(self, label: str) -> Future | None:
         mode = _mode_from_label(label)

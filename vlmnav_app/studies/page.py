@@ -20,17 +20,15 @@ them); in a blind block the proposal is shown, whose numbers the buttons are.
 from __future__ import annotations
 
 import logging
-import threading
-import traceback
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
-from vlmnav_app.errors import UserError
 from vlmnav_app.web.images import fit_width, mosaic, placeholder
 from vlmnav_app.web.safe_text import add_markdown
 from vlmnav_app.web.scene_view import SceneView
+from vlmnav_app.web.ui_calls import UiCalls
 from vlmnav_app.web.widgets import ChoiceOptions, success_region_markdown
 from vlmnav_app.web.worker import Worker
 
@@ -81,9 +79,9 @@ class StudyPage:
     def __init__(self, settings, session, scope):
         self.settings, self.session, self.server = settings, session, scope
         self.worker = Worker()
+        self.calls = UiCalls(self.worker, self.notify, log, "study")  # clicks and jobs, as the console's
         self.on_activity: Callable[[], None] | None = None
         self.after_publish: Callable[[], None] | None = None
-        self._refusals = threading.local()
         self.shown: frozenset[str] = frozenset()
         self.scene_view: SceneView | None = None
         self._scene_shown = None  # the scene the 3D view draws
@@ -235,35 +233,15 @@ class StudyPage:
         """Run `action` on the worker, then redraw; None when another job runs (as the console)."""
 
         def job() -> bool:
-            ok = True
-            try:
-                action()
-            except UserError as error:
-                ok = False
-                self.notify("Not done", str(error), color="yellow")
-            except Exception as error:  # never a traceback to a browser; the full one in the log
-                ok = False
-                log.error("study job failed:\n%s", traceback.format_exc())
-                self.notify("Internal error", f"{type(error).__name__}: {error}".splitlines()[0], color="red")
+            ok = self.calls.attempt(action)
             self.publish()
             return ok
 
-        future = self.worker.try_submit(job, queue=queue)
-        self._refusals.refused = future is None
-        return future
+        return self.calls.submit(job, queue=queue)
 
     def from_ui(self, event, call: Callable[[], object]) -> None:
         """A click or hotkey: UserErrors and "busy" go to the clicking tab."""
-        if self.on_activity is not None:
-            self.on_activity()
-        self._refusals.refused = False
-        try:
-            call()
-        except UserError as error:
-            self.notify("Not done", str(error), color="yellow")
-            return
-        if self._refusals.refused:
-            self.notify("Busy", "Another action is still running; try again in a moment.", color="gray")
+        self.calls.from_ui(event, call, self.on_activity)
 
     def notify(self, title: str, body: str, color: str | None = None) -> None:
         for client in self.server.get_clients().values():
