@@ -183,6 +183,30 @@ def test_no_arrow_runs_up_a_floor():
     assert upward == [], "imports from a lower floor up to a higher one:\n" + "\n".join(upward)
 
 
+# Front ends on the same floor that must not import each other: each is an app on the web shell
+# (web/) and what two of them share lives there or below (the issue "console/, replay/, studies/
+# and the lab become apps on the web shell"). (importer, imported): packages under vlmnav_app.
+APART: tuple[tuple[str, str], ...] = (
+    ("studies", "console"),
+)
+
+
+def under(name: str, package: str) -> bool:
+    return name == f"{PACKAGE}.{package}" or name.startswith(f"{PACKAGE}.{package}.")
+
+
+def arrows_between(edges: dict[str, set[str]], importer: str, imported: str) -> list[str]:
+    """Every arrow from a module of package `importer` to one of package `imported`."""
+    return sorted(f"{a} -> {b}" for a, targets in edges.items() if under(a, importer)
+                  for b in targets if under(b, imported))
+
+
+def test_studies_import_nothing_of_the_console():
+    found = [arrow for importer, imported in APART for arrow in arrows_between(graph(), importer, imported)]
+    assert found == [], ("a front end imports another one (move what both use to web/ or below):\n"
+                         + "\n".join(found))
+
+
 def test_the_checks_can_fail():
     # The reader sees function-level, relative and absolute imports (and TYPE_CHECKING ones)...
     known = {"vlmnav_app.core", "vlmnav_app.core.stepper", "vlmnav_app.sim", "vlmnav_app.sim.env",
@@ -199,6 +223,12 @@ def test_the_checks_can_fail():
     assert floor("vlmnav_app.core.stepper") > floor("vlmnav_app.sim.env")
     assert floor("vlmnav_app.scenes.gallery") > floor("vlmnav_app.scenes.parts")
     assert floor("vlmnav_app.scenes.cli") == floor("vlmnav_app.cli") and floor("vlmnav_app.nothing") is None
+    # ...and a study's import of the console is seen, function-level ones included.
+    source = "from vlmnav_app.web.widgets import ChoiceOptions\ndef f():\n    from ..console.panels import Panels\n"
+    edges = {"vlmnav_app.studies.page": targets(ast.parse(source), "vlmnav_app.studies.page", False,
+                                                {"vlmnav_app.web.widgets", "vlmnav_app.console.panels"})}
+    assert arrows_between(edges, "studies", "console") == ["vlmnav_app.studies.page -> vlmnav_app.console.panels"]
+    assert arrows_between({"vlmnav_app.studies_x": {"vlmnav_app.console"}}, "studies", "console") == []
 
 
 # Function-level imports of the package's own modules: each hides an arrow from whoever reads the
