@@ -14,7 +14,7 @@ import pytest
 
 from vlmnav_app.testing.browser import chromium_path, headless_browser, new_page, wait_connected
 from vlmnav_app.web.origin import SameOriginGuard, host_name
-from vlmnav_app.console.settings import console_settings
+from vlmnav_app.web.serve_settings import console_settings
 
 from tests.conftest import run_cli
 
@@ -25,7 +25,8 @@ browser_only = pytest.mark.skipif(chromium_path() is None, reason="Debian's chro
 
 @pytest.fixture(scope="module")
 def console():
-    from vlmnav_app.console.app import ConsoleApp, quiet_server
+    from vlmnav_app.console.app import ConsoleApp
+    from vlmnav_app.web.server_pieces import quiet_server
 
     app = ConsoleApp(console_settings(port=0, vlm="oracle"), server=quiet_server("127.0.0.1", 0))
     yield app

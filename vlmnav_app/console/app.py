@@ -8,13 +8,9 @@ callbacks never block on the VLM or the simulator.
 
 from __future__ import annotations
 
-import base64
-import contextlib
-import io
 import logging
 import threading
 import time
-import traceback
 from concurrent.futures import Future
 from dataclasses import replace
 from functools import partial
@@ -22,8 +18,8 @@ from pathlib import Path
 from typing import Callable, Literal
 
 import viser
-from viser.theme import TitlebarImage
 
+from vlmnav_app.core.recorder import Recorder
 from vlmnav_app.errors import UserError
 from vlmnav_app.lab.ui.tabs import LabTabs
 from vlmnav_app.plugins import BACKENDS, METHODS
@@ -32,15 +28,15 @@ from vlmnav_app.scenes.goals import (example_descriptions, goal_for_object, goal
                                      resolve_goal)
 from vlmnav_app.scenes.schema import OBJECTNAV_CATEGORIES
 from vlmnav_app.types import Goal
-from vlmnav_app.web.access import HandshakeGuard, TokenGuard, install_guards
-from vlmnav_app.web.browser_notes import reword_software_webgl_toast
-from vlmnav_app.web.gui_guard import ConnectionLimit, GuiGuard, quiet_malformed_frames
-from vlmnav_app.web.limits import GuardLimits, UploadLimits
-from vlmnav_app.web.origin import SameOriginGuard
+from vlmnav_app.web.episode_session import EpisodeSession
+from vlmnav_app.web.limits import UploadLimits
 from vlmnav_app.web.safe_text import EMPTY
 from vlmnav_app.web.scene_view import SceneView
+from vlmnav_app.web.server_pieces import install_server_pieces, quiet_server
+from vlmnav_app.web.serve_settings import MODES, ConsoleSettings, Mode
 from vlmnav_app.web.uploads import check_declared_size, decode_goal_image
 from vlmnav_app.web.view_state import Status
+from vlmnav_app.web.ui_calls import NoteColor, UiCalls
 from vlmnav_app.web.widgets import ChoiceOptions
 from vlmnav_app.web.worker import Worker
 
@@ -48,18 +44,12 @@ from . import goals
 from .goal_feedback import goal_feedback_markdown
 from .panels import MODE_LABELS, Panels, backend_markdown, record_dir_markdown
 from .record_share import RecordShare
-from .recording import Recorder
-from .session import EpisodeSession
-from .settings import MODES, ConsoleSettings, Mode
 
 log = logging.getLogger(__name__)
 
-TITLE = "VLMnav Console"
-BRAND_COLOR = (38, 99, 168)
 # The keys the console binds, of those viser's add_command takes.
 HotkeyKey = Literal["0", "1", "2", "3", "4", "5", "6", "7", "8", "9", "N", "P", "enter", "Y", "J", "L", "I", "U", "K"]
 DIGIT_KEYS: tuple[HotkeyKey, ...] = ("0", "1", "2", "3", "4", "5", "6", "7", "8", "9")  # action numbers
-NoteColor = Literal["yellow", "red", "gray"]  # the notifications' colours (viser's names)
 HOTKEYS: tuple[tuple[HotkeyKey, str, str], ...] = (
     # key, label, controller action
     ("N", "Step (one action)", "step"),
@@ -105,9 +95,9 @@ class ConsoleApp:
         else:
             self.server = scope
         self.worker = Worker(on_busy=self._on_busy)
+        self.calls = UiCalls(self.worker, self.notify_all, log, "console")  # clicks and jobs (web/ui_calls.py)
         self._teleop_lock = threading.Lock()
         self._teleop_waiting = 0  # teleop presses queued and not started (app.teleop)
-        self._refusals = threading.local()  # per callback thread: did its last submit get refused
         self._running = threading.Event()
         self._run_thread: threading.Thread | None = None
         self.follow = False
@@ -206,7 +196,7 @@ class ConsoleApp:
         a press is refused (the caller says Busy), so holding a key down cannot pile up moves."""
         with self._teleop_lock:
             if self._teleop_waiting >= self.session.teleop_settings.queue_max:
-                self._refusals.refused = True
+                self.calls.mark_refused()
                 return None
             self._teleop_waiting += 1
 
@@ -493,18 +483,9 @@ class ConsoleApp:
         the action succeeded, False when it raised (the user was told); None when busy."""
 
         def job() -> bool:
-            ok = True
             started, cpu_started = time.perf_counter(), time.thread_time()
             self._marks = {"job_start": time.time()}
-            try:
-                action()
-            except UserError as error:
-                ok = False
-                self.notify_all("Not done", str(error), color="yellow")
-            except Exception as error:  # never a traceback to a browser; full one in the log
-                ok = False
-                log.error("console job failed:\n%s", traceback.format_exc())
-                self.notify_all("Internal error", f"{type(error).__name__}: {error}".splitlines()[0], color="red")
+            ok = self.calls.attempt(action)
             self._marks["action_end"] = time.time()
             self.publish()
             # The last 100 jobs' wall and worker-thread CPU times, for `vlmnav-app console-perf`.
@@ -517,29 +498,14 @@ class ConsoleApp:
 
         # None when busy: the caller says so (_from_ui tells the clicking tab only; telling every
         # tab made five clicking tabs bury each other's controls under "Busy" notices).
-        future = self.worker.try_submit(job, announce=announce, queue=queue)
-        self._refusals.refused = future is None
-        return future
+        return self.calls.submit(job, announce=announce, queue=queue)
 
     def _from_ui(self, event, call: Callable[[], object]) -> None:
         """Run a controller call from a widget or hotkey; UserErrors go to the clicking tab."""
-        client = getattr(event, "client", None)
-        if self.on_activity is not None:
-            self.on_activity()
-        self._refusals.refused = False
-        try:
-            call()
-        except UserError as error:
-            self._tell(client, "Not done", str(error), color="yellow")
-            return
-        if self._refusals.refused:
-            self._tell(client, "Busy", "Another action is still running; try again in a moment.", color="gray")
+        self.calls.from_ui(event, call, self.on_activity)
 
     def _tell(self, client, title: str, body: str, color: NoteColor) -> None:
-        if client is not None:
-            client.add_notification(title, body, auto_close_seconds=6.0, color=color)
-        else:
-            self.notify_all(title, body, color=color)
+        self.calls.tell(client, title, body, color)
 
     def _mode_from_ui(self, label: str) -> Future | None:
         mode = _mode_from_label(label)
@@ -610,40 +576,6 @@ class ConsoleApp:
             self.server.stop()
 
 
-def install_server_pieces(server: viser.ViserServer, settings: ConsoleSettings, upload_limits: UploadLimits,
-                          extra_guards=(), max_connections: int | None = None) -> GuiGuard:
-    """What a server gets once, whatever its sessions: the handshake guards, the quiet
-    handling of malformed frames, the GUI guard on the server's own widgets, the theme."""
-    # Before any state exists to be sent to a client: other sites' pages never get in, and
-    # with a token nobody without it does.
-    guards: list[HandshakeGuard] = [SameOriginGuard(settings.host, settings.allowed_hosts)]
-    if settings.token:
-        guards.append(TokenGuard(settings.token, server.get_port()))
-    guard_limits = GuardLimits()
-    guards.append(ConnectionLimit(server, max_connections or guard_limits.max_connections))
-    guards.extend(extra_guards)
-    install_guards(server, guards)
-    quiet_malformed_frames(server)
-    # Every value a browser sends is checked against what the panels offer (gui_guard.py).
-    gui_guard = GuiGuard(server, upload_limits, guard_limits).install()
-    configure_theme(server)
-    reword_software_webgl_toast(server)  # viser's toast sat over the 3D view on every load
-    return gui_guard
-
-
-def configure_theme(server: viser.ViserServer) -> None:
-    logo = goals.static_dir() / "logo.svg"
-    image: TitlebarImage | None = None
-    if logo.exists():
-        data = base64.b64encode(logo.read_bytes()).decode("ascii")
-        url = f"data:image/svg+xml;base64,{data}"
-        image = {"image_url_light": url, "image_url_dark": url, "image_alt": TITLE, "href": None}
-    server.gui.configure_theme(
-        titlebar_content={"buttons": None, "image": image} if image else None,
-        control_width="large", show_share_button=False, brand_color=BRAND_COLOR, show_logo=False,
-    )
-
-
 def goal_category_labels(scene) -> tuple[str, ...]:
     """The ObjectNav categories this scene has, as a person would type them."""
     present = {o.category for o in scene.objects}
@@ -664,9 +596,3 @@ def _scene_names(current: str) -> list[str]:
 
 def _backend_choices(current: str) -> list[str]:
     return [current] + [name for name in BACKENDS.names() if name != current]
-
-
-def quiet_server(host: str, port: int) -> viser.ViserServer:
-    """A viser server without viser's own start-up banner (the console prints one URL)."""
-    with contextlib.redirect_stdout(io.StringIO()):
-        return viser.ViserServer(host=host, port=port, label=TITLE, verbose=False)
