@@ -86,3 +86,19 @@ def test_a_table_that_is_a_keys_value_is_named_in_the_place():
     with pytest.raises(msgspec.ValidationError) as caught:
         msgspec.convert({"rooms": [], "lamp": {"watts": 0}}, Hall)
     assert str(schema_error(caught.value, Hall, "hall.toml")) == "hall.toml: lamp: watts must be a whole number from 1 to 100"
+
+
+class Porch(Struct, forbid_unknown_fields=True):
+    lamp: Lamp | None = None  # null: no lamp
+
+
+@pytest.mark.parametrize("data, dotted, key", [
+    ({"lamp": {"watts": 500}}, "lamp.watts", "watts"),
+    ({"lamp": {}}, "lamp.watts", "watts"),
+    ({"lamp": {"watts": 5, "x": 1}}, "lamp", None),
+])
+def test_a_table_that_may_be_null_is_still_a_table(data, dotted, key):
+    with pytest.raises(msgspec.ValidationError) as caught:
+        msgspec.convert(data, Porch)
+    at = locate(caught.value, Porch)
+    assert (at.dotted, at.table.cls, at.key) == (dotted, Lamp, key)

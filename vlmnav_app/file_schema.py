@@ -70,7 +70,7 @@ def locate(error: msgspec.ValidationError, schema: type) -> Located:
     path: list[str | int] = []
     for name, index in STEP.findall(at):
         if name:
-            if isinstance(inner := key_type(table, key)[0] if key else None, StructType):
+            if (inner := table_of(key_type(table, key)[0]) if key else None) is not None:
                 tables.append(cast(str, key))  # into a table that is a key's value (a pose)
                 table = inner
             key = name
@@ -82,13 +82,21 @@ def locate(error: msgspec.ValidationError, schema: type) -> Located:
             # else an element of a list of values (show, episode_ids, start): the key's value is wrong
             path.append(int(index))
     about_table = text.startswith((UNKNOWN, MISSING))  # the error is about the table at the path's end
-    if about_table and key and isinstance(inner := key_type(table, key)[0], StructType):
+    if about_table and key and (inner := table_of(key_type(table, key)[0])) is not None:
         tables.append(key)  # a table that is a key's value: its own keys are the ones meant
         table, key = inner, None
     if text.startswith(MISSING):
         key = text[len(MISSING):-1]
         path.append(key)
     return Located(text, tuple(path), table, key, tuple(tables))
+
+
+def table_of(info: Any) -> StructType | None:
+    """The table a key's value is: its Struct, also where null is allowed instead (`Table | None`)."""
+    if isinstance(info, StructType):
+        return info
+    tables = [option for option in getattr(info, "types", ()) if isinstance(option, StructType)]
+    return tables[0] if len(tables) == 1 else None
 
 
 def key_type(table: StructType, key: str | None) -> tuple[Any, str | None]:
