@@ -12,11 +12,16 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping
+
+import msgspec
+from msgspec import UNSET, Meta, Struct, UnsetType
+from msgspec.inspect import FloatType, IntType, ListType, LiteralType, StrType, TupleType, UnionType
 
 from ..errors import SceneError
+from ..file_schema import MISSING, UNKNOWN, key_type, locate, table_of
 from .schema import Door, Material, ObjectInstance, Room, Scene, Wall
-from .textures import TEXTURES  # noqa: F401  (re-exported: schema.Material names loader.TEXTURES)
+from .textures import TEXTURES, Texture  # TEXTURES re-exported: schema.Material names loader.TEXTURES
 from .categories import room_label
 
 FORMAT_VERSION = 1
@@ -24,13 +29,6 @@ DEFAULT_WALL_MATERIAL = Material(color=(236, 232, 224), texture="plaster", textu
 DEFAULT_WALL_THICKNESS = 0.1
 DEFAULT_WALL_HEIGHT = 2.5
 MAX_FILE_BYTES = 20_000_000  # the bundled scenes are ~20 KB; a bigger file is not a scene
-
-_TOP_FIELDS = {"version", "name", "description", "rooms", "walls", "objects"}
-_ROOM_FIELDS = {"id", "type", "name", "bounds", "floor"}
-_WALL_FIELDS = {"start", "end", "thickness", "height", "material", "doors"}
-_DOOR_FIELDS = {"offset", "width"}
-_MATERIAL_FIELDS = {"color", "texture", "texture_scale"}
-_OBJECT_FIELDS = {"id", "category", "room", "position", "yaw_deg", "size", "color", "description"}
 
 
 def load_scene(source: str | Path | Mapping[str, Any]) -> Scene:
@@ -96,84 +94,189 @@ def _decode_json(text: str, source: str) -> Any:
 
 
 # --- parsing: JSON values -> dataclasses, naming the JSON path of every problem ---------------
+# What is checked where. The file's shape is a schema, the msgspec structs below, decoded in one
+# strict `msgspec.convert` (no "5" for 5, no true for 1; an int is taken as a float): types,
+# unknown and missing fields, non-blank strings, positive numbers, the lengths of number lists,
+# RGB colours 0..255, known textures, at least one room. Its error is said in this file's words
+# from `file_schema.locate`. Code checks the version (before the schema: a later version's new
+# fields are not named as unknown ones), finite numbers, and fills in the defaults that depend
+# on other values (a room's name, the scene's name); `validation.py` checks the geometry.
+
+NonBlank = Annotated[str, Meta(pattern=r"\S")]  # re's \s is the whitespace str.strip() strips
+Positive = Annotated[float, Meta(gt=0)]
+Byte = Annotated[int, Meta(ge=0, le=255)]
+Color = tuple[Byte, Byte, Byte]
+Point = tuple[float, float]
 
 
-class _Fields:
-    """Typed access to one JSON object's fields, raising SceneError with the field's path."""
-
-    def __init__(self, source: str, path: str, value: Any, allowed: set[str]):
-        self.source, self.path = source, path
-        if not isinstance(value, dict):
-            raise SceneError(source, path or "(document)", f"expected an object {{...}}, got {_kind(value)}")
-        unknown = sorted(set(value) - allowed)
-        if unknown:
-            raise SceneError(source, self._at(unknown[0]), f"unknown field (known: {', '.join(sorted(allowed))})")
-        self.value = value
-
-    def _at(self, key: str) -> str:
-        return f"{self.path}.{key}" if self.path else key
-
-    def error(self, key: str, problem: str) -> SceneError:
-        return SceneError(self.source, self._at(key), problem)
-
-    def has(self, key: str) -> bool:
-        return key in self.value and self.value[key] is not None
-
-    def raw(self, key: str, default: Any = ...) -> Any:
-        if key not in self.value:
-            if default is ...:
-                raise self.error(key, "missing")
-            return default
-        return self.value[key]
-
-    def string(self, key: str, default: Any = ..., allow_empty: bool = False) -> str:
-        value = self.raw(key, default)
-        if value is default and default is not ...:
-            return value
-        if not isinstance(value, str):
-            raise self.error(key, f"expected a string, got {_kind(value)}")
-        if not allow_empty and not value.strip():
-            raise self.error(key, "must not be empty")
-        return value
-
-    def number(self, key: str, default: Any = ..., positive: bool = False) -> float:
-        value = self.raw(key, default)
-        if value is default and default is not ...:
-            return value
-        return _number(self.error, key, value, positive)
-
-    def numbers(self, key: str, count: int, positive: bool = False) -> tuple[float, ...]:
-        value = self.raw(key)
-        if not isinstance(value, list):
-            raise self.error(key, f"expected a list of {count} numbers, got {_kind(value)}")
-        if len(value) != count:
-            raise self.error(key, f"expected {count} numbers, got {len(value)}")
-        return tuple(_number(self.error, f"{key}[{i}]", v, positive) for i, v in enumerate(value))
-
-    def color(self, key: str) -> tuple[int, int, int]:
-        value = self.raw(key)
-        if not (isinstance(value, list) and len(value) == 3):
-            raise self.error(key, f"expected [r, g, b] with values 0..255, got {_short(value)}")
-        for i, v in enumerate(value):
-            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 255:
-                raise self.error(f"{key}[{i}]", f"expected an integer 0..255, got {_short(v)}")
-        return (value[0], value[1], value[2])
-
-    def items(self, key: str, default: Any = ...) -> list[Any]:
-        value = self.raw(key, default)
-        if value is default and default is not ...:
-            return value
-        if not isinstance(value, list):
-            raise self.error(key, f"expected a list, got {_kind(value)}")
-        return value
+class MaterialTable(Struct, forbid_unknown_fields=True, kw_only=True):
+    color: Color
+    texture: Texture | None = None  # null: no texture
+    texture_scale: Positive = 1.0
 
 
-def _number(error, key: str, value: Any, positive: bool) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise error(key, f"expected a number, got {_short(value)}")
-    if positive and value <= 0:
-        raise error(key, f"must be greater than 0, got {value}")
-    return float(value)
+class RoomTable(Struct, forbid_unknown_fields=True, kw_only=True):
+    id: NonBlank
+    type: NonBlank  # one of ROOM_TYPES: validation says which
+    name: NonBlank | UnsetType = UNSET  # UNSET: the room type's label
+    bounds: tuple[float, float, float, float]
+    floor: MaterialTable
+
+
+class DoorTable(Struct, forbid_unknown_fields=True, kw_only=True):
+    offset: float
+    width: Positive
+
+
+class WallTable(Struct, forbid_unknown_fields=True, kw_only=True):
+    start: Point
+    end: Point
+    thickness: Positive = DEFAULT_WALL_THICKNESS
+    height: Positive = DEFAULT_WALL_HEIGHT
+    material: MaterialTable | None = None  # null or left out: DEFAULT_WALL_MATERIAL
+    doors: list[DoorTable] = []
+
+
+class ObjectTable(Struct, forbid_unknown_fields=True, kw_only=True):
+    id: NonBlank
+    category: NonBlank  # a known category: validation says which
+    room: NonBlank
+    position: Point
+    yaw_deg: float = 0.0
+    size: tuple[Positive, Positive, Positive]
+    color: Color
+    description: NonBlank
+
+
+class SceneFile(Struct, forbid_unknown_fields=True, kw_only=True):
+    version: int = FORMAT_VERSION  # checked by code before the schema
+    name: NonBlank | UnsetType = UNSET  # UNSET: the file's stem, or "scene"
+    description: str = ""
+    rooms: Annotated[list[RoomTable], Meta(min_length=1)]
+    walls: list[WallTable]
+    objects: list[ObjectTable]
+
+
+def parse_scene(data: Any, source: str = "<scene>") -> Scene:
+    """Decoded JSON -> Scene, checking types and required fields only (no geometry)."""
+    if isinstance(data, Mapping):
+        version = data.get("version", FORMAT_VERSION)
+        if not isinstance(version, int) or isinstance(version, bool) or version != FORMAT_VERSION:
+            raise SceneError(source, "version",
+                             f"unsupported format version {_short(version)} (this program reads {FORMAT_VERSION})")
+    try:
+        file = msgspec.convert(data, SceneFile)
+    except msgspec.ValidationError as error:
+        raise _schema_error(source, error, data) from None
+    _check_finite(source, file, "")
+    default_name = Path(source).stem if source.endswith(".json") else "scene"
+    return Scene(
+        name=default_name if file.name is UNSET else file.name,
+        description=file.description,
+        version=FORMAT_VERSION,
+        rooms=tuple(_room(room) for room in file.rooms),
+        walls=tuple(_wall(wall) for wall in file.walls),
+        objects=tuple(_object(obj) for obj in file.objects),
+        source=source,
+    )
+
+
+def _material(table: MaterialTable) -> Material:
+    return Material(color=table.color, texture=table.texture, texture_scale=table.texture_scale)
+
+
+def _room(table: RoomTable) -> Room:
+    name = room_label(table.type) if table.name is UNSET else table.name
+    return Room(id=table.id, type=table.type, bounds=table.bounds, floor=_material(table.floor), name=name)
+
+
+def _wall(table: WallTable) -> Wall:
+    return Wall(
+        start=table.start,
+        end=table.end,
+        material=DEFAULT_WALL_MATERIAL if table.material is None else _material(table.material),
+        thickness=table.thickness,
+        height=table.height,
+        doors=tuple(Door(offset=door.offset, width=door.width) for door in table.doors),
+    )
+
+
+def _object(table: ObjectTable) -> ObjectInstance:
+    return ObjectInstance(id=table.id, category=table.category, room=table.room, position=table.position,
+                          yaw_deg=table.yaw_deg, size=table.size, color=table.color, description=table.description)
+
+
+def _check_finite(source: str, value: Any, path: str) -> None:
+    """No NaN or Infinity: json.loads reads them (and 1e400 as Infinity); a scene has no use for them."""
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise SceneError(source, path, f"expected a number, got {value}")
+    elif isinstance(value, Struct):
+        for name in value.__struct_fields__:
+            _check_finite(source, getattr(value, name), f"{path}.{name}" if path else name)
+    elif isinstance(value, (list, tuple)):
+        for index, item in enumerate(value):
+            _check_finite(source, item, f"{path}[{index}]")
+
+
+def _schema_error(source: str, error: msgspec.ValidationError, data: Any) -> SceneError:
+    """msgspec's error in this file's words: `objects[3].size: expected 3 numbers, got 2`."""
+    at = locate(error, SceneFile)
+    if at.text.startswith(MISSING):
+        return SceneError(source, at.dotted, "missing")
+    value = _value_at(data, at.path)
+    if at.text.startswith(UNKNOWN) or (at.key is None and isinstance(value, Mapping)):  # or a key not a string
+        known = sorted(field.name for field in at.table.fields)
+        unknown = sorted(set(map(str, value)) - set(known))  # the first, sorted, as the reader always named it
+        field = ".".join(filter(None, [at.dotted, unknown[0] if unknown else at.text[len(UNKNOWN):-1]]))
+        return SceneError(source, field, f"unknown field (known: {', '.join(known)})")
+    if at.key is None:  # the table itself (the document, or one of a list's tables)
+        return SceneError(source, at.dotted or "(document)", f"expected an object {{...}}, got {_kind(value)}")
+    info = key_type(at.table, at.key)[0]
+    if isinstance(at.path[-1], int) and isinstance(info, TupleType):  # one number of a fixed-length list
+        info = info.item_types[at.path[-1]]
+    return SceneError(source, at.dotted, _problem(info, value, at.text))
+
+
+def _problem(info: Any, value: Any, text: str) -> str:
+    """What is wrong with `value` where the schema wants `info` (msgspec's `text` says which check)."""
+    if table_of(info) is not None:
+        return f"expected an object {{...}}, got {_kind(value)}"
+    if isinstance(info, ListType):
+        if isinstance(value, (list, tuple)):  # only rooms has a minimum length
+            return "a scene needs at least one room"
+        return f"expected a list, got {_kind(value)}"
+    if isinstance(info, TupleType) and isinstance(info.item_types[0], IntType):
+        return f"expected [r, g, b] with values 0..255, got {_short(value)}"
+    if isinstance(info, TupleType):
+        count = len(info.item_types)
+        if not isinstance(value, (list, tuple)):
+            return f"expected a list of {count} numbers, got {_kind(value)}"
+        return f"expected {count} numbers, got {len(value)}"
+    if isinstance(info, IntType):
+        return f"expected an integer 0..255, got {_short(value)}"
+    if isinstance(info, FloatType):
+        if info.gt is not None and _is_finite(value):  # else NaN, or an int too large for a float
+            return f"must be greater than 0, got {value}"
+        return f"expected a number, got {_short(value)}"
+    if isinstance(info, StrType):
+        return "must not be empty" if isinstance(value, str) else f"expected a string, got {_kind(value)}"
+    if isinstance(info, (LiteralType, UnionType)):  # the texture: a known one, or null
+        return f"unknown texture {_short(value)}; known: {', '.join(TEXTURES)} or null"
+    return f"unexpected value {_short(value)} ({text})"
+
+
+def _value_at(data: Any, path: tuple[str | int, ...]) -> Any:
+    for step in path:
+        data = data[step]
+    return data
+
+
+def _is_finite(value: Any) -> bool:
+    try:
+        return not isinstance(value, bool) and math.isfinite(value)
+    except (TypeError, OverflowError):  # not a number, or an int beyond any float
+        return False
 
 
 def _kind(value: Any) -> str:
@@ -187,82 +290,6 @@ def _kind(value: Any) -> str:
 def _short(value: Any) -> str:
     text = json.dumps(value) if not isinstance(value, float) or math.isfinite(value) else str(value)
     return text if len(text) <= 40 else text[:37] + "..."
-
-
-def _material(source: str, path: str, value: Any) -> Material:
-    fields = _Fields(source, path, value, _MATERIAL_FIELDS)
-    texture = fields.raw("texture", None)
-    if texture is not None and (not isinstance(texture, str) or texture not in TEXTURES):
-        raise fields.error("texture", f"unknown texture {_short(texture)}; known: {', '.join(TEXTURES)} or null")
-    return Material(
-        color=fields.color("color"),
-        texture=texture,
-        texture_scale=fields.number("texture_scale", 1.0, positive=True),
-    )
-
-
-def _room(source: str, path: str, value: Any) -> Room:
-    fields = _Fields(source, path, value, _ROOM_FIELDS)
-    room_type = fields.string("type")
-    return Room(
-        id=fields.string("id"),
-        type=room_type,
-        bounds=fields.numbers("bounds", 4),  # type: ignore[arg-type]
-        floor=_material(source, f"{path}.floor", fields.raw("floor")),
-        name=fields.string("name", room_label(room_type)),
-    )
-
-
-def _wall(source: str, path: str, value: Any) -> Wall:
-    fields = _Fields(source, path, value, _WALL_FIELDS)
-    doors = []
-    for i, item in enumerate(fields.items("doors", [])):
-        door = _Fields(source, f"{path}.doors[{i}]", item, _DOOR_FIELDS)
-        doors.append(Door(offset=door.number("offset"), width=door.number("width", positive=True)))
-    material = fields.raw("material", None)
-    return Wall(
-        start=fields.numbers("start", 2),  # type: ignore[arg-type]
-        end=fields.numbers("end", 2),  # type: ignore[arg-type]
-        material=DEFAULT_WALL_MATERIAL if material is None else _material(source, f"{path}.material", material),
-        thickness=fields.number("thickness", DEFAULT_WALL_THICKNESS, positive=True),
-        height=fields.number("height", DEFAULT_WALL_HEIGHT, positive=True),
-        doors=tuple(doors),
-    )
-
-
-def _object(source: str, path: str, value: Any) -> ObjectInstance:
-    fields = _Fields(source, path, value, _OBJECT_FIELDS)
-    return ObjectInstance(
-        id=fields.string("id"),
-        category=fields.string("category"),
-        room=fields.string("room"),
-        position=fields.numbers("position", 2),  # type: ignore[arg-type]
-        yaw_deg=fields.number("yaw_deg", 0.0),
-        size=fields.numbers("size", 3, positive=True),  # type: ignore[arg-type]
-        color=fields.color("color"),
-        description=fields.string("description"),
-    )
-
-
-def parse_scene(data: Any, source: str = "<scene>") -> Scene:
-    """Decoded JSON -> Scene, checking types and required fields only (no geometry)."""
-    top = _Fields(source, "", data, _TOP_FIELDS)
-    version = top.raw("version", FORMAT_VERSION)
-    if version != FORMAT_VERSION:
-        raise top.error("version", f"unsupported format version {_short(version)} (this program reads {FORMAT_VERSION})")
-    default_name = Path(source).stem if source.endswith(".json") else "scene"
-    sections = {key: top.items(key) for key in ("rooms", "walls", "objects")}
-    if not sections["rooms"]:
-        raise top.error("rooms", "a scene needs at least one room")
-    return Scene(
-        name=top.string("name", default_name),
-        description=top.string("description", "", allow_empty=True),
-        version=FORMAT_VERSION,
-        rooms=tuple(_room(source, f"rooms[{i}]", v) for i, v in enumerate(sections["rooms"])),
-        walls=tuple(_wall(source, f"walls[{i}]", v) for i, v in enumerate(sections["walls"])),
-        objects=tuple(_object(source, f"objects[{i}]", v) for i, v in enumerate(sections["objects"])),
-        source=source,
-    )
 
 
 # --- writing ----------------------------------------------------------------------------------

@@ -9,10 +9,12 @@ simulator and the 3D view may both use `texture_image`; one texture image covers
 from __future__ import annotations
 
 import zlib
+from typing import Literal, get_args
 
 import numpy as np
 
-TEXTURES = ("wood", "tiles", "carpet", "checker", "stripes", "plaster")
+Texture = Literal["wood", "tiles", "carpet", "checker", "stripes", "plaster"]  # a scene file's "texture"
+TEXTURES: tuple[str, ...] = get_args(Texture)
 
 
 def _rng(name: str, color) -> np.random.Generator:
