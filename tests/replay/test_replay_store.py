@@ -107,7 +107,7 @@ def test_a_directory_that_is_no_run_is_one_line(tmp_path):
 
 def test_a_failed_step_line_gives_its_images_back(tmp_path, monkeypatch):
     """A full disk while the step line is written: no image stays that no line names."""
-    from vlmnav_app.console import recording
+    from vlmnav_app.core import recorder as recording
     from vlmnav_app.core.recorder import Recorder, RecordingError
 
     recorder = Recorder(tmp_path / "rec", session_id="S1")
