@@ -4,6 +4,7 @@ the oracle's dry run, What if's controls re-propose and Paper defaults restores 
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -12,6 +13,7 @@ import pytest
 from vlmnav_app.web.widgets import wrap_lines
 from vlmnav_app.web.safe_text import code_block
 from vlmnav_app.core.build import method_settings
+from vlmnav_app.errors import UserError
 from vlmnav_app.lab.outcomes import best_numbers
 from vlmnav_app.lab.settings import WhatIf
 from vlmnav_app.method import make_agent
@@ -172,3 +174,33 @@ def test_a_teleop_move_marks_the_lab_views_as_behind(make_app):
     assert "moved on" in app.lab.whatif.header.content
     assert app.lab.run(app.lab.compare._reveal).result()  # acting on a stale view proposes afresh first
     assert app.lab.compare.shown_observation is app.session.stepper.observation
+
+
+class NoteTaker:
+    """Stands for a browser tab: what `add_notification` was told."""
+
+    def __init__(self):
+        self.notes: list[tuple[str, str, str]] = []
+
+    def add_notification(self, title, body, auto_close_seconds=None, color=None):
+        self.notes.append((title, body, color))
+
+
+def test_a_lab_job_tells_its_failure_to_the_clicking_tab_and_logs_it(make_app, caplog):
+    app = make_app()
+    settled(app)
+    tab = NoteTaker()
+
+    def refused() -> None:
+        raise UserError("that value is not offered")
+
+    def broken() -> None:
+        raise RuntimeError("boom\nsecond line")
+
+    assert app.lab.run(refused, client=tab).result(timeout=30) is False
+    with caplog.at_level(logging.ERROR):
+        assert app.lab.run(broken, client=tab).result(timeout=30) is False
+    assert tab.notes == [("Not done", "that value is not offered", "yellow"),
+                         ("Internal error", "RuntimeError: boom", "red")]
+    assert any("lab job failed" in r.getMessage() and "Traceback" in r.getMessage() for r in caplog.records)
+    assert app.lab.run(lambda: None, client=tab).result(timeout=30) is True

@@ -1,16 +1,17 @@
 """What a click or hotkey runs on a browser front end, the same on the console (console/app.py)
-and a study's page (studies/page.py):
+a study's page (studies/page.py) and the console's lab tabs (lab/ui/tabs.py):
 
 - `from_ui(event, call, on_activity)`: the idle clock is touched, `call` runs on the callback's
   thread; a `UserError` it raises, or a job it submits being refused because another one runs,
   is told to the clicking tab (`event.client`; every tab when the event names none);
-- `attempt(action)`: inside a job, on the worker: `action` runs; a `UserError` or a crash is told
-  to every tab ("Not done", or "Internal error" in one line: never a traceback to a browser, the
-  full one goes to the front end's log) and the job's result is False;
+- `attempt(action, client=None)`: inside a job, on the worker: `action` runs; a `UserError` or a
+  crash is told to `client` or every tab ("Not done", or "Internal error" in one line: never a
+  traceback to a browser, the full one goes to the front end's log) and the job's result is False;
 - `submit(job)`: `job` goes to the front end's worker, or is refused (None) while another runs;
   the refusal is remembered per callback thread, for `from_ui` to say "Busy".
 
-What a job does around `attempt` (the console's timings, the redraw) is the front end's.
+What a job does around `attempt` (the console's timings, the redraw, the lab's session lock) is
+the front end's.
 """
 
 from __future__ import annotations
@@ -41,16 +42,17 @@ class UiCalls:
         self.what = what
         self._refusals = threading.local()  # per callback thread: did its last submit get refused
 
-    def attempt(self, action: Callable[[], object]) -> bool:
-        """Run `action`; False (every tab told why) when it raised."""
+    def attempt(self, action: Callable[[], object], *, client=None, what: str | None = None) -> bool:
+        """Run `action`; False when it raised, with why told to `client` (every tab when None);
+        `what` names the job in the log (default: the front end's)."""
         try:
             action()
         except UserError as error:
-            self.notify_all("Not done", str(error), color="yellow")
+            self.tell(client, "Not done", str(error), color="yellow")
             return False
         except Exception as error:  # never a traceback to a browser; the full one in the log
-            self.log.error("%s job failed:\n%s", self.what, traceback.format_exc())
-            self.notify_all("Internal error", f"{type(error).__name__}: {error}".splitlines()[0], color="red")
+            self.log.error("%s job failed:\n%s", what or self.what, traceback.format_exc())
+            self.tell(client, "Internal error", f"{type(error).__name__}: {error}".splitlines()[0], color="red")
             return False
         return True
 

@@ -17,6 +17,7 @@ from vlmnav_app.errors import UserError
 from vlmnav_app.lab.context import LabContext
 from vlmnav_app.lab.history import HistoryBuffer
 from vlmnav_app.types import Observation
+from vlmnav_app.web.ui_calls import BUSY
 
 from .compare import CompareTab
 from .explain import ExplainTab
@@ -128,24 +129,17 @@ class LabTabs:
     # -- running ---------------------------------------------------------------------------
 
     def run(self, job: Callable[[], None], client=None, queue: bool = True):
-        """`job` on the console's worker, under the session's lock; errors go to `client`."""
-        app = self.app
+        """`job` on the console's worker, under the session's lock; errors go to `client`
+        (the console's UiCalls, web/ui_calls.py)."""
+        calls = self.app.calls
 
-        def wrapped() -> bool:
-            try:
-                with app.session.lock:
-                    job()
-                return True
-            except UserError as error:
-                app._tell(client, "Not done", str(error), color="yellow")
-            except Exception as error:  # never a traceback to a browser; the full one in the log
-                log.error("lab job failed:\n%s", traceback.format_exc())
-                app._tell(client, "Internal error", f"{type(error).__name__}: {error}".splitlines()[0], color="red")
-            return False
+        def locked() -> None:
+            with self.app.session.lock:
+                job()
 
-        future = app.worker.try_submit(wrapped, announce=False, queue=queue)
+        future = calls.submit(lambda: calls.attempt(locked, client=client, what="lab"), announce=False, queue=queue)
         if future is None:
-            app._tell(client, "Busy", "Another action is still running; try again in a moment.", color="gray")
+            calls.tell(client, "Busy", BUSY, color="gray")
         return future
 
     def refresh_all(self, client=None):
