@@ -35,6 +35,10 @@ def test_utf8_safe_walks_containers_and_dataclasses_and_copies_only_what_changes
     assert cleaned.updates == {"value": ["x", (f"y{REPLACEMENT}", 1.5)], f"k{REPLACEMENT}": 2}
     assert cleaned.payload == b"\xff" and cleaned.name == "a"
     json.dumps(dataclasses.asdict(cleaned)["updates"], ensure_ascii=False).encode("utf-8")
+    # a change past the first items keeps everything before and after it, in order
+    later = {"a": 1, "b": ["p", "q", "r\ud800", "s"], "c\udc00": None, "d": (1, "t")}
+    assert utf8_safe(later) == {"a": 1, "b": ["p", "q", f"r{REPLACEMENT}", "s"], f"c{REPLACEMENT}": None, "d": (1, "t")}
+    assert list(utf8_safe(later)) == ["a", "b", f"c{REPLACEMENT}", "d"]
 
 
 def test_a_json_line_with_a_lone_surrogate_is_written_and_reads_back_the_same(tmp_path):

@@ -14,6 +14,7 @@ text from a model is cleaned where it arrives (vlm/remote.py).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import re
 from typing import Any
 
@@ -33,16 +34,24 @@ def utf8_text(text: str) -> str:
 def utf8_safe(value: Any) -> Any:
     """`value` with every string in it `utf8_text`, through dicts, lists, tuples and dataclass
     instances (a changed dataclass is copied with `dataclasses.replace`; one with nothing to
-    change is returned as it is, as is everything else: numbers, bytes, arrays)."""
+    change is returned as it is, as is everything else: numbers, bytes, arrays). Every message
+    viser sends goes through it: nothing is copied unless something changes."""
     kind = type(value)
     if kind is str:
         return utf8_text(value)
+    if kind in _LEAVES:
+        return value
     if kind is dict:
-        cleaned = {utf8_safe(k): utf8_safe(v) for k, v in value.items()}
-        return value if _same_items(value, cleaned) else cleaned
+        return _safe_dict(value)
     if kind is list or kind is tuple:
-        items = [utf8_safe(v) for v in value]
-        return value if all(a is b for a, b in zip(items, value)) else kind(items)
+        items = None
+        for index, item in enumerate(value):
+            cleaned = utf8_safe(item)
+            if items is None and cleaned is not item:
+                items = list(value[:index])
+            if items is not None:
+                items.append(cleaned)
+        return value if items is None else kind(items)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         changes = {}
         for field in dataclasses.fields(value):
@@ -56,7 +65,16 @@ def utf8_safe(value: Any) -> Any:
     return value
 
 
-def _same_items(original: dict, cleaned: dict) -> bool:
-    if len(original) != len(cleaned):
-        return False
-    return all(key in original and original[key] is item for key, item in cleaned.items())
+# Exact types that hold no text: returned at once (most of a message's leaves).
+_LEAVES = frozenset({int, float, bool, bytes, bytearray, type(None)})
+
+
+def _safe_dict(value: dict) -> dict:
+    out: dict | None = None  # made at the first key or value that changes
+    for index, (key, item) in enumerate(value.items()):
+        safe_key, safe_item = utf8_safe(key), utf8_safe(item)
+        if out is None and (safe_key is not key or safe_item is not item):
+            out = dict(itertools.islice(value.items(), index))
+        if out is not None:
+            out[safe_key] = safe_item
+    return value if out is None else out
