@@ -84,9 +84,11 @@ class StudyHost(SessionHost):
             self.cookie._secret = cookie_secret(self.record_root)
 
     def _install_server_pieces(self, extra_guards, max_connections: int) -> None:
-        """The console's guards, GUI guard and theme: a study is served as a console is."""
+        """The console's guards, GUI guard and theme: a study is served as a console is. Its
+        pages draw a 3D view only in blocks that show one (information parity)."""
         install_server_pieces(self.server, self.settings, self.upload_limits, extra_guards=extra_guards,
-                              max_connections=max_connections)
+                              max_connections=max_connections,
+                              three_d=any("3d" in block.show for block in self.protocol.blocks))
 
     def _participant_session(self, number: int) -> EpisodeSession:
         first = self.protocol.items_for(0)[0].episode  # any scene: Start loads the participant's own

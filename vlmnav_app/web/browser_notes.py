@@ -5,11 +5,14 @@ on every page load in a browser without a GPU (SwiftShader, llvmpipe), with auto
 sat over the 3D view until closed by hand. It is a client-side toast with no server setting,
 so the front end sends a small script (viser's RunJavascriptMessage, the way viser itself ships
 plotly.js) that watches for that toast: the first time in a browser it is reworded and closes
-by itself; after that (localStorage) it is closed at once. The same script makes every
-notification's text wrap (viser clips it to one line).
+by itself; after that (localStorage) it is closed at once. A page that draws no 3D view (a
+study whose blocks never show it) closes it at once and says nothing: there is no view to lag.
+The same script makes every notification's text wrap (viser clips it to one line).
 """
 
 from __future__ import annotations
+
+import json
 
 import viser
 
@@ -43,6 +46,7 @@ SCRIPT = """
       const button = root.querySelector('[class*="Notification-closeButton"]');
       if (button) button.click(); else root.remove();
     };
+    if (!%(three_d)s) { close(); return; }
     let said = false;
     try { said = localStorage.getItem(%(key)s) === "1"; localStorage.setItem(%(key)s, "1"); } catch (e) {}
     if (said) { close(); return; }
@@ -58,14 +62,14 @@ SCRIPT = """
 """
 
 
-def script() -> str:
-    import json
-
+def script(three_d: bool = True) -> str:
     return SCRIPT % {"wrap_css": json.dumps(WRAP_CSS), "viser_title": json.dumps(VISER_TITLE), "key": json.dumps(SAID_KEY),
-                     "title": json.dumps(TITLE), "body": json.dumps(BODY), "show_ms": SHOW_MS}
+                     "title": json.dumps(TITLE), "body": json.dumps(BODY), "show_ms": SHOW_MS,
+                     "three_d": json.dumps(three_d)}
 
 
-def reword_software_webgl_toast(server: viser.ViserServer) -> None:
+def reword_software_webgl_toast(server: viser.ViserServer, three_d: bool = True) -> None:
     """Once per server: the message is kept in viser's scene state, so every tab that connects,
-    now or later, runs it (as viser sends plotly.js)."""
-    viser_internals.run_javascript(server.gui, script())
+    now or later, runs it (as viser sends plotly.js). `three_d`: whether its pages draw a 3D
+    view at all (False: the toast is closed unsaid)."""
+    viser_internals.run_javascript(server.gui, script(three_d))

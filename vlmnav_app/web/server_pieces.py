@@ -25,9 +25,10 @@ BRAND_COLOR = (38, 99, 168)
 
 
 def install_server_pieces(server: viser.ViserServer, settings: ConsoleSettings, upload_limits: UploadLimits,
-                          extra_guards=(), max_connections: int | None = None) -> GuiGuard:
+                          extra_guards=(), max_connections: int | None = None, three_d: bool = True) -> GuiGuard:
     """What a server gets once, whatever its sessions: the handshake guards, the quiet
-    handling of malformed frames, the GUI guard on the server's own widgets, the theme."""
+    handling of malformed frames, the GUI guard on the server's own widgets, the theme.
+    `three_d`: whether its pages draw the 3D view (the software-WebGL note is about it)."""
     # Before any state exists to be sent to a client: other sites' pages never get in, and
     # with a token nobody without it does.
     guards: list[HandshakeGuard] = [SameOriginGuard(settings.host, settings.allowed_hosts)]
@@ -41,7 +42,7 @@ def install_server_pieces(server: viser.ViserServer, settings: ConsoleSettings, 
     # Every value a browser sends is checked against what the panels offer (gui_guard.py).
     gui_guard = GuiGuard(server, upload_limits, guard_limits).install()
     configure_theme(server)
-    reword_software_webgl_toast(server)  # viser's toast sat over the 3D view on every load
+    reword_software_webgl_toast(server, three_d)  # viser's toast sat over the 3D view on every load
     return gui_guard
 
 
