@@ -54,6 +54,12 @@ class Located:
     key: str | None  # the key in it the error is about (a missing key's name); None: the table itself
     tables: tuple[str, ...]  # the tables on the path, as schema_error names them: blocks[1], episodes[0]
 
+    def value_in(self, data: Any) -> Any:
+        """The value the error is about, found in the decoded file `data` by the path."""
+        for step in self.path:
+            data = data[step]
+        return data
+
     @property
     def dotted(self) -> str:
         """The path as one field name: `episodes[2].goals[4].image` ("" for the top level)."""

@@ -113,9 +113,7 @@ def _schema_error(source: str, error: msgspec.ValidationError, data: dict) -> Ep
         return EpisodeFileError(source, at.dotted, f"unknown key {at.text[len(UNKNOWN):-1]!r} (allowed: {allowed})")
     if at.text.startswith(MISSING):
         return EpisodeFileError(source, at.dotted, "missing")
-    value: Any = data
-    for step in at.path:
-        value = value[step]
+    value = at.value_in(data)
     got = _short(value)
     info, description = key_type(at.table, at.key) if at.key else (at.table, None)  # no key: a list's table
     if at.text.startswith("Invalid enum value"):  # a Literal's values in the schema's order (inspect sorts them)

@@ -224,7 +224,7 @@ def _schema_error(source: str, error: msgspec.ValidationError, data: Any) -> Sce
     at = locate(error, SceneFile)
     if at.text.startswith(MISSING):
         return SceneError(source, at.dotted, "missing")
-    value = _value_at(data, at.path)
+    value = at.value_in(data)
     if at.text.startswith(UNKNOWN) or (at.key is None and isinstance(value, Mapping)):  # or a key not a string
         known = sorted(field.name for field in at.table.fields)
         unknown = sorted(set(map(str, value)) - set(known))  # the first, sorted, as the reader always named it
@@ -264,12 +264,6 @@ def _problem(info: Any, value: Any, text: str) -> str:
     if isinstance(info, (LiteralType, UnionType)):  # the texture: a known one, or null
         return f"unknown texture {_short(value)}; known: {', '.join(TEXTURES)} or null"
     return f"unexpected value {_short(value)} ({text})"
-
-
-def _value_at(data: Any, path: tuple[str | int, ...]) -> Any:
-    for step in path:
-        data = data[step]
-    return data
 
 
 def _is_finite(value: Any) -> bool:
