@@ -45,7 +45,7 @@ from ..scenes import catalog
 from ..scenes.categories import UnknownCategory, category
 from ..scenes.geometry import object_footprint
 from ..sim.camera import CameraConfig
-from .resources import scene_digest
+from ..sim.scene_maps import scene_content_digest as scene_digest  # what the maps' cache keys on too
 
 OBJECTNAV = ("sofa", "toilet", "tv", "plant", "chair", "bed")
 MODALITIES: tuple[GoalKind, ...] = ("object", "description", "image")

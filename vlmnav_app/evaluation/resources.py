@@ -13,7 +13,6 @@ from typing import Any, Iterator
 
 from .settings import EvalSettings
 from ..core.build import build_env, resolve_scene
-from ..scenes.loader import scene_to_dict
 from ..sim.scene_maps import SceneMaps
 
 
@@ -34,15 +33,6 @@ def code_digest() -> str:
         digest.update(path.relative_to(package).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:12]
-
-
-def scene_digest(scene) -> str:
-    """A digest of a scene's content (not of its file's formatting)."""
-    import hashlib
-    import json
-
-    text = json.dumps(scene_to_dict(scene), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 class WorkerResources:
