@@ -22,7 +22,7 @@ from vlmnav_app.lab.quiz import QuizClass, QuizSeat
 from vlmnav_app.web.client_scope import ClientScope
 from vlmnav_app.web.episode_session import EpisodeSession
 from vlmnav_app.web.serve_settings import ConsoleSettings
-from vlmnav_app.web.server_pieces import install_server_pieces, quiet_server
+from vlmnav_app.web.server_pieces import quiet_server
 from vlmnav_app.web.sessions import ClientSession, SessionHost
 
 from .app import ConsoleApp
@@ -35,10 +35,6 @@ class ConsoleSessions(SessionHost):
     def __init__(self, settings: ConsoleSettings, server: viser.ViserServer | None = None):
         self.quiz_class = QuizClass()  # the lab's Be-the-VLM scores of every session, for the class summary
         super().__init__(settings, server or quiet_server(settings.host, settings.port), self._default_session)
-
-    def _install_server_pieces(self, extra_guards, max_connections: int) -> None:
-        install_server_pieces(self.server, self.settings, self.upload_limits, extra_guards=extra_guards,
-                              max_connections=max_connections)
 
     def _default_session(self, number: int) -> EpisodeSession:
         """A fresh episode; with --record DIR its decisions go to DIR/session-NNN (its own stream)."""

@@ -24,7 +24,7 @@ from vlmnav_app.errors import UserError
 from vlmnav_app.scenes.goals import resolve_goal
 from vlmnav_app.scenes.schema import Scene
 from vlmnav_app.web.client_scope import ClientScope
-from vlmnav_app.web.server_pieces import install_server_pieces, quiet_server
+from vlmnav_app.web.server_pieces import quiet_server
 from vlmnav_app.web.sessions import ClientSession, SessionHost
 
 from .page import StudyPage
@@ -67,6 +67,9 @@ class StudyHost(SessionHost):
     def __init__(self, settings: ConsoleSettings, protocol: StudyProtocol, source: Path | None = None, server=None):
         check_protocol(protocol)
         self.protocol = protocol
+        # Served as a console is (the same guards, GUI guard and theme); its pages draw a 3D
+        # view only in blocks that show one (information parity).
+        self.draws_3d_view = any("3d" in block.show for block in protocol.blocks)
         settings = study_settings(settings, protocol)
         assert settings.record_dir is not None  # study_settings gives the default
         self.record_root = Path(settings.record_dir).resolve()
@@ -82,13 +85,6 @@ class StudyHost(SessionHost):
         # participant's browser is still known after a restart and can resume (participant.py).
         if hasattr(self.cookie, "_secret"):
             self.cookie._secret = cookie_secret(self.record_root)
-
-    def _install_server_pieces(self, extra_guards, max_connections: int) -> None:
-        """The console's guards, GUI guard and theme: a study is served as a console is. Its
-        pages draw a 3D view only in blocks that show one (information parity)."""
-        install_server_pieces(self.server, self.settings, self.upload_limits, extra_guards=extra_guards,
-                              max_connections=max_connections,
-                              three_d=any("3d" in block.show for block in self.protocol.blocks))
 
     def _participant_session(self, number: int) -> EpisodeSession:
         first = self.protocol.items_for(0)[0].episode  # any scene: Start loads the participant's own

@@ -1,8 +1,9 @@
 """Per-client sessions on one viser server: each browser gets a session of its own (its world,
 agent, episode, mode and recording stream), found again after a reload by its cookie.
 
-One viser server, its server-level pieces installed once by the front end
-(`_install_server_pieces`: guards, theme, connection limit). For each connecting client the host
+One viser server, its server-level pieces installed once (server_pieces.install_server_pieces:
+guards, theme, connection limit; a front end whose pages draw no 3D view says so in
+`draws_3d_view`). For each connecting client the host
 finds that browser's session by its cookie (session_cookie.py) or makes a new one
 (`build_session`), and draws it on that client's own GUI and scene handles
 (`client_scope.ClientScope`) with a GUI guard of its own (`_front_end`: the console's
@@ -45,6 +46,7 @@ from .gui_guard import GuiGuard
 from .limits import GuardLimits, UploadLimits
 from .memory_trim import release_freed_memory
 from .safe_text import add_markdown, markdown
+from .server_pieces import install_server_pieces
 from .session_cookie import SessionCookie
 from .worker import Worker
 
@@ -87,9 +89,11 @@ class ClientSession:
 
 class SessionHost:
     """Per-client sessions on `server`. A front end says how a session is built
-    (`build_session(number)`), how the server's own pieces are installed
-    (`_install_server_pieces`) and what a session is drawn as (`_front_end`); `settings` has
-    `sessions` (the limits: serve_settings.py's SessionSettings)."""
+    (`build_session(number)`), whether its pages draw the 3D view (`draws_3d_view`) and what a
+    session is drawn as (`_front_end`); `settings` has `sessions` (the limits:
+    serve_settings.py's SessionSettings)."""
+
+    draws_3d_view = True  # the software-WebGL note is about that view (browser_notes.py)
 
     def __init__(self, settings, server: viser.ViserServer, build_session: Callable[[int], Any]):
         self.settings = settings
@@ -100,7 +104,8 @@ class SessionHost:
         self.cookie = SessionCookie(self.server.get_port())
         # Each session may have a tab open and reload it: the connection limit leaves room.
         connections = max(GuardLimits().max_connections, self.limits.max_sessions + 4)
-        self._install_server_pieces(extra_guards=[self.cookie], max_connections=connections)
+        install_server_pieces(self.server, settings, self.upload_limits, extra_guards=[self.cookie],
+                              max_connections=connections, three_d=self.draws_3d_view)
         self.lock = threading.RLock()
         self.sessions: dict[str, ClientSession] = {}
         # Places reserved for sessions being built, by id; set when the build ends either way.
@@ -114,11 +119,6 @@ class SessionHost:
         self._reaper.start()
 
     # -- what a front end says --------------------------------------------------------------
-
-    def _install_server_pieces(self, extra_guards, max_connections: int) -> None:
-        """Install the server-level pieces once (guards, theme, connection limit), with
-        `extra_guards` among the handshake guards."""
-        raise NotImplementedError
 
     def _front_end(self, cs: ClientSession, client: viser.ClientHandle) -> FrontEnd:
         """What session `cs` is drawn as on `client`."""
