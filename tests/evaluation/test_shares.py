@@ -9,7 +9,8 @@ import pytest
 from vlmnav_app.evaluation.generate import GenerateSettings, generate_to_file
 from vlmnav_app.evaluation.runner import evaluate
 from vlmnav_app.evaluation.settings import EvalSettings
-from vlmnav_app.evaluation.shares import scene_shares, share_concurrency
+from vlmnav_app.evaluation import runner
+from vlmnav_app.evaluation.shares import STEAL_NEW_SCENE_AT_LEAST, EpisodeDispatch, scene_shares, share_concurrency
 from vlmnav_app.evaluation.store import read_lines
 
 from tests.evaluation.test_runner import without_timing
@@ -88,6 +89,39 @@ def test_the_runs_episodes_in_flight_are_divided_by_share_size():
         share_concurrency([3, 3, 3], 2)
 
 
+def test_each_worker_is_handed_its_own_share_first_in_the_runs_order():
+    scene_of = {"a1": "A", "a2": "A", "b1": "B", "b2": "B", "b3": "B"}
+    dispatch = EpisodeDispatch([["a1", "a2"], ["b1", "b2", "b3"]], scene_of)
+    assert [dispatch.next(0), dispatch.next(1), dispatch.next(0), dispatch.next(1)] == ["a1", "b1", "a2", "b2"]
+    assert dispatch.left(0) == 0 and dispatch.left(1) == 1
+
+
+def test_a_worker_done_with_its_share_takes_the_last_episodes_of_the_one_with_most_left():
+    """Shares of equal counts need not take equal times: the worker done first takes over the
+    other's episodes from the end (the owner keeps its next ones), a scene it has built first."""
+    scene_of = {"a1": "A", "b1": "B", "b2": "B", "c1": "C", "b3": "B", "c2": "C", "c3": "C"}
+    dispatch = EpisodeDispatch([["a1", "b1"], ["b2", "c1", "b3", "c2", "c3"]], scene_of)
+    assert dispatch.next(0) == "a1" and dispatch.next(1) == "b2" and dispatch.next(0) == "b1"
+    assert dispatch.next(0) == "b3"  # a scene worker 0 has built (B), though c3 is the last
+    assert dispatch.next(0) == "c3"  # then the last: C is new to it, and the owner has 2 left
+    assert dispatch.next(1) == "c1"
+    assert dispatch.next(0) == "c2"  # C is built there now: even the owner's last one
+    assert dispatch.next(0) is None and dispatch.next(1) is None
+    assert dispatch.handed == [["a1", "b1", "b3", "c3", "c2"], ["b2", "c1"]]
+
+
+def test_a_new_scene_is_taken_over_only_while_the_owner_has_enough_left():
+    scene_of = {"a1": "A", "b1": "B", "b2": "B"}
+    dispatch = EpisodeDispatch([["a1"], ["b1", "b2"]], scene_of)
+    assert dispatch.next(0) == "a1" and dispatch.next(1) == "b1"
+    assert dispatch.left(1) == 1 < STEAL_NEW_SCENE_AT_LEAST
+    assert dispatch.next(0) is None  # one episode of a scene worker 0 never built: the owner runs it
+    assert dispatch.next(1) == "b2" and dispatch.next(1) is None
+    every = EpisodeDispatch([["a1"], ["b1", "b2"]], scene_of)  # every episode handed out exactly once
+    handed = [every.next(w) for w in (0, 1, 0, 1, 0, 1)]
+    assert sorted(e for e in handed if e) == ["a1", "b1", "b2"]
+
+
 @pytest.fixture(scope="module")
 def episode_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("episodes") / "two_scenes.json"
@@ -136,3 +170,20 @@ def test_the_ray_executor_without_ray_installed_is_a_one_line_error(tmp_path):
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "pip install 'vlmnav-app[ray]'" in lines[0], result.stderr
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.slow
+def test_a_worker_whose_share_ends_early_takes_over_the_others_last_episodes(tmp_path, monkeypatch):
+    """Real worker processes, a lopsided split forced on the runner (one episode against seven):
+    the worker with one episode does not idle while the other runs its seven one after another,
+    it takes over some of them; the results are a run in one process's, episode for episode and
+    step for step."""
+    episodes = tmp_path / "eight.json"
+    generate_to_file(GenerateSettings(task="objectnav", per_scene=4, scenes=SCENES, seed=5), episodes)
+    here, episodes_here, steps_here = _run(episodes, tmp_path / "here")
+    monkeypatch.setattr(runner, "scene_shares", lambda todo, scene_of, workers: [list(todo[:-1]), list(todo[-1:])])
+    pool, episodes_pool, steps_pool = _run(episodes, tmp_path / "pool", workers=2)
+    first, second = pool.worker_episodes
+    assert len(second) > 1, pool.worker_episodes  # it took over some of the first share's
+    assert sorted(first + second) == sorted(episodes_here) and not set(first) & set(second)
+    assert episodes_pool == episodes_here and steps_pool == steps_here

@@ -2,7 +2,8 @@
 
 episodes.jsonl in the run directory is the source of truth: on start, every episode with a line
 there is done and is not run again; the rest run in this process (one worker) or in `workers`
-spawned processes, each with its own share of the scenes (`shares.py`), with up to
+spawned processes, each with its own share of the scenes (`shares.py`), handed out an episode at
+a time as its threads come free and, once a share is done, the others' last episodes, with up to
 `workers x concurrency` episodes at once in threads, divided among the processes by the size of
 their shares. Each finished episode's line is appended and
 fsynced at once, and summary.json is rewritten, so an interrupt at any moment loses at most the
@@ -34,7 +35,7 @@ from .episode_set import EpisodeSet
 from .generate import check_against_scenes
 from .malloc_arenas import limit_malloc_arenas
 from .settings import EXECUTORS, EvalSettings, file_digest, fingerprint
-from .shares import scene_shares, share_concurrency
+from .shares import EpisodeDispatch, scene_shares, share_concurrency
 from .ray_executor import require_ray, run_on_ray
 from .resources import code_digest
 from .store import SUMMARY, RunDirectory
@@ -104,49 +105,72 @@ class EvalResult:
     # The scenes each worker process built, one list per process started (empty for a run in
     # this process): with shares by scene, a scene appears in one worker only.
     worker_scenes: list[list[str]] = field(default_factory=list)
+    # The episodes each worker slot was handed, in order (`EpisodeDispatch`; empty for a run in
+    # this process or on Ray).
+    worker_episodes: list[list[str]] = field(default_factory=list)
 
 
 # ------------------------------------------------------------------------------- one process
 
 
 _WORKER: EpisodeWorker | None = None
-_RESULTS: Any = None  # the runner's queue: ("start", id), ("done", record), ("scenes", [names])
+# the runner's queue: ("start", id), ("done", record), ("free", slot), ("scenes", [names])
+_RESULTS: Any = None
+_INBOXES: list[Any] | None = None  # a queue a slot of the pool: the episode ids it is handed, None to end
 
 
 def _init_worker(settings_json: dict[str, Any], episode_file: str, steps_path: str, results: Any,
-                 compute_in_caller: bool = False) -> None:
+                 inboxes: list[Any], compute_in_caller: bool = False) -> None:
     limit_malloc_arenas()  # first: glibc fixes the arena limit when a second thread first allocates
     if compute_in_caller:  # before any GL context: a worker a core (calling_threads.py)
         compute_in_calling_threads()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and ends us
     if hasattr(signal, "SIGHUP"):
         signal.signal(signal.SIGHUP, signal.SIG_IGN)  # a closed terminal: likewise (stop_signals.py)
-    global _WORKER, _RESULTS
+    global _WORKER, _RESULTS, _INBOXES
     _WORKER = EpisodeWorker(EvalSettings.from_json(settings_json), Path(episode_file), Path(steps_path))
-    _RESULTS = results
+    _RESULTS, _INBOXES = results, inboxes
 
 
-def _run_share_in_worker(episode_ids: list[str], concurrency: int) -> int:
-    """Run one share of episodes in this worker process, up to `concurrency` at once, telling
-    the runner when each starts and ends (records are finished there, as each episode ends)."""
-    assert _WORKER is not None and _RESULTS is not None
+def _serve_in_worker(slot: int, threads: int) -> int:
+    """Serve one slot of the pool in this worker process: `threads` threads, each running the
+    episodes the runner hands this slot's inbox one at a time (`EpisodeDispatch`) until it is
+    handed None, telling the runner when each starts and ends (records are finished there, as
+    each episode ends) and when a thread is free for the next."""
+    assert _WORKER is not None and _RESULTS is not None and _INBOXES is not None
+    worker, results, inbox = _WORKER, _RESULTS, _INBOXES[slot]
+    scenes_before = set(worker.resources.scenes)
+    failed: list[BaseException] = []
+    served = 0
 
-    def run_one(episode_id: str) -> None:
-        _RESULTS.put(("start", episode_id))
-        _RESULTS.put(("done", _WORKER.run(episode_id, in_subprocess=True)))
+    def serve() -> None:
+        nonlocal served
+        while not failed:
+            episode_id = inbox.get()
+            if episode_id is None or failed:
+                return
+            results.put(("start", episode_id))
+            try:
+                results.put(("done", worker.run(episode_id, in_subprocess=True)))
+            except BaseException as error:
+                failed.append(error)
+                for _ in range(threads):  # wake this slot's other threads: no more episodes here
+                    inbox.put(None)
+                raise
+            served += 1
+            results.put(("free", slot))
 
     try:
-        if concurrency <= 1:
-            for episode_id in episode_ids:
-                run_one(episode_id)
+        if threads <= 1:
+            serve()
         else:
-            with ThreadPoolExecutor(max_workers=concurrency, thread_name_prefix="episode") as pool:
-                for future in [pool.submit(run_one, episode_id) for episode_id in episode_ids]:
+            with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="episode") as pool:
+                for future in [pool.submit(serve) for _ in range(threads)]:
                     future.result()
     finally:
         save_all()  # what this worker computed is there for the others and for later runs
-        _RESULTS.put(("scenes", sorted(_WORKER.resources.scenes)))
-    return len(episode_ids)
+        results.put(("scenes", sorted(set(worker.resources.scenes) - scenes_before)))
+    return served
 
 
 # ------------------------------------------------------------------------------- the runner
@@ -226,6 +250,7 @@ def _evaluate_open(settings, run, episode_set, selected_ids, path, notes, worker
 
     interrupted = False
     worker_scenes: list[list[str]] = []
+    worker_episodes: list[list[str]] = []
     try:
         if todo and executor == "ray":
             # Shards: --workers of them, or one per scene by default.
@@ -237,7 +262,7 @@ def _evaluate_open(settings, run, episode_set, selected_ids, path, notes, worker
             _run_here(settings, path, run, todo, finish, min(concurrency, len(todo)))
         elif todo:
             worker_scenes = _run_in_pool(settings, path, run, episode_set, todo, min(workers, len(todo)),
-                                         concurrency, finish)
+                                         concurrency, finish, worker_episodes)
     except KeyboardInterrupt:
         interrupted = True
         # Every writer has ended (the pool's workers are terminated): the interrupt may have come
@@ -262,7 +287,8 @@ def _evaluate_open(settings, run, episode_set, selected_ids, path, notes, worker
         print(f"interrupted: {summary['episodes_run']} of {len(selected_ids)} episodes done; "
               "run the same command again to resume", file=sys.stderr)
         raise KeyboardInterrupt
-    return EvalResult(run_dir=run.path, summary=summary, table=table, worker_scenes=worker_scenes)
+    return EvalResult(run_dir=run.path, summary=summary, table=table, worker_scenes=worker_scenes,
+                      worker_episodes=worker_episodes)
 
 
 def _prepare(settings: EvalSettings, out_dir, retry_failed: bool):
@@ -334,10 +360,14 @@ def _start_resource_tracker_deaf_to_hangups() -> None:
         signal.signal(signal.SIGHUP, previous)
 
 
-def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, finish) -> list[list[str]]:
-    """Run `todo` in `workers` spawned processes, one share of the scenes each, and return the
-    scenes each process built. A dead worker (crash, out-of-memory kill) breaks the whole pool:
-    the episodes it was running are retried once in a new pool, then recorded as failed."""
+def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, finish,
+                 worker_episodes: list[list[str]] | None = None) -> list[list[str]]:
+    """Run `todo` in `workers` spawned processes, each serving one slot: a share of the scenes,
+    handed out an episode at a time as its threads come free, and at the end the others' last
+    episodes (`EpisodeDispatch`); return the scenes each slot built (and add to `worker_episodes`
+    the episodes each was handed). A dead worker (crash,
+    out-of-memory kill) breaks the whole pool: the episodes it was running are retried once in a
+    new pool, then recorded as failed."""
     context = multiprocessing.get_context("spawn")
     _start_resource_tracker_deaf_to_hangups()
     scene_of = {e.id: e.scene for e in episode_set.episodes}
@@ -347,11 +377,13 @@ def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, f
     while pending:
         results = context.Queue()
         shares = scene_shares(pending, scene_of, workers)
+        dispatch = EpisodeDispatch(shares, scene_of)
+        inboxes = [context.Queue() for _ in shares]
         pool = ProcessPoolExecutor(
             max_workers=len(shares),
             mp_context=context,
             initializer=_init_worker,
-            initargs=(settings.to_json(), str(path), str(run.steps_path), results,
+            initargs=(settings.to_json(), str(path), str(run.steps_path), results, inboxes,
                       workers_compute_in_caller(len(shares), _cores())),
         )
         running: set[str] = set()
@@ -364,13 +396,18 @@ def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, f
                 running.discard(value["episode_id"])
                 pending.remove(value["episode_id"])
                 finish(value)
+            elif kind == "free":
+                inboxes[value].put(dispatch.next(value))
             elif kind == "scenes":
                 worker_scenes.append(value)
 
         broken = False
         try:
             at_once = share_concurrency([len(share) for share in shares], concurrency * workers)
-            futures = [pool.submit(_run_share_in_worker, share, n) for share, n in zip(shares, at_once)]
+            for slot, threads in enumerate(at_once):  # each thread's first episode
+                for _ in range(threads):
+                    inboxes[slot].put(dispatch.next(slot))
+            futures = [pool.submit(_serve_in_worker, slot, threads) for slot, threads in enumerate(at_once)]
             while not all(future.done() for future in futures):
                 try:
                     take(results.get(timeout=0.1))
@@ -387,7 +424,10 @@ def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, f
             raise
         pool.shutdown(wait=True, cancel_futures=True)
         _drain(results, take)
-        results.close()
+        if worker_episodes is not None:
+            worker_episodes.extend(dispatch.handed)
+        for queue in (results, *inboxes):
+            queue.close()
         if broken:
             # Every worker has ended (a dead worker breaks the whole pool): the steps that the
             # interrupted episodes wrote go, so that their rerun does not add them twice.

@@ -1,4 +1,5 @@
-"""Which worker process runs which episodes: each gets its own share of the scenes.
+"""Which worker process runs which episodes: each gets its own share of the scenes, handed out
+an episode at a time (`EpisodeDispatch`), and takes over the others' last ones once its own are done.
 
 A worker builds a scene (its pybullet world, textures and scene maps) the first time one of its
 episodes needs it, so a worker that is handed episodes of every scene builds every scene. Shares
@@ -68,3 +69,50 @@ def share_concurrency(sizes: Sequence[int], in_flight: int) -> list[int]:
     for i in by_remainder[: in_flight - sum(counts)]:
         counts[i] += 1
     return [min(count, size) for count, size in zip(counts, sizes)]
+
+
+# Taking another worker's episode of a scene the taker has not built costs that scene's build (its
+# world, textures and maps: about a third of a second and tens of MB): done only while the owner
+# still has this many episodes not yet started, so that the build is shared by more than one.
+STEAL_NEW_SCENE_AT_LEAST = 2
+
+
+class EpisodeDispatch:
+    """Hands out the episodes of a run in worker processes one at a time, as each worker's
+    threads come free: a worker's own share first, in the run's order; once that is done, the
+    last episodes not yet started of the worker with the most left, those of a scene the taker
+    has built first (a new scene only while the owner has STEAL_NEW_SCENE_AT_LEAST left). Shares
+    by scene keep builds few; episodes do not all take the same time (a share of short ones ends
+    early), and without taking over, the worker done first would idle while the other's last
+    episodes ran one after another. Pure bookkeeping: which episode goes where, never how it runs."""
+
+    def __init__(self, shares: Sequence[Sequence[str]], scene_of: Mapping[str, str]):
+        self._queues = [list(share) for share in shares]
+        self._scene_of = scene_of
+        self.built: list[set[str]] = [set() for _ in shares]  # the scenes each worker was handed
+        self.handed: list[list[str]] = [[] for _ in shares]  # each worker's episodes, in order
+
+    def left(self, worker: int) -> int:
+        """Episodes of `worker`'s share not yet handed out."""
+        return len(self._queues[worker])
+
+    def next(self, worker: int) -> str | None:
+        """The next episode for a free thread of `worker`; None: nothing left for it (the thread ends)."""
+        queue = self._queues[worker]
+        episode_id = queue.pop(0) if queue else self._take_over(worker)
+        if episode_id is not None:
+            self.built[worker].add(self._scene_of[episode_id])
+            self.handed[worker].append(episode_id)
+        return episode_id
+
+    def _take_over(self, taker: int) -> str | None:
+        owners = sorted((i for i in range(len(self._queues)) if i != taker and self._queues[i]),
+                        key=lambda i: (-len(self._queues[i]), i))
+        for owner in owners:
+            queue = self._queues[owner]
+            for position in range(len(queue) - 1, -1, -1):  # the last first: the owner keeps its next ones
+                if self._scene_of[queue[position]] in self.built[taker]:
+                    return queue.pop(position)
+            if len(queue) >= STEAL_NEW_SCENE_AT_LEAST:
+                return queue.pop()
+        return None
