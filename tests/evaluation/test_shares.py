@@ -187,3 +187,33 @@ def test_a_worker_whose_share_ends_early_takes_over_the_others_last_episodes(tmp
     assert len(second) > 1, pool.worker_episodes  # it took over some of the first share's
     assert sorted(first + second) == sorted(episodes_here) and not set(first) & set(second)
     assert episodes_pool == episodes_here and steps_pool == steps_here
+
+
+@pytest.mark.slow
+def test_worker_processes_start_while_the_runner_checks_the_episodes(episode_file, tmp_path, monkeypatch):
+    """`--workers 2`: the two processes are started before the episodes are checked against
+    their scenes (their imports take the other core meanwhile), and a run refused by that check
+    leaves none of them behind."""
+    import json
+    import multiprocessing
+
+    from vlmnav_app.errors import UserError
+
+    alive_during_check = []
+    real_check = runner.check_against_scenes
+
+    def watched(selection, *args, **kwargs):
+        alive_during_check.append(len(multiprocessing.active_children()))
+        return real_check(selection, *args, **kwargs)
+
+    monkeypatch.setattr(runner, "check_against_scenes", watched)
+    _run(episode_file, tmp_path / "pool", workers=2)
+    assert alive_during_check == [2]
+
+    data = json.loads(episode_file.read_text())
+    data["episodes"][0]["goals"][0]["category"] = "no such category"  # the check refuses it
+    broken_file = tmp_path / "broken.json"
+    broken_file.write_text(json.dumps(data))
+    with pytest.raises(UserError):
+        _run(broken_file, tmp_path / "refused", workers=2)
+    assert alive_during_check[-1] == 2 and multiprocessing.active_children() == []

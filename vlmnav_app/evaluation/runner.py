@@ -12,6 +12,7 @@ episodes in flight.
 
 from __future__ import annotations
 
+import importlib
 import multiprocessing
 import os
 import signal
@@ -119,26 +120,46 @@ _RESULTS: Any = None
 _INBOXES: list[Any] | None = None  # a queue a slot of the pool: the episode ids it is handed, None to end
 
 
-def _init_worker(settings_json: dict[str, Any], episode_file: str, steps_path: str, results: Any,
-                 inboxes: list[Any], compute_in_caller: bool = False) -> None:
+# What a worker process imports as it starts, before it knows the run (the runner is still
+# checking the episodes against their scenes on the other core): the simulator (pybullet,
+# moderngl, scipy) and the scene checks its first scene's load runs. Without these its first
+# episode imported them (~0.7 s of a ~1 s start on 2 cores).
+WARM_IMPORTS = ("vlmnav_app.sim.env", "vlmnav_app.scenes.validation")
+
+
+def _init_worker(results: Any, inboxes: list[Any], compute_in_caller: bool = False) -> None:
     limit_malloc_arenas()  # first: glibc fixes the arena limit when a second thread first allocates
     if compute_in_caller:  # before any GL context: a worker a core (calling_threads.py)
         compute_in_calling_threads()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and ends us
     if hasattr(signal, "SIGHUP"):
         signal.signal(signal.SIGHUP, signal.SIG_IGN)  # a closed terminal: likewise (stop_signals.py)
-    global _WORKER, _RESULTS, _INBOXES
-    _WORKER = EpisodeWorker(EvalSettings.from_json(settings_json), Path(episode_file), Path(steps_path))
+    global _RESULTS, _INBOXES
     _RESULTS, _INBOXES = results, inboxes
+    for name in WARM_IMPORTS:
+        importlib.import_module(name)
 
 
-def _serve_in_worker(slot: int, threads: int) -> int:
+def _started() -> None:
+    """A task that makes the pool start a process (one a submit: `_start_pool`)."""
+
+
+def _open_worker(settings_json: dict[str, Any], episode_file: str, steps_path: str) -> EpisodeWorker:
+    """This process's EpisodeWorker for the run (made by its first slot: the run is known by then)."""
+    global _WORKER
+    if _WORKER is None:
+        _WORKER = EpisodeWorker(EvalSettings.from_json(settings_json), Path(episode_file), Path(steps_path))
+    return _WORKER
+
+
+def _serve_in_worker(slot: int, threads: int, run: tuple[dict[str, Any], str, str]) -> int:
     """Serve one slot of the pool in this worker process: `threads` threads, each running the
     episodes the runner hands this slot's inbox one at a time (`EpisodeDispatch`) until it is
     handed None, telling the runner when each starts and ends (records are finished there, as
-    each episode ends) and when a thread is free for the next."""
-    assert _WORKER is not None and _RESULTS is not None and _INBOXES is not None
-    worker, results, inbox = _WORKER, _RESULTS, _INBOXES[slot]
+    each episode ends) and when a thread is free for the next. `run`: the settings, episode file
+    and steps.jsonl of the run (`_open_worker`)."""
+    assert _RESULTS is not None and _INBOXES is not None
+    worker, results, inbox = _open_worker(*run), _RESULTS, _INBOXES[slot]
     scenes_before = set(worker.resources.scenes)
     failed: list[BaseException] = []
     served = 0
@@ -221,16 +242,25 @@ def evaluate(
         raise UserError("--address: only with --executor ray")
     if executor == "ray":
         require_ray()  # before the run directory is touched
-    run, episode_set, selected_ids, path, notes = _prepare(settings, out_dir, retry_failed)
+    # Worker processes start first: their imports take the other core while this one checks.
+    pool = _start_pool(workers) if executor == "local" and workers > 1 else None
+    try:
+        run, episode_set, selected_ids, path, notes = _prepare(settings, out_dir, retry_failed)
+    except BaseException:
+        if pool is not None:
+            pool.terminate()
+        raise
     try:  # the run directory stays locked (one eval at a time) until this run ends
         return _evaluate_open(settings, run, episode_set, selected_ids, path, notes, workers, concurrency,
-                              progress, print_table, executor, address)
+                              progress, print_table, executor, address, pool)
     finally:
+        if pool is not None:
+            pool.terminate()  # ended already where it ran the episodes; else (nothing to do) ends here
         run.close()
 
 
 def _evaluate_open(settings, run, episode_set, selected_ids, path, notes, workers, concurrency, progress,
-                   print_table, executor="local", address=None) -> EvalResult:
+                   print_table, executor="local", address=None, pool: _Pool | None = None) -> EvalResult:
     records = run.finished()
     todo = [i for i in selected_ids if i not in records]
     label = settings.label()
@@ -262,7 +292,7 @@ def _evaluate_open(settings, run, episode_set, selected_ids, path, notes, worker
             _run_here(settings, path, run, todo, finish, min(concurrency, len(todo)))
         elif todo:
             worker_scenes = _run_in_pool(settings, path, run, episode_set, todo, min(workers, len(todo)),
-                                         concurrency, finish, worker_episodes)
+                                         concurrency, finish, worker_episodes, started=pool)
     except KeyboardInterrupt:
         interrupted = True
         # Every writer has ended (the pool's workers are terminated): the interrupt may have come
@@ -360,32 +390,50 @@ def _start_resource_tracker_deaf_to_hangups() -> None:
         signal.signal(signal.SIGHUP, previous)
 
 
-def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, finish,
-                 worker_episodes: list[list[str]] | None = None) -> list[list[str]]:
-    """Run `todo` in `workers` spawned processes, each serving one slot: a share of the scenes,
-    handed out an episode at a time as its threads come free, and at the end the others' last
-    episodes (`EpisodeDispatch`); return the scenes each slot built (and add to `worker_episodes`
-    the episodes each was handed). A dead worker (crash,
-    out-of-memory kill) breaks the whole pool: the episodes it was running are retried once in a
-    new pool, then recorded as failed."""
+@dataclass
+class _Pool:
+    """Worker processes, started, and the queues they were started with (`_init_worker`)."""
+
+    executor: ProcessPoolExecutor
+    results: Any
+    inboxes: list[Any]
+
+    def terminate(self) -> None:
+        _terminate(self.executor)
+
+
+def _start_pool(workers: int) -> _Pool:
+    """`workers` spawned processes, started now: each imports what it needs (WARM_IMPORTS) while
+    the caller goes on (the runner checks the episodes against their scenes meanwhile)."""
     context = multiprocessing.get_context("spawn")
     _start_resource_tracker_deaf_to_hangups()
+    results, inboxes = context.Queue(), [context.Queue() for _ in range(workers)]
+    executor = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker,
+                                   initargs=(results, inboxes, workers_compute_in_caller(workers, _cores())))
+    for _ in range(workers):  # the pool starts a process a submit, while none is idle
+        executor.submit(_started)
+    return _Pool(executor, results, inboxes)
+
+
+def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, finish,
+                 worker_episodes: list[list[str]] | None = None, started: _Pool | None = None) -> list[list[str]]:
+    """Run `todo` in `workers` spawned processes (`started`: the first pool, already started),
+    each serving one slot: a share of the scenes, handed out an episode at a time as its threads
+    come free, and at the end the others' last episodes (`EpisodeDispatch`); return the scenes
+    each slot built (and add to `worker_episodes` the episodes each was handed). A dead worker
+    (crash, out-of-memory kill) breaks the whole pool: the episodes it was running are retried
+    once in a new pool, then recorded as failed."""
     scene_of = {e.id: e.scene for e in episode_set.episodes}
     pending = list(todo)
     crashes: dict[str, int] = {}
     worker_scenes: list[list[str]] = []
+    run_args = (settings.to_json(), str(path), str(run.steps_path))
     while pending:
-        results = context.Queue()
         shares = scene_shares(pending, scene_of, workers)
+        this = started if started is not None else _start_pool(len(shares))
+        started = None  # a retry after a crash starts a new pool
+        pool, results, inboxes = this.executor, this.results, this.inboxes[:len(shares)]
         dispatch = EpisodeDispatch(shares, scene_of)
-        inboxes = [context.Queue() for _ in shares]
-        pool = ProcessPoolExecutor(
-            max_workers=len(shares),
-            mp_context=context,
-            initializer=_init_worker,
-            initargs=(settings.to_json(), str(path), str(run.steps_path), results, inboxes,
-                      workers_compute_in_caller(len(shares), _cores())),
-        )
         running: set[str] = set()
 
         def take(message) -> None:
@@ -407,7 +455,7 @@ def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, f
             for slot, threads in enumerate(at_once):  # each thread's first episode
                 for _ in range(threads):
                     inboxes[slot].put(dispatch.next(slot))
-            futures = [pool.submit(_serve_in_worker, slot, threads) for slot, threads in enumerate(at_once)]
+            futures = [pool.submit(_serve_in_worker, slot, threads, run_args) for slot, threads in enumerate(at_once)]
             while not all(future.done() for future in futures):
                 try:
                     take(results.get(timeout=0.1))
@@ -426,7 +474,7 @@ def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, f
         _drain(results, take)
         if worker_episodes is not None:
             worker_episodes.extend(dispatch.handed)
-        for queue in (results, *inboxes):
+        for queue in (results, *this.inboxes):
             queue.close()
         if broken:
             # Every worker has ended (a dead worker breaks the whole pool): the steps that the
@@ -463,7 +511,7 @@ def _drain(results, take) -> None:
 
 def _terminate(pool: ProcessPoolExecutor) -> None:
     """End our own worker processes (only these, by pid) after Ctrl-C or an error."""
-    processes = list(getattr(pool, "_processes", {}).values())
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # None once shut down
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         if process.is_alive():
