@@ -3,6 +3,7 @@ and the fallback to TinyRenderer where no EGL context can be made."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -116,6 +117,48 @@ def test_the_welded_flat_list_draws_the_same_pixels(worlds):
                     assert np.array_equal(a, b)
     finally:
         every_corner.close()
+
+
+def test_a_box_built_scenes_welded_list_comes_back_from_the_disk_cache_the_same(worlds, tmp_path, monkeypatch):
+    """A bundled apartment's welded flat list is kept in the disk cache: a renderer built from
+    the entry has the same vertices, ints and indices (bits and dtypes) and draws the same pixels
+    as one that built them; another part, body or layer is another entry; a damaged entry is
+    built again, never an error."""
+    from vlmnav_app.scenes.cache_folder import entry_path
+    from vlmnav_app.sim import gl_indexed, render_gl
+
+    _tiny, gl, poses = worlds
+    monkeypatch.setenv("VLMNAV_CACHE_DIR", str(tmp_path))
+    layers = render_gl._texture_layers(gl.parts)
+    layer_of = lambda part: render_gl._part_layer(layers, part)  # noqa: E731
+    name = gl_indexed.flat_entry_name(gl.parts, gl.body_of_owner, render_gl.tie_rank, layer_of)
+    path = entry_path(gl_indexed.CACHE_KIND, name)
+    built = render_gl._welded_flat_list(gl.parts, gl.body_of_owner, layer_of)
+    assert path.is_file()
+    read = render_gl._welded_flat_list(gl.parts, gl.body_of_owner, layer_of)
+    expected = render_gl.welded_corners(render_gl.scene_mesh(gl.parts, gl.body_of_owner, layer_of, render_gl.tie_rank))
+    for a, b, c in zip(built, read, expected):
+        assert a.dtype == b.dtype == c.dtype and np.array_equal(a, b) and np.array_equal(a, c)
+    cached = render_gl.GLRenderer(gl.parts, gl.body_of_owner, gl.lighting)
+    try:
+        for camera in CAMERAS:
+            for pose in poses:
+                matrix = camera.cam_to_world(pose)
+                for a, b in zip(gl._gl.render(camera, matrix), cached.render(camera, matrix)):
+                    assert np.array_equal(a, b)
+    finally:
+        cached.close()
+    moved = list(gl.parts)
+    moved[0] = dataclasses.replace(moved[0], position=(moved[0].position[0] + 1e-6, *moved[0].position[1:]))
+    assert gl_indexed.flat_entry_name(moved, gl.body_of_owner, render_gl.tie_rank, layer_of) != name
+    assert gl_indexed.flat_entry_name(gl.parts, gl.body_of_owner, render_gl.tie_rank, lambda part: -1) != name
+    other = dict(gl.body_of_owner)
+    a, b = list(other)[:2]
+    other[a], other[b] = other[b], other[a]
+    assert gl_indexed.flat_entry_name(gl.parts, other, render_gl.tie_rank, layer_of) != name
+    path.write_bytes(b"not an npz")
+    again = render_gl._welded_flat_list(gl.parts, gl.body_of_owner, layer_of)
+    assert all(np.array_equal(x, y) for x, y in zip(again, expected))
 
 
 def test_resolution_can_change_between_renders(worlds):

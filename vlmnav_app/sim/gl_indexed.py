@@ -202,3 +202,41 @@ def read_entry_mesh(name: str):
                   and first.shape == count.shape and corners.shape == (len(first), 8, 4)
                   and int(count.sum()) == len(mesh.indices))
     return (mesh, chunks) if consistent else None
+
+
+def flat_entry_name(parts: Sequence[Part], body_of_owner: dict[str, int], tie_rank: Callable[[int, int], int],
+                    layer_of: Callable[[Part], int]) -> str:
+    """The disk-cache entry of a box-built scene's welded flat list (`render_gl.welded_corners`
+    of `gl_meshes.scene_mesh`): every part as it is (shape, size, pose, colour, texture), its
+    body, tie rank and texture layer, and the code that builds the list."""
+    links: dict[str, int] = {}
+    described = []
+    for part in parts:
+        link = links[part.owner] = links.get(part.owner, -1) + 1
+        body = body_of_owner[part.owner]
+        described.append((repr(part), body, tie_rank(body, link), layer_of(part)))
+    digest = hashlib.sha256(repr((CACHE_VERSION, "flat", described)).encode())
+    here = Path(__file__).resolve().parent
+    for name in _CODE:
+        digest.update((here / name).read_bytes())
+    return "flat-" + digest.hexdigest()[:24]
+
+
+def save_flat_entry(name: str, floats: np.ndarray, ints: np.ndarray, indices: np.ndarray) -> None:
+    write_entry(CACHE_KIND, name, {"floats": floats, "ints": ints, "indices": indices})
+
+
+def read_flat_entry(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(floats, ints, indices) as saved, or None (absent, damaged, inconsistent)."""
+    data = read_entry(CACHE_KIND, name)
+    if data is None:
+        return None
+    try:
+        floats, ints, indices = data["floats"], data["ints"], data["indices"]
+    except KeyError:
+        return None
+    consistent = (floats.dtype == np.float32 and ints.dtype == np.int32 and indices.dtype == np.uint32
+                  and floats.ndim == 2 and floats.shape[1] == 11 and ints.shape == (len(floats), 3)
+                  and indices.ndim == 1 and len(indices) % 3 == 0
+                  and (len(indices) == 0 or int(indices.max()) < len(floats)))
+    return (floats, ints, indices) if consistent else None

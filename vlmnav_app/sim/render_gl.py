@@ -21,7 +21,8 @@ Same image as TinyRenderer, by construction:
 A mesh home (every part a mesh) is drawn from an index buffer over welded vertices, each
 triangle's normal read by gl_PrimitiveID (`gl_indexed.py`: the same numbers, the same pixels),
 in 0.5 m cubes culled by the frustum, and kept in the disk cache; other scenes from the flat list
-over its welded corners (`welded_corners`: an index buffer, the same pixels).
+over its welded corners (`welded_corners`: an index buffer, the same pixels), kept in the disk
+cache too (`_welded_flat_list`).
 
 One EGL context serves every renderer of a process (contexts are costly: threads and memory
 in llvmpipe); each render makes it current under a lock, so renders from several threads
@@ -41,7 +42,7 @@ from vlmnav_app.scenes.parts import Part
 
 from .camera import CameraConfig
 from .gl_indexed import (FACE_TEXTURE_WIDTH, IndexedMesh, _groups, entry_name, face_arrays, face_texture,
-                         read_entry_mesh, save_entry, weld)
+                         flat_entry_name, read_entry_mesh, read_flat_entry, save_entry, save_flat_entry, weld)
 from .gl_meshes import SceneMesh, scene_mesh
 from .textures import part_texture_key, texture_pixels
 
@@ -264,21 +265,28 @@ class GLRenderer:
             # a mesh home's own triangles: indexed over welded vertices (gl_indexed.py)
             self.indexed = indexed and bool(parts) and all(part.shape == "mesh" for part in parts)
             self._face_normals: moderngl.Texture | None = None
-            mesh: IndexedMesh | SceneMesh
-            self._chunks: Chunks | None
+            mesh: IndexedMesh | SceneMesh | tuple[np.ndarray, np.ndarray, np.ndarray]
+            self._chunks: Chunks | None = None
+            layer_of = lambda part: _part_layer(layers, part)  # noqa: E731
             if self.indexed:
                 mesh, self._chunks = _indexed_mesh(parts, body_of_owner, image_layer)
                 self._program = self.ctx.program(*_indexed_shaders())
+            elif self.cull and welded:  # a box-built scene: its welded flat list, maybe from the disk cache
+                mesh = _welded_flat_list(parts, body_of_owner, layer_of)
+                self._program = self.ctx.program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
             else:
-                flat = scene_mesh(parts, body_of_owner, lambda part: _part_layer(layers, part), tie_rank,
-                                  image_layer=image_layer)
+                flat = scene_mesh(parts, body_of_owner, layer_of, tie_rank, image_layer=image_layer)
                 mesh, self._chunks = (chunked(flat) if not self.cull else (flat, None))
                 self._program = self.ctx.program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
-            self.triangles = mesh.triangles
             self._textures = self._upload_textures(layers, [image for image, _ in images.values()])
             if isinstance(mesh, IndexedMesh):  # self.indexed
+                self.triangles = mesh.triangles
                 self._buffers, self._vao = self._upload_indexed(mesh)
+            elif isinstance(mesh, tuple):  # welded corners and their index buffer
+                self.triangles = len(mesh[2]) // 3
+                self._buffers, self._vao = self._upload_corners(*mesh)
             else:  # a mesh home's chunks are drawn by corner ranges: its flat list stays as it is
+                self.triangles = mesh.triangles
                 self._buffers, self._vao = self._upload_mesh(mesh, welded and self._chunks is None)
             self._set_lighting(lighting)
 
@@ -306,6 +314,11 @@ class GLRenderer:
         corner_floats, corner_ints, index = mesh.floats, mesh.ints, None
         if welded and len(mesh.floats):
             corner_floats, corner_ints, index = welded_corners(mesh)
+        return self._upload_corners(corner_floats, corner_ints, index)
+
+    def _upload_corners(self, corner_floats: np.ndarray, corner_ints: np.ndarray, index: np.ndarray | None):
+        if index is not None and not len(index):
+            index = None  # nothing to draw: no index buffer (an empty one cannot be made)
         floats = self.ctx.buffer(np.ascontiguousarray(corner_floats).tobytes() or b"\0" * 44)
         ints = self.ctx.buffer(np.ascontiguousarray(corner_ints).tobytes() or b"\0" * 12)
         indices = self.ctx.buffer(index.tobytes()) if index is not None else None
@@ -431,6 +444,23 @@ def welded_corners(mesh: SceneMesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     words += [ints[:, k].view(np.uint32) for k in range(ints.shape[1])]
     vertex, first = _groups(words)
     return floats[first], ints[first], vertex.astype(np.uint32)
+
+
+def _welded_flat_list(parts: Sequence[Part], body_of_owner: dict[str, int],
+                      layer_of) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A box-built scene's flat list welded (`welded_corners`), from the disk cache when it holds
+    it: building the list is 60-100 ms of a bundled apartment's ~0.25-0.3 s world (every worker
+    of an eval builds its scenes again), reading it back ~2 ms. The same numbers either way."""
+    name = flat_entry_name(parts, body_of_owner, tie_rank, layer_of)
+    stored = read_flat_entry(name)
+    if stored is not None:
+        return stored
+    flat = scene_mesh(parts, body_of_owner, layer_of, tie_rank)
+    if not len(flat.floats):
+        return flat.floats, flat.ints, np.zeros(0, np.uint32)
+    floats, ints, indices = welded_corners(flat)
+    save_flat_entry(name, floats, ints, indices)
+    return floats, ints, indices
 
 
 def _indexed_mesh(parts: Sequence[Part], body_of_owner: dict[str, int], image_layer) -> tuple[IndexedMesh, "Chunks"]:
