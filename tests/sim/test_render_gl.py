@@ -161,6 +161,26 @@ def test_a_box_built_scenes_welded_list_comes_back_from_the_disk_cache_the_same(
     assert all(np.array_equal(x, y) for x, y in zip(again, expected))
 
 
+def test_the_texture_array_holds_each_layers_pixels_flipped_as_pybullet_flips_them(worlds):
+    from vlmnav_app.sim import render_gl
+    from vlmnav_app.sim.textures import texture_pixels
+
+    _tiny, gl, _poses = worlds
+    layers = render_gl._texture_layers(gl.parts)
+    with render_gl.context_lock(), gl._gl.ctx:
+        uploaded = np.frombuffer(gl._gl._textures.read(), np.uint8)
+    if not layers:
+        pytest.skip("this scene has no textured part")
+    keys = sorted(layers, key=layers.__getitem__)
+    side = texture_pixels(*keys[0]).shape[0]
+    uploaded = uploaded.reshape(len(keys), side, side, 4)
+    for layer, key in enumerate(keys):
+        rgb = texture_pixels(*key)
+        for row in (0, side // 3, side - 1):
+            assert np.array_equal(uploaded[layer, row, :, :3], rgb[side - 1 - row])
+        assert (uploaded[layer, ..., 3] == 255).all()
+
+
 def test_resolution_can_change_between_renders(worlds):
     _tiny, gl, poses = worlds
     small = gl.render(poses[0], CameraConfig(width=64, height=48, hfov_deg=90))

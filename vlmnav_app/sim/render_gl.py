@@ -299,9 +299,14 @@ class GLRenderer:
         if not images:
             images = [np.full((1, 1, 3), 255, np.uint8)]  # a sampler needs some texture
         size = images[0].shape[0]
-        # pybullet flips a texture's rows on load (Model::setDiffuseTextureFromData)
-        data = np.stack([np.flipud(np.dstack([im, np.full(im.shape[:2], 255, np.uint8)])) for im in images])
-        texture = ctx.texture_array((size, size, len(images)), 4, np.ascontiguousarray(data).tobytes())
+        # RGBA layers written in place (a stack of dstacks copied each layer three times: 17 ms of
+        # a bundled apartment's build); pybullet flips a texture's rows on load
+        # (Model::setDiffuseTextureFromData)
+        data = np.empty((len(images), size, size, 4), np.uint8)
+        data[..., 3] = 255
+        for layer, image in zip(data, images):
+            layer[..., :3] = image[::-1]
+        texture = ctx.texture_array((size, size, len(images)), 4, data)
         import moderngl
 
         texture.filter = (moderngl.NEAREST, moderngl.NEAREST)  # TinyRenderer: nearest texel
