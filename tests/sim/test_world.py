@@ -198,3 +198,22 @@ def test_egl_renderer_depth_agrees_with_ray_casts():
             direction = (point - origin) / np.linalg.norm(point - origin)
             hit = egl.cast_rays(origin[None], (origin + 40 * direction)[None]).position[0]
             assert np.linalg.norm(hit - point) < 0.01, (u, v)
+
+
+@pytest.mark.parametrize("renderer", ["tiny", "gl"])
+def test_only_pybullets_own_renderers_get_visual_shapes_made(renderer, monkeypatch):
+    """The GL renderer draws the parts itself: its world makes no pybullet visual shape (ray
+    casts and moves use the collision shapes: the tests above, with both renderers);
+    TinyRenderer's world makes one a part."""
+    import pybullet as pb
+
+    skip_without_gl(renderer)
+    made = []
+    real = pb.createVisualShape
+    monkeypatch.setattr(pb, "createVisualShape", lambda *a, **k: made.append(1) or real(*a, **k))
+    parts = scene_parts(furnished_room())
+    with PybulletWorld(parts, renderer=renderer) as world:
+        assert world.renderer == renderer
+        hits = world.cast_rays(np.array([[0.0, 0.0, 0.5]]), np.array([[0.0, 0.0, -1.0]]))
+        assert hits.hit[0]  # the floor, by its collision shape
+    assert (len(made) == 0) == (renderer == "gl"), (renderer, len(made))

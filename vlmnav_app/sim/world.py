@@ -129,7 +129,9 @@ class PybulletWorld:
         collision, visual, positions, orientations = [], [], [], []
         for part in parts:
             collision.append(self._collision_shape(part))
-            visual.append(self._visual_shape(part))
+            # GL draws the parts itself: pybullet's visual shapes are for TinyRenderer and the EGL
+            # plugin only (30 of a bundled apartment's ~110 ms world)
+            visual.append(-1 if self.renderer == "gl" else self._visual_shape(part))
             positions.append(part.position)
             orientations.append(pb.getQuaternionFromEuler((0.0, 0.0, part.yaw)))
         n = len(parts)
