@@ -399,7 +399,15 @@ class _Pool:
     inboxes: list[Any]
 
     def terminate(self) -> None:
+        """End the workers, and let this process exit without flushing what the inboxes still
+        hold: Ctrl-C can land inside an inbox's `put` (the runner hands out episodes in its
+        main loop), between the feeder thread's wake-up and its removal from the condition's
+        waiters; the queue's close then wakes no one, and joining its feeder at exit hung
+        (the workers it fed are gone anyway)."""
         _terminate(self.executor)
+        for inbox in self.inboxes:
+            inbox.cancel_join_thread()
+            inbox.close()
 
 
 def _start_pool(workers: int) -> _Pool:
@@ -466,11 +474,10 @@ def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, f
                     future.result()
                 except BrokenProcessPool:
                     broken = True
-            _drain(results, take)
         except BaseException:
-            _terminate(pool)
+            this.terminate()
             raise
-        pool.shutdown(wait=True, cancel_futures=True)
+        pool.shutdown(wait=True, cancel_futures=True)  # every worker has exited, its messages sent
         _drain(results, take)
         if worker_episodes is not None:
             worker_episodes.extend(dispatch.handed)
@@ -501,10 +508,12 @@ def _cores() -> int:
 
 
 def _drain(results, take) -> None:
-    """Take every message still in the queue (a finished worker's last ones)."""
+    """Take every message still in the queue: the last ones of workers that have exited (a
+    process flushes its queue's pipe before it ends), so none is still on its way and nothing
+    is waited for (a 0.2 s wait, twice, was a tenth of a 40-episode run's last second)."""
     while True:
         try:
-            take(results.get(timeout=0.2))
+            take(results.get_nowait())
         except Empty:
             return
 
