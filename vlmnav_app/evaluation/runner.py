@@ -103,8 +103,9 @@ class EvalResult:
     run_dir: Path
     summary: dict[str, Any]
     table: str
-    # The scenes each worker process built, one list per process started (empty for a run in
-    # this process): with shares by scene, a scene appears in one worker only.
+    # The scenes each worker slot built, one list a slot (empty for a run in this process): with
+    # shares by scene, a scene appears in one slot only, unless a slot took over another's
+    # episodes of a scene new to it (`EpisodeDispatch`).
     worker_scenes: list[list[str]] = field(default_factory=list)
     # The episodes each worker slot was handed, in order (`EpisodeDispatch`; empty for a run in
     # this process or on Ray).
