@@ -161,6 +161,22 @@ def test_a_box_built_scenes_welded_list_comes_back_from_the_disk_cache_the_same(
     assert all(np.array_equal(x, y) for x, y in zip(again, expected))
 
 
+def test_the_flat_lists_entry_name_hashes_every_sim_module_that_builds_the_list():
+    """The flat list is built by gl_meshes.py from what it imports of sim/ (the boxes' faces are
+    textures.py's): a change there must name another entry, never read a stale one."""
+    import ast
+
+    from vlmnav_app.sim import gl_indexed
+
+    here = ROOT / "vlmnav_app" / "sim"
+    builders = {"gl_meshes.py", "render_gl.py", "gl_indexed.py"}
+    for name in sorted(builders):
+        for node in ast.walk(ast.parse((here / name).read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 1 and node.module in ("gl_meshes", "textures"):
+                assert f"{node.module}.py" in gl_indexed._FLAT_CODE, (name, node.module)
+    assert builders <= set(gl_indexed._FLAT_CODE)
+
+
 def test_the_texture_array_holds_each_layers_pixels_flipped_as_pybullet_flips_them(worlds):
     from vlmnav_app.sim import render_gl
     from vlmnav_app.sim.textures import texture_pixels

@@ -19,6 +19,7 @@ by its parts' keys and the code, so a second load reads it instead of welding ag
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import hashlib
 from pathlib import Path
@@ -149,6 +150,7 @@ def face_texture(normals: np.ndarray) -> tuple[tuple[int, int], np.ndarray]:
 CACHE_KIND = "gl_meshes"  # beside the mesh homes and rasters (scenes/cache_folder.py)
 CACHE_VERSION = 1
 _CODE = ("gl_indexed.py", "gl_meshes.py", "render_gl.py")
+_FLAT_CODE = (*_CODE, "textures.py")  # a box-built scene's list: its boxes are textures.py's faces too
 
 
 def entry_name(parts: Sequence[Part], body_of_owner: dict[str, int], tie_rank: Callable[[int, int], int],
@@ -158,21 +160,45 @@ def entry_name(parts: Sequence[Part], body_of_owner: dict[str, int], tie_rank: C
     home and builds the mesh; None where a part has no key (not a loaded mesh home)."""
     from vlmnav_app.scenes.mesh_home.load import _code_digest
 
-    links: dict[str, int] = {}
     described = []
-    for part in parts:
+    for part, body, rank in _ranked(parts, body_of_owner, tie_rank):
         key = getattr(part.mesh, "key", None)
         if not isinstance(key, str) or not key:
             return None
+        described.append((key, part.mesh.soup.triangles, body, rank,
+                          tuple(image_layer(image) for image in part.mesh.soup.textures)))
+    return _entry_digest((CACHE_VERSION, settings, described, _code_digest()), _CODE)
+
+
+def flat_entry_name(parts: Sequence[Part], body_of_owner: dict[str, int], tie_rank: Callable[[int, int], int],
+                    layer_of: Callable[[Part], int]) -> str:
+    """The disk-cache entry of a box-built scene's welded flat list (`render_gl.welded_corners`
+    of `gl_meshes.scene_mesh`): every part as it is (shape, size, pose, colour, texture), its
+    body, tie rank and texture layer, and the code that builds the list."""
+    described = [(repr(part), body, rank, layer_of(part)) for part, body, rank in _ranked(parts, body_of_owner, tie_rank)]
+    return "flat-" + _entry_digest((CACHE_VERSION, "flat", described), _FLAT_CODE)
+
+
+def _ranked(parts: Sequence[Part], body_of_owner: dict[str, int], tie_rank: Callable[[int, int], int]):
+    """Each part with its body and tie rank (its link: its place among its owner's parts)."""
+    links: dict[str, int] = {}
+    for part in parts:
         link = links[part.owner] = links.get(part.owner, -1) + 1
         body = body_of_owner[part.owner]
-        described.append((key, part.mesh.soup.triangles, body, tie_rank(body, link),
-                          tuple(image_layer(image) for image in part.mesh.soup.textures)))
-    digest = hashlib.sha256(repr((CACHE_VERSION, settings, described, _code_digest())).encode())
-    here = Path(__file__).resolve().parent
-    for name in _CODE:
-        digest.update((here / name).read_bytes())
+        yield part, body, tie_rank(body, link)
+
+
+def _entry_digest(described: tuple, code: tuple[str, ...]) -> str:
+    digest = hashlib.sha256(repr(described).encode())
+    digest.update(_code_bytes(code))
     return digest.hexdigest()[:24]
+
+
+@lru_cache(maxsize=None)
+def _code_bytes(names: tuple[str, ...]) -> bytes:
+    """The source of these modules of sim/, read once a process (an entry's name hashes it)."""
+    here = Path(__file__).resolve().parent
+    return b"".join((here / name).read_bytes() for name in names)
 
 
 def save_entry(name: str, mesh: IndexedMesh, chunks: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
@@ -202,24 +228,6 @@ def read_entry_mesh(name: str):
                   and first.shape == count.shape and corners.shape == (len(first), 8, 4)
                   and int(count.sum()) == len(mesh.indices))
     return (mesh, chunks) if consistent else None
-
-
-def flat_entry_name(parts: Sequence[Part], body_of_owner: dict[str, int], tie_rank: Callable[[int, int], int],
-                    layer_of: Callable[[Part], int]) -> str:
-    """The disk-cache entry of a box-built scene's welded flat list (`render_gl.welded_corners`
-    of `gl_meshes.scene_mesh`): every part as it is (shape, size, pose, colour, texture), its
-    body, tie rank and texture layer, and the code that builds the list."""
-    links: dict[str, int] = {}
-    described = []
-    for part in parts:
-        link = links[part.owner] = links.get(part.owner, -1) + 1
-        body = body_of_owner[part.owner]
-        described.append((repr(part), body, tie_rank(body, link), layer_of(part)))
-    digest = hashlib.sha256(repr((CACHE_VERSION, "flat", described)).encode())
-    here = Path(__file__).resolve().parent
-    for name in _CODE:
-        digest.update((here / name).read_bytes())
-    return "flat-" + digest.hexdigest()[:24]
 
 
 def save_flat_entry(name: str, floats: np.ndarray, ints: np.ndarray, indices: np.ndarray) -> None:
