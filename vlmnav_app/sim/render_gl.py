@@ -251,7 +251,7 @@ class GLRenderer:
     def __init__(self, parts: Sequence[Part], body_of_owner: dict[str, int], lighting, textures: bool = True,
                  indexed: bool = True, welded: bool = True):
         """`indexed`: draw a mesh home (every part a mesh) from an index buffer (the same pixels;
-        False: the flat triangle list, for comparison). `welded`: draw any other scene's flat
+        False: the flat triangle list, for comparison). `welded`: draw a box-built scene's flat
         list from an index buffer over its equal corners (`welded_corners`: the same pixels;
         False: every corner, for comparison)."""
         self.ctx = _SharedContext.get()
@@ -285,9 +285,9 @@ class GLRenderer:
             elif isinstance(mesh, tuple):  # welded corners and their index buffer
                 self.triangles = len(mesh[2]) // 3
                 self._buffers, self._vao = self._upload_corners(*mesh)
-            else:  # a mesh home's chunks are drawn by corner ranges: its flat list stays as it is
+            else:  # every corner: a mesh home's chunks are drawn by corner ranges (or welded=False)
                 self.triangles = mesh.triangles
-                self._buffers, self._vao = self._upload_mesh(mesh, welded and self._chunks is None)
+                self._buffers, self._vao = self._upload_corners(mesh.floats, mesh.ints, None)
             self._set_lighting(lighting)
 
     # ------------------------------------------------------------------ setup
@@ -314,12 +314,6 @@ class GLRenderer:
         texture.use(location=0)
         self._program["textures"].value = 0
         return texture
-
-    def _upload_mesh(self, mesh: SceneMesh, welded: bool):
-        corner_floats, corner_ints, index = mesh.floats, mesh.ints, None
-        if welded and len(mesh.floats):
-            corner_floats, corner_ints, index = welded_corners(mesh)
-        return self._upload_corners(corner_floats, corner_ints, index)
 
     def _upload_corners(self, corner_floats: np.ndarray, corner_ints: np.ndarray, index: np.ndarray | None):
         if index is not None and not len(index):
