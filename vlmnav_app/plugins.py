@@ -28,6 +28,10 @@ class PluginSpec:
     # chance (random_stop_probability is one of its settings, part of a run's fingerprint).
     uses_navigability: bool = False
     takes_stop_probability: bool = False
+    # What a process that will build this imports ahead, before it knows the run (an eval's
+    # worker processes are forked with them imported): modules the entry point imports only
+    # when it builds, such as a backend's SDK.
+    warm_imports: tuple[str, ...] = ()
 
     def load(self) -> Any:
         if self.entry_point is None:
@@ -45,11 +49,11 @@ class Registry:
 
     def register(self, name: str, entry_point: str | None = None, summary: str = "", *,
                  privileged: bool = False, uses_navigability: bool = False,
-                 takes_stop_probability: bool = False) -> None:
+                 takes_stop_probability: bool = False, warm_imports: tuple[str, ...] = ()) -> None:
         if name in self._specs:
             raise ValueError(f"{self.kind} {name!r} is already registered")
         self._specs[name] = PluginSpec(name, entry_point, summary, privileged, uses_navigability,
-                                       takes_stop_probability)
+                                       takes_stop_probability, warm_imports)
 
     def names(self) -> tuple[str, ...]:
         return tuple(self._specs)
@@ -79,8 +83,10 @@ METHODS.register("prompt_only", "vlmnav_app.method.agents.prompt_only:PromptOnly
 METHODS.register("pivot", "vlmnav_app.method.agents.pivot:PivotAgent", "PIVOT: iterated visual prompting")
 
 BACKENDS = Registry("VLM backend")
-BACKENDS.register("gemini", "vlmnav_app.vlm.registry:build_gemini", "Google Gemini (GEMINI_API_KEY)")
-BACKENDS.register("openai", "vlmnav_app.vlm.registry:build_openai", "OpenAI-compatible server")
+BACKENDS.register("gemini", "vlmnav_app.vlm.registry:build_gemini", "Google Gemini (GEMINI_API_KEY)",
+                  warm_imports=("vlmnav_app.vlm.gemini", "google.genai", "google.genai.types"))
+BACKENDS.register("openai", "vlmnav_app.vlm.registry:build_openai", "OpenAI-compatible server",
+                  warm_imports=("vlmnav_app.vlm.openai_compat", "openai"))
 BACKENDS.register("oracle", "vlmnav_app.vlm.registry:build_oracle", "privileged offline policy, not a VLM",
                   privileged=True)
 BACKENDS.register("random", "vlmnav_app.vlm.registry:build_random", "seeded random policy (the floor)",

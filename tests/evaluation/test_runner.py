@@ -122,7 +122,8 @@ def test_a_raising_episode_is_recorded_as_a_failure(episode_file, tmp_path):
 
 
 def _worker_pids(parent: int) -> list[int]:
-    """The multiprocessing workers the eval process spawned (not its resource tracker)."""
+    """The multiprocessing workers the eval process started, forked or spawned (not the resource
+    tracker that a spawned pool starts)."""
     pids = []
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
@@ -132,7 +133,7 @@ def _worker_pids(parent: int) -> list[int]:
             cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ")
         except (OSError, IndexError, ValueError):
             continue  # gone meanwhile
-        if ppid == parent and b"spawn_main" in cmdline:
+        if ppid == parent and b"resource_tracker" not in cmdline:
             pids.append(int(entry.name))
     return pids
 

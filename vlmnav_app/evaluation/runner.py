@@ -2,12 +2,12 @@
 
 episodes.jsonl in the run directory is the source of truth: on start, every episode with a line
 there is done and is not run again; the rest run in this process (one worker) or in `workers`
-spawned processes, each with its own share of the scenes (`shares.py`), handed out an episode at
-a time as its threads come free and, once a share is done, the others' last episodes, with up to
-`workers x concurrency` episodes at once in threads, divided among the processes by the size of
-their shares. Each finished episode's line is appended and
-fsynced at once, and summary.json is rewritten, so an interrupt at any moment loses at most the
-episodes in flight.
+worker processes (forked where that is safe, else spawned: `_start_method`), each with its own
+share of the scenes (`shares.py`), handed out an episode at a time as its threads come free
+and, once a share is done, the others' last episodes, with up to `workers x concurrency`
+episodes at once in threads, divided among the processes by the size of their shares. Each
+finished episode's line is appended and fsynced at once, and summary.json is rewritten, so an
+interrupt at any moment loses at most the episodes in flight.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import resource_tracker
@@ -29,6 +30,8 @@ from .. import __version__
 from ..core.build import camera_config
 from ..core.run_format import manifest, write_manifest
 from ..errors import UserError
+from ..plugins import BACKENDS, METHODS
+from ..sim.render_gl import gl_context_made
 from ..sim.scene_maps import save_all
 from .calling_threads import compute_in_calling_threads, workers_compute_in_caller
 from .episode_io import load_episode_set
@@ -128,17 +131,38 @@ _INBOXES: list[Any] | None = None  # a queue a slot of the pool: the episode ids
 WARM_IMPORTS = ("vlmnav_app.sim.env", "vlmnav_app.scenes.validation")
 
 
-def _init_worker(results: Any, inboxes: list[Any], compute_in_caller: bool = False) -> None:
+def warm_imports(settings: EvalSettings) -> tuple[str, ...]:
+    """What a worker process of this run imports before its first episode: the simulator and the
+    scene checks (WARM_IMPORTS), the method's and backend's modules and what they import only
+    as they build (the backend's SDK: `PluginSpec.warm_imports`)."""
+    specs = (METHODS.spec(settings.method), BACKENDS.spec(settings.vlm))
+    entry_modules = tuple(spec.entry_point.partition(":")[0] for spec in specs if spec.entry_point)
+    return (*WARM_IMPORTS, *entry_modules,
+            *(name for spec in specs for name in spec.warm_imports))
+
+
+def _import_all(names: tuple[str, ...]) -> None:
+    for name in names:
+        try:
+            importlib.import_module(name)
+        except ImportError:  # an optional extra not installed: the worker says so when it builds
+            pass
+
+
+def _init_worker(results: Any, inboxes: list[Any], compute_in_caller: bool = False,
+                 imports: tuple[str, ...] = WARM_IMPORTS) -> None:
     limit_malloc_arenas()  # first: glibc fixes the arena limit when a second thread first allocates
     if compute_in_caller:  # before any GL context: a worker a core (calling_threads.py)
         compute_in_calling_threads()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and ends us
     if hasattr(signal, "SIGHUP"):
         signal.signal(signal.SIGHUP, signal.SIG_IGN)  # a closed terminal: likewise (stop_signals.py)
+    # A forked worker has the parent's stop-signal handlers (stop_signals.py); the pool ends its
+    # workers with SIGTERM, which must end them, as it ends a spawned one.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     global _RESULTS, _INBOXES
     _RESULTS, _INBOXES = results, inboxes
-    for name in WARM_IMPORTS:
-        importlib.import_module(name)
+    _import_all(imports)  # a forked worker has them already
 
 
 def _started() -> None:
@@ -244,7 +268,7 @@ def evaluate(
     if executor == "ray":
         require_ray()  # before the run directory is touched
     # Worker processes start first: their imports take the other core while this one checks.
-    pool = _start_pool(workers) if executor == "local" and workers > 1 else None
+    pool = _start_pool(workers, warm_imports(settings)) if executor == "local" and workers > 1 else None
     try:
         run, episode_set, selected_ids, path, notes = _prepare(settings, out_dir, retry_failed)
     except BaseException:
@@ -398,6 +422,7 @@ class _Pool:
     executor: ProcessPoolExecutor
     results: Any
     inboxes: list[Any]
+    start_method: str = "spawn"
 
     def terminate(self) -> None:
         """End the workers, and let this process exit without flushing what the inboxes still
@@ -411,22 +436,43 @@ class _Pool:
             inbox.close()
 
 
-def _start_pool(workers: int) -> _Pool:
-    """`workers` spawned processes, started now: each imports what it needs (WARM_IMPORTS) while
-    the caller goes on (the runner checks the episodes against their scenes meanwhile)."""
-    context = multiprocessing.get_context("spawn")
-    _start_resource_tracker_deaf_to_hangups()
+def _start_method() -> str:
+    """"fork" where a fork is safe, else "spawn". A forked worker starts with what this process
+    has imported; a spawned one imports it all again (about 1 s of CPU a worker, the simulator
+    and the SDK: 1-2 ms of each step of a 64-episode run). A fork is safe from a process with
+    one thread only (a lock another thread held would stay held in the child: the console's or
+    a test's threads, or this runner's queues after a first pool) and no GL context (an EGL
+    display and llvmpipe's threads do not survive a fork), on Linux (macOS's system libraries
+    do not support a fork without an exec)."""
+    if sys.platform != "linux" or "fork" not in multiprocessing.get_all_start_methods():
+        return "spawn"
+    if threading.active_count() > 1 or gl_context_made():
+        return "spawn"
+    return "fork"
+
+
+def _start_pool(workers: int, imports: tuple[str, ...] = WARM_IMPORTS, fork: bool = True) -> _Pool:
+    """`workers` processes, started now. Forked (`fork` and `_start_method`), they start with
+    `imports` imported here first (this process's checks import most of them anyway); spawned,
+    each imports them while the caller goes on (the runner checks the episodes against their
+    scenes meanwhile)."""
+    method = _start_method() if fork else "spawn"
+    context = multiprocessing.get_context(method)
+    if method == "fork":
+        _import_all(imports)
+    else:  # a forked worker's queues need no tracker: their semaphores have no names
+        _start_resource_tracker_deaf_to_hangups()
     results, inboxes = context.Queue(), [context.Queue() for _ in range(workers)]
     executor = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker,
-                                   initargs=(results, inboxes, workers_compute_in_caller(workers, _cores())))
+                                   initargs=(results, inboxes, workers_compute_in_caller(workers, _cores()), imports))
     for _ in range(workers):  # the pool starts a process a submit, while none is idle
         executor.submit(_started)
-    return _Pool(executor, results, inboxes)
+    return _Pool(executor, results, inboxes, method)
 
 
 def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, finish,
                  worker_episodes: list[list[str]] | None = None, started: _Pool | None = None) -> list[list[str]]:
-    """Run `todo` in `workers` spawned processes (`started`: the first pool, already started),
+    """Run `todo` in `workers` worker processes (`started`: the first pool, already started),
     each serving one slot: a share of the scenes, handed out an episode at a time as its threads
     come free, and at the end the others' last episodes (`EpisodeDispatch`); return the scenes
     each slot built (and add to `worker_episodes` the episodes each was handed). A dead worker
@@ -439,7 +485,8 @@ def _run_in_pool(settings, path, run, episode_set, todo, workers, concurrency, f
     run_args = (settings.to_json(), str(path), str(run.steps_path))
     while pending:
         shares = scene_shares(pending, scene_of, workers)
-        this = started if started is not None else _start_pool(len(shares))
+        # A retry after a crash spawns: by then this process has run the checks and a pool.
+        this = started if started is not None else _start_pool(len(shares), warm_imports(settings), fork=False)
         started = None  # a retry after a crash starts a new pool
         pool, results, inboxes = this.executor, this.results, this.inboxes[:len(shares)]
         dispatch = EpisodeDispatch(shares, scene_of)

@@ -185,6 +185,12 @@ class _SharedContext:
             return cls._context
 
 
+def gl_context_made() -> bool:
+    """Whether this process has made its GL context (a process that has cannot fork a worker
+    safely: the EGL display and llvmpipe's threads do not survive a fork)."""
+    return _SharedContext._context is not None
+
+
 def _create_context():
     try:
         import moderngl
