@@ -313,8 +313,9 @@ def test_an_upload_while_a_job_runs_waits_for_it_instead_of_being_lost(make_app,
 
 
 def test_the_sidebar_images_go_out_before_the_pipeline_tabs(make_app):
-    """A step's annotated view and map are sent in a batch of their own, before the Pipeline
-    tab's stage images are made (session.LazyImages) and sent."""
+    """A step's annotated view and map are sent in a batch of their own, and the Pipeline
+    tab's stage images are made (session.LazyImages) and sent only after the pause that lets
+    the browser paint them (not while viser's event loop is still sending the panels)."""
     app = make_app()
     events = []
     server, panels = app.server, app.panels
@@ -327,10 +328,11 @@ def test_the_sidebar_images_go_out_before_the_pipeline_tabs(make_app):
             events.append(names[id(self)])
         original.fset(self, value)
 
-    real_flush, real_draw = server.flush, panels.draw_pipeline
+    real_flush, real_draw, real_pause = server.flush, panels.draw_pipeline, app._let_the_browser_paint
     handle_type.image = property(original.fget, record)
     try:
         server.flush = lambda: (events.append("flush"), real_flush())[1]
+        app._let_the_browser_paint = lambda: (events.append("pause"), real_pause())[1]
         panels.draw_pipeline = lambda view: (events.append("made" if view.pipeline_images._images is None else "early"),
                                              real_draw(view))[1]
         events.clear()
@@ -339,4 +341,4 @@ def test_the_sidebar_images_go_out_before_the_pipeline_tabs(make_app):
         handle_type.image = original
     first_flush = events.index("flush")
     assert {"annotated", "map"} <= set(events[:first_flush]) and "pipeline" not in events[:first_flush]
-    assert events[first_flush + 1:first_flush + 3] == ["made", "pipeline"]
+    assert events[first_flush + 1:first_flush + 4] == ["pause", "made", "pipeline"]

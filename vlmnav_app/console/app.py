@@ -530,8 +530,10 @@ class ConsoleApp:
         touches the 3D scene for its next frame, and a browser without a GPU spends 70-150 ms
         drawing that frame. So the panels (what the VLM sees, the map, the status) go first,
         and the 3D view follows `scene_after_panels_s` later, after the browser has painted
-        them (docs/BENCHMARKS.md, "Console"). The Pipeline tab's images are made and sent
-        right after the other panels, not before them (13 ms a step at 512x288)."""
+        them (docs/BENCHMARKS.md, "Console"). The Pipeline tab's images are made and sent in
+        that pause too, not before the panels (13 ms a step at 512x288) nor right after them:
+        making them then held the GIL while viser's event loop was sending the panels, and
+        the browser took both batches at once (10-20 ms later on screen)."""
         view = replace(self.session.view(), running=self.running)
         marks = self._marks if self._marks is not None else {}
         marks["view"] = time.time()
@@ -540,11 +542,10 @@ class ConsoleApp:
         marks["panels_drawn"] = time.time()
         self.server.flush()
         marks["panels_sent"] = time.time()
+        self._let_the_browser_paint()
         with self.server.atomic():  # the Pipeline tab's images after the sidebar's (LazyImages)
             self.panels.draw_pipeline(view)
         self.server.flush()
-        if self.settings.scene_after_panels_s > 0:
-            time.sleep(self.settings.scene_after_panels_s)
         with self.server.atomic():
             self.scene_view.show_agent(view.pose, view.cam_to_world, view.vfov, view.aspect, view.raw_image)
             self.scene_view.show_trajectory(view.trajectory)
@@ -555,6 +556,11 @@ class ConsoleApp:
             self.lab.after_publish()
         if self.after_publish is not None:
             self.after_publish()  # a study's own widgets follow the session
+
+    def _let_the_browser_paint(self) -> None:
+        """The pause between the panels and the rest of a step's drawing (`publish`)."""
+        if self.settings.scene_after_panels_s > 0:
+            time.sleep(self.settings.scene_after_panels_s)
 
     def _show_transient_status(self, status: Status, message: str) -> None:
         """Called by the session mid-job (thinking, moving): update the headline only."""
