@@ -314,22 +314,26 @@ def test_an_upload_while_a_job_runs_waits_for_it_instead_of_being_lost(make_app,
 
 def test_the_sidebar_images_go_out_before_the_pipeline_tabs(make_app):
     """A step's annotated view and map are sent in a batch of their own, and the Pipeline
-    tab's stage images are made (session.LazyImages) and sent only after the pause that lets
-    the browser paint them (not while viser's event loop is still sending the panels)."""
+    tab (its stage images, made then (session.LazyImages), its facts, prompt and answer) is
+    drawn and sent only after the pause that lets the browser paint the first batch (not while
+    viser's event loop is still sending it, nor in it for the browser to lay out first)."""
     app = make_app()
     events = []
     server, panels = app.server, app.panels
-    names = {id(getattr(panels, name)): name for name in ("annotated", "map", "pipeline")}
-    handle_type = type(panels.annotated)
-    original = handle_type.image
+    names = {id(getattr(panels, name)): name
+             for name in ("annotated", "map", "pipeline", "status", "pipeline_facts", "prompt", "answer")}
+    image_type, text_type = type(panels.annotated), type(panels.prompt)
+    image, content = image_type.image, text_type.content
 
-    def record(self, value):
-        if id(self) in names:
-            events.append(names[id(self)])
-        original.fset(self, value)
+    def recording(prop):
+        def record(self, value):
+            if id(self) in names:
+                events.append(names[id(self)])
+            prop.fset(self, value)
+        return property(prop.fget, record)
 
     real_flush, real_draw, real_pause = server.flush, panels.draw_pipeline, app._let_the_browser_paint
-    handle_type.image = property(original.fget, record)
+    image_type.image, text_type.content = recording(image), recording(content)
     try:
         server.flush = lambda: (events.append("flush"), real_flush())[1]
         app._let_the_browser_paint = lambda: (events.append("pause"), real_pause())[1]
@@ -338,7 +342,10 @@ def test_the_sidebar_images_go_out_before_the_pipeline_tabs(make_app):
         events.clear()
         app.step().result()
     finally:
-        handle_type.image = original
+        image_type.image, text_type.content = image, content
     first_flush = events.index("flush")
-    assert {"annotated", "map"} <= set(events[:first_flush]) and "pipeline" not in events[:first_flush]
-    assert events[first_flush + 1:first_flush + 4] == ["pause", "made", "pipeline"]
+    pipeline_tab = {"pipeline", "pipeline_facts", "prompt", "answer"}
+    assert {"annotated", "map", "status"} <= set(events[:first_flush]) and not pipeline_tab & set(events[:first_flush])
+    second_flush = events.index("flush", first_flush + 1)
+    assert events[first_flush + 1:first_flush + 3] == ["pause", "made"]
+    assert set(events[first_flush + 3:second_flush]) == pipeline_tab

@@ -169,8 +169,8 @@ class Panels:
             self.status.content = status_markdown(replace(self._last_view, status=status, message=message))
 
     def draw(self, view: ViewState, pipeline: bool = True) -> None:
-        """Everything that changes per step (`pipeline=False`: all but the Pipeline tab's
-        images, which `draw_pipeline` then draws). Call inside `server.atomic()`."""
+        """Everything that changes per step (`pipeline=False`: all but the Pipeline tab, which
+        `draw_pipeline` then draws). Call inside `server.atomic()`."""
         width = self.settings.sidebar_image_width
         self._last_view = view
         self.status.content = status_markdown(view)
@@ -182,9 +182,6 @@ class Panels:
             self.map.image = fit_width(view.map_image, width)
         if pipeline:
             self.draw_pipeline(view)
-        self.pipeline_facts.content = pipeline_markdown(view)
-        self.prompt.content = code_block(wrap_lines(view.prompt or "(no prompt yet)"))
-        self.answer.content = code_block(wrap_lines(view.answer or "(no answer yet)"))
         numbers = sorted(c.number for c in view.candidates)
         marked = view.vlm_choice if view.vlm_action in view.candidates else None
         self.choices.options = ChoiceOptions.labels(numbers, marked)
@@ -197,7 +194,11 @@ class Panels:
 
 
     def draw_pipeline(self, view: ViewState) -> None:
-        """The Pipeline tab's stage mosaic and top-down grid. Call inside `server.atomic()`."""
+        """The Pipeline tab: its stage mosaic, top-down grid, facts, and the step's prompt and
+        answer. Call inside `server.atomic()`."""
+        self.pipeline_facts.content = pipeline_markdown(view)
+        self.prompt.content = code_block(wrap_lines(view.prompt or "(no prompt yet)"))
+        self.answer.content = code_block(wrap_lines(view.answer or "(no answer yet)"))
         images = view.pipeline_images
         tiles = [(text, images[key]) for key, text in PIPELINE_STAGES if key in images]
         self.pipeline.image = mosaic(tiles, columns=2, tile_width=PIPELINE_TILE_WIDTH)
