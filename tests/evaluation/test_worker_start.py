@@ -1,6 +1,7 @@
-"""How `eval --workers` starts its worker processes: forked, with what the runner has imported,
-from a process where a fork is safe (one thread, no GL context, Linux); spawned otherwise. Each
-case runs in a fresh interpreter: the test process itself has threads and GL contexts."""
+"""How `eval --workers` starts its worker processes and ends them: forked, with what the runner
+has imported, from a process where a fork is safe (one thread, no GL context, Linux), spawned
+otherwise (each case in a fresh interpreter: the test process itself has threads and GL
+contexts); ended, whatever they do with SIGTERM."""
 
 import json
 import subprocess
@@ -59,3 +60,19 @@ def test_workers_are_forked_with_the_runs_imports_only_where_a_fork_is_safe():
     assert method == "spawn"
     for mark, has_sdk in answers:  # a fresh interpreter, which imported the run's modules itself
         assert mark is None and has_sdk
+
+
+def test_ending_the_pool_ends_a_worker_that_does_not_act_on_sigterm():
+    """`_Pool.terminate` (Ctrl-C, a refused run) leaves no worker behind, even one that does not
+    end on SIGTERM within 5 s (seen once under a loaded suite): it is killed."""
+    import signal
+
+    from vlmnav_app.evaluation import runner
+
+    pool = runner._start_pool(1)
+    try:
+        pool.executor.submit(signal.signal, signal.SIGTERM, signal.SIG_IGN).result(timeout=120)
+        (process,) = list(pool.executor._processes.values())
+    finally:
+        pool.terminate()
+    assert not process.is_alive()

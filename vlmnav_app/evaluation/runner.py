@@ -575,3 +575,6 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
             process.terminate()
     for process in processes:
         process.join(timeout=5)
+        if process.is_alive():  # SIGTERM not acted on in 5 s (seen once under a loaded suite)
+            process.kill()
+            process.join(timeout=5)
