@@ -63,16 +63,22 @@ def test_workers_are_forked_with_the_runs_imports_only_where_a_fork_is_safe():
 
 
 def test_ending_the_pool_ends_a_worker_that_does_not_act_on_sigterm():
-    """`_Pool.terminate` (Ctrl-C, a refused run) leaves no worker behind, even one that does not
-    end on SIGTERM within 5 s (seen once under a loaded suite): it is killed."""
+    """`_Pool.terminate` (Ctrl-C, a refused run) leaves no worker behind, even a busy one that
+    ignores SIGTERM: it is killed; and once it returns no worker reads as alive (the pool's
+    manager thread reaps them too, and a worker it reaped read as alive to a racing check)."""
+    import multiprocessing
     import signal
+    import time
 
     from vlmnav_app.evaluation import runner
 
     pool = runner._start_pool(1)
     try:
-        pool.executor.submit(signal.signal, signal.SIGTERM, signal.SIG_IGN).result(timeout=120)
         (process,) = list(pool.executor._processes.values())
+        pool.executor.submit(signal.signal, signal.SIGTERM, signal.SIG_IGN).result(timeout=120)
+        pool.executor.submit(time.sleep, 120)
+        time.sleep(1)  # the worker has taken the sleep
     finally:
         pool.terminate()
     assert not process.is_alive()
+    assert process not in multiprocessing.active_children()

@@ -18,6 +18,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import resource_tracker
@@ -567,14 +568,30 @@ def _drain(results, take) -> None:
 
 
 def _terminate(pool: ProcessPoolExecutor) -> None:
-    """End our own worker processes (only these, by pid) after Ctrl-C or an error."""
+    """End our own worker processes (only these, by pid) after Ctrl-C or an error: SIGTERM, then
+    SIGKILL for any still there 5 s later (one that ignores SIGTERM, or is slow to act on it).
+    The pool's manager thread reaps the workers too (it joins them as it shuts down), and a
+    worker it has reaped reads as alive to anyone else (their `waitpid` fails, and
+    multiprocessing then says "alive"): it is joined before a worker is looked at again, so
+    that only a live one is killed and none reads as alive once this returns."""
     processes = list((getattr(pool, "_processes", None) or {}).values())  # None once shut down
+    manager = getattr(pool, "_executor_manager_thread", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         if process.is_alive():
             process.terminate()
+    _join(manager, processes)
     for process in processes:
-        process.join(timeout=5)
-        if process.is_alive():  # SIGTERM not acted on in 5 s (seen once under a loaded suite)
+        if process.is_alive():
             process.kill()
-            process.join(timeout=5)
+    _join(manager, processes)
+
+
+def _join(manager, processes, timeout_s: float = 5.0) -> None:
+    """Wait for the pool's manager thread (None once shut down), then for each worker, at most
+    `timeout_s` in all."""
+    deadline = time.monotonic() + timeout_s
+    if manager is not None:
+        manager.join(max(0.0, deadline - time.monotonic()))
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
