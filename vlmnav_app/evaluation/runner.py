@@ -440,7 +440,7 @@ class _Pool:
 def _start_method() -> str:
     """"fork" where a fork is safe, else "spawn". A forked worker starts with what this process
     has imported; a spawned one imports it all again (about 1 s of CPU a worker, the simulator
-    and the SDK: 1-2 ms of each step of a 64-episode run). A fork is safe from a process with
+    and the SDK: 1.4-2.3 ms of each step of a 64-episode run). A fork is safe from a process with
     one thread only (a lock another thread held would stay held in the child: the console's or
     a test's threads, or this runner's queues after a first pool) and no GL context (an EGL
     display and llvmpipe's threads do not survive a fork), on Linux (macOS's system libraries
